@@ -1,0 +1,19 @@
+"""epr: eye-resolution point rendering of dynamic cube-mapped reflections on OpenCL.
+
+The Python API other programs use as a portable compute backend:
+
+    scene = epr.load_scene("default")             # or a path to a TOML scene
+    r = epr.Renderer(scene, technique="epr")     # "mvr", "vir" or "epr"
+    frame = r.render(0)                          # .image, .cubemaps, .stats, .cube_centers
+    distance, rgba = epr.decode(frame.cubemaps[0])
+"""
+
+from .config import RenderConfig
+from .cubemap import cubemap_directions, decode, encode
+from .errors import DeviceError, EprError, InputError
+from .renderer import Frame, Renderer
+from .scene import load_scene
+
+__all__ = ["load_scene", "Renderer", "Frame", "RenderConfig", "decode", "encode", "cubemap_directions",
+           "EprError", "InputError", "DeviceError"]
+__version__ = "0.1.0"

@@ -1,0 +1,54 @@
+"""The frozen render configuration: every knob in one place, and the -D options it implies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from .errors import InputError
+
+TECHNIQUES = ("mvr", "vir", "epr")
+ATOMICS = ("auto", "64", "fallback")
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    technique: str = "mvr"
+    cube_res: int = 256            # fixed cube-map resolution (texels a side), or the start for adaptive
+    adaptive: bool = False         # per-reflector resolution from its size in the eye's view
+    min_cube_res: int = 16         # adaptive clamp, texels a side
+    max_cube_res: int = 512        # adaptive clamp (the paper's maximum)
+    density_scale: float = 1.0     # EPR: >1 samples finer than the eye needs, <1 coarser
+    atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
+    cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
+    near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
+
+    def validated(self) -> "RenderConfig":
+        if self.technique not in TECHNIQUES:
+            raise InputError("--technique", f"unknown technique {self.technique!r}; choose one of {', '.join(TECHNIQUES)}")
+        if self.atomics not in ATOMICS:
+            raise InputError("atomics", f"unknown atomics mode {self.atomics!r}; choose one of {', '.join(ATOMICS)}")
+        for name in ("cube_res", "min_cube_res", "max_cube_res"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
+                raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
+        if self.min_cube_res > self.max_cube_res:
+            raise InputError("--min-cube-res", f"{self.min_cube_res} exceeds --max-cube-res {self.max_cube_res}")
+        if not (isinstance(self.density_scale, (int, float)) and 0 < self.density_scale <= 1e3):
+            raise InputError("--density-scale", f"must be a number in (0, 1000], got {self.density_scale!r}")
+        return self
+
+    def with_(self, **kw) -> "RenderConfig":
+        return replace(self, **kw).validated()
+
+    def build_options(self, int64_atomics: bool, fallback_pass: int = 1) -> tuple[str, ...]:
+        """-D options of every kernel build under this config on a device."""
+        use64 = self.use_atomics64(int64_atomics)
+        opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}"]
+        if not use64:
+            opts.append(f"-DEPR_PASS={fallback_pass}")
+        return tuple(opts)
+
+    def use_atomics64(self, int64_atomics: bool) -> bool:
+        if self.atomics == "64" and not int64_atomics:
+            raise InputError("atomics", "this device has no 64-bit atomics; use atomics='fallback' or 'auto'")
+        return self.atomics == "64" or (self.atomics == "auto" and int64_atomics)

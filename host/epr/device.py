@@ -1,0 +1,205 @@
+"""The OpenCL device layer: choose a device, report what it can do, build programs once.
+
+`open_device()` honours `PYOPENCL_CTX` (and an explicit spec), else prefers a GPU, else PoCL.
+Programs are built from the `.cl` files shipped in `epr.kernels` with `-I` pointing at them and
+`-D` options from a frozen config, and cached per (device, source, options).
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyopencl as cl
+
+from .errors import DeviceError, InputError
+
+
+def kernel_dir() -> str:
+    """Directory of the shipped kernel sources (a real path: PoCL's -I needs one)."""
+    return str(importlib.resources.files("epr.kernels"))
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What the renderer needs to know about a device."""
+
+    name: str
+    platform: str
+    kind: str  # "gpu", "cpu", "accelerator" or "other"
+    int64_atomics: bool  # cl_khr_int64_base_atomics + extended (atom_min on ulong)
+    global_mem_bytes: int
+    max_alloc_bytes: int
+    max_work_group_size: int
+    compute_units: int
+
+    def describe(self) -> str:
+        return (f"{self.name} [{self.platform}, {self.kind}, {self.compute_units} CUs, "
+                f"{self.global_mem_bytes / 2**30:.1f} GiB, max alloc {self.max_alloc_bytes / 2**30:.1f} GiB, "
+                f"64-bit atomics {'yes' if self.int64_atomics else 'no'}]")
+
+
+def _kind(dev) -> str:
+    t = dev.type
+    if t & cl.device_type.GPU:
+        return "gpu"
+    if t & cl.device_type.CPU:
+        return "cpu"
+    if t & cl.device_type.ACCELERATOR:
+        return "accelerator"
+    return "other"
+
+
+def capabilities(dev) -> Capabilities:
+    ext = dev.extensions.split()
+    return Capabilities(
+        name=dev.name.strip(), platform=dev.platform.name.strip(), kind=_kind(dev),
+        int64_atomics="cl_khr_int64_base_atomics" in ext and "cl_khr_int64_extended_atomics" in ext,
+        global_mem_bytes=int(dev.global_mem_size), max_alloc_bytes=int(dev.max_mem_alloc_size),
+        max_work_group_size=int(dev.max_work_group_size), compute_units=int(dev.max_compute_units))
+
+
+def list_devices():
+    """[(spec, device)] for every device OpenCL sees; spec is 'platform:device' indices."""
+    try:
+        platforms = cl.get_platforms()
+    except cl.Error as e:
+        raise DeviceError(f"OpenCL found no platform ({e}); install pocl-binary-distribution") from None
+    out = []
+    for pi, p in enumerate(platforms):
+        try:
+            devs = p.get_devices()
+        except cl.Error:
+            continue
+        for di, d in enumerate(devs):
+            out.append((f"{pi}:{di}", d))
+    return out
+
+
+def _pick(spec: str | None):
+    devices = list_devices()
+    if not devices:
+        raise DeviceError("OpenCL sees no device; install pocl-binary-distribution (pip) for a CPU device")
+    spec = spec if spec is not None else os.environ.get("PYOPENCL_CTX")
+    if spec not in (None, ""):
+        for s, d in devices:
+            if s == spec or (":" not in spec and s.split(":")[0] == spec and s.endswith(":0")):
+                return d
+        # a substring of the device or platform name also selects (e.g. "pthread", "NVIDIA")
+        for s, d in devices:
+            if spec.lower() in d.name.lower() or spec.lower() in d.platform.name.lower():
+                return d
+        names = ", ".join(f"{s} ({d.name.strip()})" for s, d in devices)
+        raise InputError("--device" if os.environ.get("PYOPENCL_CTX") != spec else "PYOPENCL_CTX",
+                         f"no OpenCL device matches {spec!r}; available: {names}")
+    for _, d in devices:
+        if d.type & cl.device_type.GPU:
+            return d
+    for _, d in devices:
+        if "portable computing language" in d.platform.name.lower() or "pocl" in d.platform.name.lower():
+            return d
+    return devices[0][1]
+
+
+@dataclass
+class Device:
+    """A context and queue on one device, its capabilities, and its program cache."""
+
+    ctx: cl.Context
+    queue: cl.CommandQueue
+    caps: Capabilities
+    _programs: dict = field(default_factory=dict)
+    builds: int = 0  # programs actually compiled (cache misses), for tests and stats
+
+    @property
+    def device(self):
+        return self.ctx.devices[0]
+
+    def program(self, filename: str, options: tuple[str, ...] = ()) -> cl.Program:
+        """Build `kernels/<filename>` with `-I kernels` and `options`; cached per (device, options)."""
+        key = (filename, tuple(options))
+        prog = self._programs.get(key)
+        if prog is not None:
+            return prog
+        kdir = kernel_dir()
+        path = os.path.join(kdir, filename)
+        try:
+            with open(path, encoding="utf-8") as f:
+                source = f.read()
+        except OSError as e:
+            raise DeviceError(f"kernel source {path} cannot be read: {e.strerror}") from None
+        opts = [f"-I{kdir}", *options]
+        t0 = time.perf_counter()
+        try:
+            prog = cl.Program(self.ctx, source).build(options=opts)
+        except cl.RuntimeError as e:
+            log = _build_log(e)
+            raise DeviceError(f"building kernels/{filename} for {self.caps.name} failed "
+                              f"(options: {' '.join(options) or 'none'}):\n{log}") from None
+        self.build_seconds = time.perf_counter() - t0
+        self.builds += 1
+        self._programs[key] = prog
+        return prog
+
+    def kernel(self, filename: str, name: str, options: tuple[str, ...] = ()):
+        key = ("kernel", filename, tuple(options), name)
+        k = self._programs.get(key)
+        if k is None:
+            k = self._programs[key] = getattr(self.program(filename, options), name)
+        return k
+
+
+def _build_log(err) -> str:
+    # pyopencl puts the compiler output in the exception text; keep it whole (it is the point)
+    text = str(err)
+    return text.strip() or repr(err)
+
+
+def open_device(spec: str | None = None, ctx: cl.Context | None = None) -> Device:
+    """A Device on `ctx`, or on the device `spec` / PYOPENCL_CTX names, else GPU, else PoCL."""
+    if ctx is None:
+        dev = _pick(spec)
+        try:
+            ctx = cl.Context([dev])
+        except cl.Error as e:
+            raise DeviceError(f"cannot create an OpenCL context on {dev.name.strip()}: {e}") from None
+    dev = ctx.devices[0]
+    queue = cl.CommandQueue(ctx, properties=cl.command_queue_properties.PROFILING_ENABLE)
+    return Device(ctx=ctx, queue=queue, caps=capabilities(dev))
+
+
+_shared: dict = {}
+
+
+def default_device(spec: str | None = None) -> Device:
+    """One Device per spec per process, so programs are built once for every Renderer."""
+    key = spec if spec is not None else os.environ.get("PYOPENCL_CTX", "")
+    d = _shared.get(key)
+    if d is None:
+        d = _shared[key] = open_device(spec)
+    return d
+
+
+def event_ms(events) -> float:
+    """Sum of the device execution times of profiling events, in milliseconds."""
+    total = 0
+    for ev in events:
+        ev.wait()
+        total += ev.profile.end - ev.profile.start
+    return total * 1e-6
+
+
+def as_f32(a, shape_tail, what: str) -> np.ndarray:
+    """Validate an API array argument: finite, float-convertible, shape (..., *shape_tail)."""
+    arr = np.asarray(a)
+    if arr.dtype.kind not in "fiu":
+        raise InputError(what, f"expected a numeric array of shape (N, {', '.join(map(str, shape_tail))}), got dtype {arr.dtype}")
+    if arr.ndim != 1 + len(shape_tail) or tuple(arr.shape[1:]) != tuple(shape_tail):
+        raise InputError(what, f"expected shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}")
+    arr = np.ascontiguousarray(arr, dtype=np.float32)
+    if not np.isfinite(arr).all():
+        raise InputError(what, "contains NaN or infinite values")
+    return arr

@@ -1,0 +1,101 @@
+"""The eye's stages: the eye pass (depth | triangle id) and the composite (deferred shading).
+
+The eye pass rasterizes every triangle with the same rasterizer as MVR, keeping the nearest
+triangle id per pixel. The composite re-intersects each pixel's ray with its triangle for exact
+barycentrics, then shades diffuse pixels from the vertex colors and mirror pixels from their
+reflector's cube map along the reflection of the view ray about the interpolated normal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from . import structs
+from .device import event_ms
+from .texels import TexelTarget
+from .views import eye_rows
+
+MF = cl.mem_flags
+NO_OBJECT = 0xFFFFFFFF
+
+
+class EyeStage:
+    def __init__(self, device, config, geometry, width: int, height: int):
+        self.device = device
+        self.geometry = geometry
+        self.width, self.height = int(width), int(height)
+        self.target = TexelTarget(device, config, "the eye buffer")
+        self.target.ensure(self.width * self.height)
+        ctx = device.ctx
+        n_obj = max(len(geometry.scene.objects), 1)
+        self.object_reflector = cl.Buffer(ctx, MF.READ_ONLY, 4 * n_obj)
+        self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 16 * self.width * self.height)
+        self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
+        self._tables_k = 0
+        self.tint = self.cube = None
+        self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
+        self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
+
+    def _tables(self, layout):
+        k = max(len(layout.objects), 1)
+        if k > self._tables_k:
+            self.tint = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16 * k)
+            self.cube = cl.Buffer(self.device.ctx, MF.READ_ONLY, 8 * k)
+            self._tables_k = k
+        obj_ref = np.full(max(len(self.geometry.scene.objects), 1), -1, np.int32)
+        obj_ref[layout.objects] = np.arange(len(layout.objects), dtype=np.int32)
+        tint = np.zeros((k, 4), np.float32)
+        cube = np.zeros((k, 2), np.uint32)
+        if len(layout.objects):
+            tint[: len(layout.objects), :3] = self.geometry.albedo_host[layout.objects, :3]
+            cube[: len(layout.objects), 0] = layout.offsets
+            cube[: len(layout.objects), 1] = layout.res
+        q = self.device.queue
+        cl.enqueue_copy(q, self.object_reflector, obj_ref)
+        cl.enqueue_copy(q, self.tint, tint)
+        cl.enqueue_copy(q, self.cube, cube)
+
+    def render(self, camera, basis, near, layout, atlas, background) -> dict:
+        """Eye pass then composite; `atlas` is the frame's cube-map target (already finished)."""
+        g = self.geometry
+        q = self.device.queue
+        right, up, forward = basis
+        rx, ry, rw, (tan_x, tan_y) = eye_rows(right, up, forward, camera.fov, self.width, self.height)
+        t = self.target
+        clear_ev = t.clear()
+        v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=(0, 0, 0),
+                         width=self.width, height=self.height, near=near, skip_object=NO_OBJECT,
+                         n_triangles=g.n_triangles, out_offset=0, n_texels=t.n_texels)
+        ev = []
+        if g.n_triangles:
+            gsize = ((g.n_triangles + 63) // 64 * 64,)
+            for kern in self._raster:
+                ev.append(kern(q, gsize, None, v, g.pos, g.tris, t.draw_buffer))
+        ev += t.finish()
+        self._tables(layout)
+        cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
+        p = structs.make(structs.COMPOSITE_PARAMS, right=right * tan_x, up=up * tan_y, forward=forward,
+                         background=background, width=self.width, height=self.height,
+                         n_reflectors=len(layout.objects))
+        atlas_words = atlas.words if atlas.words is not None else self._dummy()
+        cev = self._composite(q, (self.width, self.height), None, p, t.words, g.pos, g.nrm, g.color, g.tris,
+                              self.object_reflector, self.tint, self.cube, atlas_words, self.image,
+                              self.counters)
+        counters = np.empty(2, np.uint32)
+        cl.enqueue_copy(q, counters, self.counters)
+        return {"eye_ms": event_ms(clear_ev + ev), "composite_ms": event_ms([cev]),
+                "reflective_pixels": int(counters[0]), "empty_lookups": int(counters[1])}
+
+    def _dummy(self):
+        if not hasattr(self, "_dummy_buf"):
+            self._dummy_buf = cl.Buffer(self.device.ctx, MF.READ_ONLY, 8)
+        return self._dummy_buf
+
+    def read_image(self) -> np.ndarray:
+        out = np.empty((self.height, self.width, 4), np.float32)
+        cl.enqueue_copy(self.device.queue, out, self.image)
+        return out[:, :, :3].copy()
+
+    def read_words(self) -> np.ndarray:
+        return self.target.read(0, self.width * self.height).reshape(self.height, self.width)

@@ -1,0 +1,104 @@
+"""Stage 1 of a frame: the scene's geometry on the device, transformed and shaded once.
+
+The static mesh data (object-local vertices and normals, triangles with their object id) is
+uploaded once. Each frame the host composes every object's model matrix relative to the frame
+origin (the eye) in float64, and `transform_shade` produces world positions, normals and shaded
+colors that every later stage of the frame reads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from . import structs
+from .device import event_ms
+
+MF = cl.mem_flags
+
+
+def _f4(a) -> np.ndarray:
+    out = np.zeros((len(a), 4), np.float32)
+    out[:, :3] = a
+    return out
+
+
+class SceneGeometry:
+    """Device copies of a scene's meshes and the per-frame transformed vertices."""
+
+    def __init__(self, device, scene, options):
+        self.device = device
+        self.scene = scene
+        ctx = device.ctx
+        objs = scene.objects
+        nv = [len(o.mesh.vertices) for o in objs]
+        self.vertex_base = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)
+        self.n_vertices = int(self.vertex_base[-1])
+        tris = []
+        for i, o in enumerate(objs):
+            t = np.empty((len(o.mesh.faces), 4), np.uint32)
+            t[:, :3] = o.mesh.faces + self.vertex_base[i]
+            t[:, 3] = i
+            tris.append(t)
+        self.tris_host = np.concatenate(tris) if tris else np.zeros((0, 4), np.uint32)
+        self.n_triangles = len(self.tris_host)
+        self.triangle_base = np.concatenate([[0], np.cumsum([len(o.mesh.faces) for o in objs])]).astype(np.int64)
+        local_pos = _f4(np.concatenate([o.mesh.vertices for o in objs]))
+        local_nrm = _f4(np.concatenate([o.mesh.normals for o in objs]))
+        vobj = np.repeat(np.arange(len(objs), dtype=np.uint32), nv)
+        self.albedo_host = _f4(np.array([o.color for o in objs], np.float64).reshape(-1, 3))
+        self.local_pos = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=local_pos)
+        self.local_nrm = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=local_nrm)
+        self.vertex_object = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=vobj)
+        self.tris = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=self.tris_host)
+        self.albedo = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=self.albedo_host)
+        n_obj = len(objs)
+        self.xform = cl.Buffer(ctx, MF.READ_ONLY, 3 * 16 * max(n_obj, 1))
+        self.nxform = cl.Buffer(ctx, MF.READ_ONLY, 3 * 16 * max(n_obj, 1))
+        size = 16 * max(self.n_vertices, 1)
+        self.pos = cl.Buffer(ctx, MF.READ_WRITE, size)
+        self.nrm = cl.Buffer(ctx, MF.READ_WRITE, size)
+        self.color = cl.Buffer(ctx, MF.READ_WRITE, size)
+        self._kernel = device.kernel("shade.cl", "transform_shade", options)
+        # scene extent, for near planes and bounds that must scale with the scene
+        radius = 0.0
+        for o in objs:
+            m = o.model_matrix()
+            scale = np.abs(np.linalg.svd(m[:3, :3], compute_uv=False)).max()
+            radius = max(radius, np.linalg.norm(m[:3, 3]) + scale * o.mesh.bounding_radius)
+        self.scene_radius = max(radius, 1e-30)
+
+    def transform(self, frame: int, origin) -> float:
+        """Transform and shade every vertex for `frame` relative to `origin`; returns ms."""
+        scene = self.scene
+        n_obj = len(scene.objects)
+        if n_obj == 0 or self.n_vertices == 0:
+            return 0.0
+        models = np.array(scene.model_matrices(frame), np.float64).reshape(n_obj, 4, 4)
+        rel = models.copy()
+        rel[:, :3, 3] -= np.asarray(origin, np.float64)
+        normal_m = np.linalg.inv(models[:, :3, :3]).transpose(0, 2, 1)
+        x = np.zeros((n_obj, 3, 4), np.float32)
+        x[:] = rel[:, :3, :4]
+        nx = np.zeros((n_obj, 3, 4), np.float32)
+        nx[:, :, :3] = normal_m
+        q = self.device.queue
+        cl.enqueue_copy(q, self.xform, x)
+        cl.enqueue_copy(q, self.nxform, nx)
+        light = scene.light
+        p = structs.make(structs.SHADE_PARAMS,
+                         light_pos=np.asarray(light.position, np.float64) - np.asarray(origin, np.float64),
+                         light_color=light.color, ambient=light.ambient, n_vertices=self.n_vertices)
+        ev = self._kernel(q, (_round_up(self.n_vertices, 64),), None, p, self.local_pos, self.local_nrm,
+                          self.vertex_object, self.xform, self.nxform, self.albedo,
+                          self.pos, self.nrm, self.color)
+        return event_ms([ev])
+
+    def read_positions(self) -> np.ndarray:
+        out = np.empty((self.n_vertices, 4), np.float32)
+        cl.enqueue_copy(self.device.queue, out, self.pos)
+        return out[:, :3]
+
+
+def _round_up(n: int, m: int) -> int:
+    return max(m, (n + m - 1) // m * m)

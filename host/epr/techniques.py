@@ -1,0 +1,101 @@
+"""The three ways to fill a frame's cube maps, side by side behind one interface.
+
+A technique gets the frame's state (transformed geometry, the cube-map layout, the eye) and a
+cleared texel target holding every cube map of the frame; it draws into it and returns its
+stats (device milliseconds per stage, points made, ...). MVR lives here; the point techniques
+VIR and EPR register from `points.py`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import structs
+from .device import event_ms
+from .views import cube_face_rows
+
+NO_OBJECT = 0xFFFFFFFF
+
+
+@dataclass
+class CubeLayout:
+    """Where each reflector's cube map lives this frame (slots in scene reflector order)."""
+
+    objects: np.ndarray      # (K,) object index of each reflector
+    centers: np.ndarray      # (K, 3) float64 world position of each cube map's center
+    centers_rel: np.ndarray  # (K, 3) float64 center relative to the frame origin
+    radii: np.ndarray        # (K,) float64 bounding-sphere radius about the center
+    res: np.ndarray          # (K,) int texels a side; 0: no cube map this frame
+    offsets: np.ndarray      # (K,) int first texel in the atlas
+    n_texels: int
+
+    @classmethod
+    def build(cls, objects, centers, origin, radii, res):
+        res = np.asarray(res, np.int64)
+        sizes = 6 * res * res
+        offsets = np.concatenate([[0], np.cumsum(sizes)])[:-1].astype(np.int64)
+        centers = np.asarray(centers, np.float64).reshape(-1, 3)
+        return cls(np.asarray(objects, np.int64), centers, centers - np.asarray(origin, np.float64),
+                   np.asarray(radii, np.float64), res, offsets, int(sizes.sum()))
+
+    @property
+    def active(self) -> np.ndarray:
+        return np.nonzero(self.res > 0)[0]
+
+
+@dataclass
+class FrameState:
+    geometry: object          # SceneGeometry, transformed for this frame
+    layout: CubeLayout
+    origin: np.ndarray        # float64 world position all device coordinates are relative to (the eye)
+    eye_rel: np.ndarray       # eye position relative to origin (zero: the eye is the origin)
+    eye_pixel_angle: float    # smallest angle one eye pixel subtends (radians)
+    near: float               # near plane distance of every view (scene units)
+
+
+class Technique:
+    name = ""
+
+    def __init__(self, device, config, geometry):
+        self.device = device
+        self.config = config
+        self.geometry = geometry
+
+    def render(self, state: FrameState, target) -> dict:
+        raise NotImplementedError
+
+
+class MVR(Technique):
+    """Classic multiview rasterization: every triangle, once per face of every cube map."""
+
+    name = "mvr"
+
+    def render(self, state, target):
+        g = self.geometry
+        events = []
+        layout = state.layout
+        q = self.device.queue
+        gsize = (max(64, (g.n_triangles + 63) // 64 * 64),)
+        kernels = [self.device.kernel("raster.cl", "raster_color", target.options(p)) for p in target.passes]
+        for k in layout.active:
+            res = int(layout.res[k])
+            for face in range(6):
+                rx, ry, rw = cube_face_rows(face, res)
+                v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=layout.centers_rel[k],
+                                 width=res, height=res, near=state.near, skip_object=int(layout.objects[k]),
+                                 n_triangles=g.n_triangles, out_offset=int(layout.offsets[k]) + face * res * res,
+                                 n_texels=target.n_texels)
+                for kern in kernels:
+                    if g.n_triangles:
+                        events.append(kern(q, gsize, None, v, g.pos, g.color, g.tris, target.draw_buffer))
+        return {"raster_ms": event_ms(events), "points": 0, "views": 6 * len(layout.active)}
+
+
+TECHNIQUES = {"mvr": MVR}
+
+
+def register(cls):
+    TECHNIQUES[cls.name] = cls
+    return cls

@@ -1,0 +1,81 @@
+"""Packed-texel render targets (cube-map atlases and the eye buffer) and their atomic paths.
+
+A target is one device buffer of `uint64` words. With 64-bit atomics a drawing kernel writes
+the words directly in one pass. Without them (or with `atomics="fallback"`), it draws twice
+into a two-plane `uint32` buffer (distance, then the payload of the winning distance) and
+`resolve_planes` joins the planes into the same words, so both paths give identical buffers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+MF = cl.mem_flags
+ALL_ONES32 = np.uint32(0xFFFFFFFF)
+
+
+class TexelTarget:
+    def __init__(self, device, config, what: str):
+        self.device = device
+        self.config = config
+        self.what = what
+        self.use64 = config.use_atomics64(device.caps.int64_atomics)
+        self.passes = (1,) if self.use64 else (1, 2)
+        self.capacity = 0
+        self.n_texels = 0
+        self.words = None
+        self.planes = None
+
+    def options(self, p: int) -> tuple[str, ...]:
+        return self.config.build_options(self.device.caps.int64_atomics, p)
+
+    def ensure(self, n_texels: int) -> None:
+        """Make room for n_texels (buffers grow, never shrink, so frames reuse them)."""
+        self.n_texels = int(n_texels)
+        if n_texels <= self.capacity:
+            return
+        cap = max(int(n_texels), 1)
+        max_alloc = self.device.caps.max_alloc_bytes
+        if cap * 8 > max_alloc:
+            from .errors import DeviceError
+            raise DeviceError(f"{self.what} needs {cap * 8 / 2**20:.0f} MiB in one buffer, more than the "
+                              f"device's max allocation of {max_alloc / 2**20:.0f} MiB on {self.device.caps.name}; "
+                              "lower the cube-map resolution or the image size")
+        self.words = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * 8)
+        if not self.use64:
+            self.planes = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * 8)
+        self.capacity = cap
+
+    @property
+    def draw_buffer(self):
+        """What drawing kernels write: the words, or the fallback's planes."""
+        return self.words if self.use64 else self.planes
+
+    def clear(self) -> list:
+        """Set every texel in use to empty (all ones). Returns the events."""
+        q = self.device.queue
+        if self.n_texels == 0:
+            return []
+        if self.use64:
+            return [cl.enqueue_fill_buffer(q, self.words, np.uint64(0xFFFFFFFFFFFFFFFF), 0, self.n_texels * 8)]
+        # the payload plane starts at n_texels: clear both planes of the current layout
+        return [cl.enqueue_fill_buffer(q, self.planes, ALL_ONES32, 0, self.n_texels * 8)]
+
+    def finish(self) -> list:
+        """After the last drawing pass: join the fallback planes into words."""
+        if self.use64 or self.n_texels == 0:
+            return []
+        k = self.device.kernel("cubemap.cl", "resolve_planes", self.options(1))
+        n = self.n_texels
+        return [k(self.device.queue, (_round_up(n, 256),), None, self.planes, self.words, np.uint32(n))]
+
+    def read(self, offset: int, count: int) -> np.ndarray:
+        out = np.empty(count, np.uint64)
+        if count:
+            cl.enqueue_copy(self.device.queue, out, self.words, src_offset=offset * 8)
+        return out
+
+
+def _round_up(n: int, m: int) -> int:
+    return max(m, (n + m - 1) // m * m)

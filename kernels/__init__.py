@@ -1,0 +1,1 @@
+"""OpenCL C sources of epr, shipped as package data (found through importlib.resources)."""

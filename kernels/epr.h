@@ -1,0 +1,164 @@
+/* epr.h -- what every epr kernel shares: the packed texel word, the cube-face convention,
+ * and the params structs (mirrored field for field by numpy dtypes in host/epr/structs.py and
+ * checked against this device's layout at start-up).
+ *
+ * Compile-time choices arrive as -D options from the host's frozen RenderConfig; the defaults
+ * below apply when a kernel is built by hand. */
+#ifndef EPR_H
+#define EPR_H
+
+/* 1: texels are written with 64-bit atom_min in one pass. 0: the two-pass fallback
+ * (32-bit atomic_min on the distance, then atomic_min on the payload of the winning distance). */
+#ifndef EPR_ATOMICS64
+#define EPR_ATOMICS64 1
+#endif
+/* Which pass of the fallback this build is (1: distance, 2: payload). Ignored with 64-bit atomics. */
+#ifndef EPR_PASS
+#define EPR_PASS 1
+#endif
+/* 1: triangles facing away from the view center are not drawn (scenes are consistently wound). */
+#ifndef EPR_CULL_BACKFACES
+#define EPR_CULL_BACKFACES 1
+#endif
+/* Sub-pixel bits of the rasterizer's fixed-point vertex snapping. */
+#ifndef EPR_SUBPIXEL_BITS
+#define EPR_SUBPIXEL_BITS 8
+#endif
+/* Guard band, in pixels beyond each side of the viewport, that clipped vertices must lie within
+ * (keeps the fixed-point edge functions inside 64-bit integers). */
+#ifndef EPR_GUARD_PX
+#define EPR_GUARD_PX 16384.0f
+#endif
+
+#if EPR_ATOMICS64
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+#pragma OPENCL EXTENSION cl_khr_int64_extended_atomics : enable
+/* One 64-bit word per texel: distance bits high, payload low. */
+#define TEXEL_BUF global ulong *
+#else
+/* Two 32-bit planes in one buffer: distance bits at [i], payload at [n_texels + i]. */
+#define TEXEL_BUF global uint *
+#endif
+
+#define EPR_EMPTY_WORD 0xffffffffffffffffUL
+#define EPR_NO_OBJECT 0xffffffffu
+
+/* Packed texel: (float_as_uint(distance) << 32) | payload. Distances are >= 0, so the integer
+ * order of the word is the distance order; atom_min keeps the nearest surface. Equal distances
+ * resolve to the smaller payload (color word or triangle id), in both atomic paths, so the result
+ * never depends on thread order. */
+inline ulong pack_texel(float dist, uint payload)
+{
+    return ((ulong)as_uint(dist) << 32) | (ulong)payload;
+}
+
+/* Keep the nearer of what is stored at texel `idx` and (dist, payload). */
+inline void texel_min(TEXEL_BUF buf, uint n_texels, uint idx, float dist, uint payload)
+{
+#if EPR_ATOMICS64
+    atom_min(buf + idx, pack_texel(dist, payload));
+#elif EPR_PASS == 1
+    atomic_min(buf + idx, as_uint(dist));
+#else
+    /* pass 2: only fragments at the winning distance compete, on their payload */
+    if (buf[idx] == as_uint(dist))
+        atomic_min(buf + n_texels + idx, payload);
+#endif
+}
+
+/* Linear float color in [0,1] to RGBA8 (R in the low byte). */
+inline uint pack_rgba8(float3 c)
+{
+    uint3 q = convert_uint3_sat_rte(clamp(c, 0.0f, 1.0f) * 255.0f);
+    return q.x | (q.y << 8) | (q.z << 16) | (255u << 24);
+}
+
+inline float3 unpack_rgba8(uint w)
+{
+    return (float3)((float)(w & 255u), (float)((w >> 8) & 255u), (float)((w >> 16) & 255u)) * (1.0f / 255.0f);
+}
+
+/* Cube faces in the OpenGL order +X, -X, +Y, -Y, +Z, -Z. For a direction d, the face is the
+ * major axis (ties: x before y before z), and (sc, tc, ma) follow the GL spec's cube-map table;
+ * s = (sc/|ma| + 1)/2 runs along a row, t = (tc/|ma| + 1)/2 picks the row. */
+inline int cube_face(float3 d, float *sc, float *tc, float *ma)
+{
+    float ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+    if (ax >= ay && ax >= az) {
+        if (d.x >= 0.0f) { *sc = -d.z; *tc = -d.y; *ma = ax; return 0; }
+        *sc = d.z; *tc = -d.y; *ma = ax; return 1;
+    }
+    if (ay >= az) {
+        if (d.y >= 0.0f) { *sc = d.x; *tc = d.z; *ma = ay; return 2; }
+        *sc = d.x; *tc = -d.z; *ma = ay; return 3;
+    }
+    if (d.z >= 0.0f) { *sc = d.x; *tc = -d.y; *ma = az; return 4; }
+    *sc = -d.x; *tc = -d.y; *ma = az; return 5;
+}
+
+/* (sc, tc, ma) of `d` in face f's own frame, whether or not f is d's major face. */
+inline float3 face_coords(int f, float3 d)
+{
+    switch (f) {
+    case 0: return (float3)(-d.z, -d.y, d.x);
+    case 1: return (float3)(d.z, -d.y, -d.x);
+    case 2: return (float3)(d.x, d.z, d.y);
+    case 3: return (float3)(d.x, -d.z, -d.y);
+    case 4: return (float3)(d.x, -d.y, d.z);
+    default: return (float3)(-d.x, -d.y, -d.z);
+    }
+}
+
+/* Direction through face coordinates (sc, tc) in [-1, 1] of face f (inverse of face_coords). */
+inline float3 face_direction(int f, float sc, float tc)
+{
+    switch (f) {
+    case 0: return (float3)(1.0f, -tc, -sc);
+    case 1: return (float3)(-1.0f, -tc, sc);
+    case 2: return (float3)(sc, 1.0f, tc);
+    case 3: return (float3)(sc, -1.0f, -tc);
+    case 4: return (float3)(sc, -tc, 1.0f);
+    default: return (float3)(-sc, -tc, -1.0f);
+    }
+}
+
+/* ---- params structs (host mirror: host/epr/structs.py) ---- */
+
+/* transform_shade: object-local vertices to frame-relative world space, per-vertex lighting. */
+typedef struct {
+    float4 light_pos;   /* xyz: point light, relative to the frame origin (scene units) */
+    float4 light_color; /* rgb: linear light color */
+    float ambient;      /* ambient fraction of the albedo, [0, 1] */
+    uint n_vertices;    /* vertices to process */
+    uint pad0, pad1;
+} shade_params;
+
+/* raster_*: one perspective view (a cube face or the eye). A point p relative to the frame
+ * origin maps to homogeneous screen coordinates X = dot(row_x, q), Y = dot(row_y, q),
+ * W = dot(row_w, q) with q = p - origin; the pixel is (X/W, Y/W), row 0 at the top. */
+typedef struct {
+    float4 row_x;       /* xyz: screen-x row of the view matrix (pixels) */
+    float4 row_y;       /* xyz: screen-y row (pixels) */
+    float4 row_w;       /* xyz: unit view axis; W is the depth along it (scene units) */
+    float4 origin;      /* xyz: view center relative to the frame origin (scene units) */
+    int width, height;  /* viewport in pixels */
+    float near;         /* near plane: W >= near is drawn (scene units, > 0) */
+    uint skip_object;   /* triangles of this object are left out (a reflector's own), or EPR_NO_OBJECT */
+    uint n_triangles;   /* triangles to process */
+    uint out_offset;    /* first texel of this view in the output buffer */
+    uint n_texels;      /* texels in the whole output buffer (fallback payload plane offset) */
+    uint pad0;
+} view_params;
+
+/* composite: shade the eye's pixels from the eye pass and the cube maps. */
+typedef struct {
+    float4 right;       /* xyz: camera right * tan(half horizontal fov) */
+    float4 up;          /* xyz: camera up * tan(half vertical fov) */
+    float4 forward;     /* xyz: unit view direction */
+    float4 background;  /* rgb: color of rays that hit nothing (linear) */
+    int width, height;  /* image size in pixels */
+    uint n_reflectors;  /* entries in the reflector tables */
+    uint pad0;
+} composite_params;
+
+#endif

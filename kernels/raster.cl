@@ -1,0 +1,184 @@
+/* raster.cl -- the triangle rasterizer for MVR cube faces and the eye's view.
+ *
+ * One work item per triangle: cull (object, back face, frustum), clip the triangle against the
+ * near plane and a guard band in homogeneous space, snap to fixed point, and walk the bounding
+ * box with exact integer edge functions under a top-left fill rule, so a pixel on an edge shared
+ * by two triangles is drawn by exactly one. Attributes are interpolated perspective-correctly;
+ * the stored distance is the Euclidean distance from the view center. */
+#include "epr.h"
+
+#define MAX_CLIP 9
+#define SUB ((long)1 << EPR_SUBPIXEL_BITS)
+
+inline long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+/* Signed distance of q to clip plane k (>= 0 is inside). Linear in q, so clipping q linearly
+ * clips the homogeneous coordinates consistently. */
+inline float plane_dist(const view_params *v, int k, float3 q)
+{
+    float X = dot(v->row_x.xyz, q), Y = dot(v->row_y.xyz, q), W = dot(v->row_w.xyz, q);
+    switch (k) {
+    case 0: return W - v->near;
+    case 1: return X + EPR_GUARD_PX * W;
+    case 2: return ((float)v->width + EPR_GUARD_PX) * W - X;
+    case 3: return Y + EPR_GUARD_PX * W;
+    default: return ((float)v->height + EPR_GUARD_PX) * W - Y;
+    }
+}
+
+/* Sutherland-Hodgman against one plane. The intersection of an edge is always computed from its
+ * inside end, so two triangles sharing the edge produce bit-identical clipped vertices. */
+inline int clip_polygon(const view_params *v, int k, int n, float3 *q, float3 *c, float3 *tq, float3 *tc)
+{
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+        int j = (i + 1 == n) ? 0 : i + 1;
+        float di = plane_dist(v, k, q[i]), dj = plane_dist(v, k, q[j]);
+        if (di >= 0.0f) {
+            tq[m] = q[i]; tc[m] = c[i]; ++m;
+        }
+        if ((di >= 0.0f) != (dj >= 0.0f)) {
+            /* from the inside end a toward the outside end b */
+            float3 qa = di >= 0.0f ? q[i] : q[j], qb = di >= 0.0f ? q[j] : q[i];
+            float3 ca = di >= 0.0f ? c[i] : c[j], cb = di >= 0.0f ? c[j] : c[i];
+            float da = di >= 0.0f ? di : dj, db = di >= 0.0f ? dj : di;
+            float t = da / (da - db);
+            tq[m] = qa + t * (qb - qa); tc[m] = ca + t * (cb - ca); ++m;
+        }
+    }
+    for (int i = 0; i < m; ++i) { q[i] = tq[i]; c[i] = tc[i]; }
+    return m;
+}
+
+/* An edge a->b of a positively oriented triangle owns the pixels exactly on it iff it is a
+ * "top" or "left" edge in this orientation. Of the two directions of a shared edge exactly one
+ * qualifies, so the neighbors never both draw (or both skip) a pixel on it. */
+inline int owns_edge(long ax, long ay, long bx, long by)
+{
+    long dx = bx - ax, dy = by - ay;
+    return dy < 0 || (dy == 0 && dx > 0);
+}
+
+inline void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint payload_id, int use_id,
+                               long2 s0, long2 s1, long2 s2, float3 q0, float3 q1, float3 q2,
+                               float3 c0, float3 c1, float3 c2)
+{
+    long area = (s1.x - s0.x) * (s2.y - s0.y) - (s1.y - s0.y) * (s2.x - s0.x);
+    if (area == 0)
+        return;
+    if (area < 0) { /* orient positively so one fill rule serves every view's handedness */
+        long2 ts = s1; s1 = s2; s2 = ts;
+        float3 t = q1; q1 = q2; q2 = t;
+        t = c1; c1 = c2; c2 = t;
+        area = -area;
+    }
+    long minx = min(s0.x, min(s1.x, s2.x)), maxx = max(s0.x, max(s1.x, s2.x));
+    long miny = min(s0.y, min(s1.y, s2.y)), maxy = max(s0.y, max(s1.y, s2.y));
+    /* pixel x covers the sample point x*SUB + SUB/2 */
+    long x0 = -floor_div(-(minx - SUB / 2), SUB), x1 = floor_div(maxx - SUB / 2, SUB);
+    long y0 = -floor_div(-(miny - SUB / 2), SUB), y1 = floor_div(maxy - SUB / 2, SUB);
+    x0 = max(x0, 0L); y0 = max(y0, 0L);
+    x1 = min(x1, (long)v->width - 1); y1 = min(y1, (long)v->height - 1);
+    if (x0 > x1 || y0 > y1)
+        return;
+    /* edge i is opposite vertex i: E_i(p) = cross(b - a, p - a) for edge a->b */
+    long2 a[3] = {s1, s2, s0}, b[3] = {s2, s0, s1};
+    long bias[3];
+    for (int i = 0; i < 3; ++i)
+        bias[i] = owns_edge(a[i].x, a[i].y, b[i].x, b[i].y) ? 0 : -1;
+    /* perspective-correct weights need each vertex's depth along the view axis */
+    float w0 = dot(v->row_w.xyz, q0), w1 = dot(v->row_w.xyz, q1), w2 = dot(v->row_w.xyz, q2);
+    float inv_area = 1.0f / (float)area;
+    for (long y = y0; y <= y1; ++y) {
+        long py = y * SUB + SUB / 2;
+        long px = x0 * SUB + SUB / 2;
+        long e[3];
+        for (int i = 0; i < 3; ++i)
+            e[i] = (b[i].x - a[i].x) * (py - a[i].y) - (b[i].y - a[i].y) * (px - a[i].x);
+        long step[3];
+        for (int i = 0; i < 3; ++i)
+            step[i] = -(b[i].y - a[i].y) * SUB;
+        for (long x = x0; x <= x1; ++x) {
+            if (e[0] + bias[0] >= 0 && e[1] + bias[1] >= 0 && e[2] + bias[2] >= 0) {
+                /* screen barycentrics -> perspective-correct ones */
+                float l0 = (float)e[0] * inv_area / w0, l1 = (float)e[1] * inv_area / w1,
+                      l2 = (float)e[2] * inv_area / w2;
+                float s = 1.0f / (l0 + l1 + l2);
+                l0 *= s; l1 *= s; l2 *= s;
+                float3 q = l0 * q0 + l1 * q1 + l2 * q2;
+                float dist = length(q);
+                uint payload = use_id ? payload_id : pack_rgba8(l0 * c0 + l1 * c1 + l2 * c2);
+                texel_min(out, v->n_texels, v->out_offset + (uint)y * (uint)v->width + (uint)x, dist, payload);
+            }
+            e[0] += step[0]; e[1] += step[1]; e[2] += step[2];
+        }
+    }
+}
+
+inline void raster_triangle(const view_params *v, uint t, global const float4 *pos,
+                            global const float4 *color, global const uint4 *tris,
+                            TEXEL_BUF out, int use_id)
+{
+    uint4 tri = tris[t];
+    if (tri.w == v->skip_object)
+        return;
+    float3 o = v->origin.xyz;
+    float3 q[MAX_CLIP], c[MAX_CLIP], tq[MAX_CLIP], tc[MAX_CLIP];
+    q[0] = pos[tri.x].xyz - o; q[1] = pos[tri.y].xyz - o; q[2] = pos[tri.z].xyz - o;
+#if EPR_CULL_BACKFACES
+    /* front faces wind counter-clockwise seen from the view center */
+    if (dot(cross(q[1] - q[0], q[2] - q[0]), q[0]) >= 0.0f)
+        return;
+#endif
+    /* frustum culling: drop the triangle if all three vertices are outside one viewport plane */
+    int out_mask = 0x1f;
+    for (int i = 0; i < 3; ++i) {
+        float X = dot(v->row_x.xyz, q[i]), Y = dot(v->row_y.xyz, q[i]), W = dot(v->row_w.xyz, q[i]);
+        int m = (W < v->near) | ((X < 0.0f) << 1) | ((X > (float)v->width * W) << 2) |
+                ((Y < 0.0f) << 3) | ((Y > (float)v->height * W) << 4);
+        out_mask &= m;
+    }
+    if (out_mask)
+        return;
+    if (use_id) {
+        c[0] = c[1] = c[2] = (float3)(0.0f);
+    } else {
+        c[0] = color[tri.x].xyz; c[1] = color[tri.y].xyz; c[2] = color[tri.z].xyz;
+    }
+    int n = 3;
+    for (int k = 0; k < 5 && n >= 3; ++k) {
+        /* only clip against planes some vertex is outside of */
+        int any_out = 0;
+        for (int i = 0; i < n; ++i)
+            any_out |= plane_dist(v, k, q[i]) < 0.0f;
+        if (any_out)
+            n = clip_polygon(v, k, n, q, c, tq, tc);
+    }
+    if (n < 3)
+        return;
+    long2 s[MAX_CLIP];
+    for (int i = 0; i < n; ++i) {
+        float W = dot(v->row_w.xyz, q[i]);
+        float X = dot(v->row_x.xyz, q[i]) / W, Y = dot(v->row_y.xyz, q[i]) / W;
+        s[i] = (long2)((long)rint(X * (float)SUB), (long)rint(Y * (float)SUB));
+    }
+    for (int i = 1; i + 1 < n; ++i)
+        raster_subtriangle(v, out, t, use_id, s[0], s[i], s[i + 1], q[0], q[i], q[i + 1], c[0], c[i], c[i + 1]);
+}
+
+/* Cube faces: the payload is the interpolated shaded color (RGBA8). */
+kernel void raster_color(view_params v, global const float4 *pos, global const float4 *color,
+                         global const uint4 *tris, TEXEL_BUF out)
+{
+    uint t = get_global_id(0);
+    if (t < v.n_triangles)
+        raster_triangle(&v, t, pos, color, tris, out, 0);
+}
+
+/* The eye's view: the payload is the triangle id (shading is deferred to the composite). */
+kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out)
+{
+    uint t = get_global_id(0);
+    if (t < v.n_triangles)
+        raster_triangle(&v, t, pos, pos, tris, out, 1);
+}

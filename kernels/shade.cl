@@ -1,0 +1,36 @@
+/* shade.cl -- once per frame: object-local vertices to frame-relative world space, and
+ * per-vertex diffuse + ambient shading from the scene's one point light. */
+#include "epr.h"
+
+/* xform holds 3 float4 rows per object: the model matrix (already relative to the frame
+ * origin, composed in float64 on the host); nxform the rows of its inverse transpose. */
+kernel void transform_shade(shade_params p,
+                            global const float4 *local_pos,   /* xyz object-local position */
+                            global const float4 *local_nrm,   /* xyz object-local unit normal */
+                            global const uint *vertex_object, /* object index per vertex */
+                            global const float4 *xform,       /* 3 rows per object */
+                            global const float4 *nxform,      /* 3 rows per object */
+                            global const float4 *albedo,      /* rgb per object */
+                            global float4 *out_pos,           /* xyz world, relative to frame origin */
+                            global float4 *out_nrm,           /* xyz unit world normal */
+                            global float4 *out_color)         /* rgb shaded linear color */
+{
+    uint i = get_global_id(0);
+    if (i >= p.n_vertices)
+        return;
+    uint o = vertex_object[i];
+    float4 v = (float4)(local_pos[i].xyz, 1.0f);
+    float4 n = (float4)(local_nrm[i].xyz, 0.0f);
+    float3 wp = (float3)(dot(xform[3 * o], v), dot(xform[3 * o + 1], v), dot(xform[3 * o + 2], v));
+    float3 wn = (float3)(dot(nxform[3 * o], n), dot(nxform[3 * o + 1], n), dot(nxform[3 * o + 2], n));
+    float len = length(wn);
+    /* a zero normal (degenerate mesh spot) shades as ambient only instead of NaN */
+    wn = len > 0.0f ? wn / len : (float3)(0.0f);
+    float3 l = p.light_pos.xyz - wp;
+    float ll = length(l);
+    float lambert = ll > 0.0f ? fmax(dot(wn, l / ll), 0.0f) : 0.0f;
+    float3 c = albedo[o].xyz * p.light_color.xyz * (p.ambient + (1.0f - p.ambient) * lambert);
+    out_pos[i] = (float4)(wp, 1.0f);
+    out_nrm[i] = (float4)(wn, 0.0f);
+    out_color[i] = (float4)(c, 1.0f);
+}

@@ -1,0 +1,1 @@
+"""Scenes shipped with epr (TOML files and the meshes they name)."""
