@@ -161,4 +161,28 @@ typedef struct {
     uint pad0;
 } composite_params;
 
+/* points_*: the point techniques' per-frame sampling and splatting. */
+typedef struct {
+    float4 eye;            /* xyz: eye position relative to the frame origin */
+    float eye_angle;       /* smallest angle one eye pixel subtends (radians) */
+    float density_scale;   /* EPR: spacing = path length * eye_angle / density_scale */
+    uint n_triangles;      /* triangles to sample */
+    uint n_reflectors;     /* slots in the reflector tables (inactive ones have res 0) */
+    uint max_points;       /* per-triangle point cap (documented bound; capped triangles are counted) */
+    uint n_points;         /* points in the cloud (splat) */
+    uint n_texels;         /* texels in the whole atlas (fallback payload plane offset) */
+    uint pad0;
+} points_params;
+
+/* One point of the cloud (64 bytes). */
+typedef struct {
+    float4 pos;            /* xyz: lattice position (relative to the frame origin); w: spacing s */
+    float4 axis_u;         /* xyz: unit lattice axis along the triangle's longest edge */
+    float4 normal;         /* xyz: unit normal of the source triangle */
+    uint color;            /* RGBA8 shaded color at the point */
+    uint object;           /* object the point belongs to (kept out of its own cube map) */
+    uint triangle;         /* source triangle (its edges clip the footprint) */
+    uint pad0;
+} point_t;
+
 #endif

@@ -1,0 +1,187 @@
+"""The point techniques, VIR and EPR: one pass over the triangles per frame for all cube maps.
+
+count (per triangle: spacing and lattice size) -> exclusive scan (pyopencl) -> emit points ->
+splat into every reflector's cube map. VIR spaces points so that every texel of every cube map
+gets one, each writing one texel; EPR spaces them as finely as the eye can resolve in a
+reflection (never finer than VIR) and splats each over the texels its footprint covers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+from pyopencl.scan import ExclusiveScanKernel
+
+from . import structs
+from .device import event_ms
+from .errors import DeviceError
+from .techniques import Technique, register
+
+MF = cl.mem_flags
+F4 = (np.float32, 4)
+
+POINTS_PARAMS = np.dtype([
+    ("eye", F4), ("eye_angle", np.float32), ("density_scale", np.float32), ("n_triangles", np.uint32),
+    ("n_reflectors", np.uint32), ("max_points", np.uint32), ("n_points", np.uint32), ("n_texels", np.uint32),
+    ("pad0", np.uint32)])
+POINT = np.dtype([("pos", F4), ("axis_u", F4), ("normal", F4), ("color", np.uint32), ("object", np.uint32),
+                  ("triangle", np.uint32), ("pad0", np.uint32)])
+structs.register("points_params", POINTS_PARAMS)
+structs.register("point_t", POINT)
+
+# Documented bound on points per triangle: a triangle that would need more is sampled coarser
+# (counted in the stats as capped, and warned about once).
+MAX_POINTS_PER_TRIANGLE = 1 << 20
+
+_scans: dict = {}
+
+
+def _scan_kernel(ctx):
+    k = _scans.get(ctx)
+    if k is None:
+        k = _scans[ctx] = ExclusiveScanKernel(ctx, np.uint32, "a+b", neutral="0")
+    return k
+
+
+class PointTechnique(Technique):
+    is_epr = False
+
+    def __init__(self, device, config, geometry):
+        super().__init__(device, config, geometry)
+        self.warned_cap = False
+        n = max(geometry.n_triangles, 1)
+        ctx = device.ctx
+        self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
+        self.spacing = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)
+        self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
+        self.refl = self.meta = None
+        self._k = 0
+        self.points = None
+        self.point_capacity = 0
+        self.scan = _scan_kernel(ctx)
+
+    def _options(self, p_opts):
+        return (*p_opts, f"-DEPR_TECHNIQUE_EPR={int(self.is_epr)}")
+
+    def _tables(self, layout):
+        k = max(len(layout.objects), 1)
+        if k > self._k:
+            self.refl = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16 * k)
+            self.meta = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16 * k)
+            self._k = k
+        refl = np.zeros((k, 4), np.float32)
+        meta = np.zeros((k, 4), np.uint32)
+        n = len(layout.objects)
+        if n:
+            refl[:n, :3] = layout.centers_rel
+            refl[:n, 3] = layout.radii
+            meta[:n, 0] = layout.res
+            meta[:n, 1] = layout.offsets
+            meta[:n, 2] = layout.objects
+        q = self.device.queue
+        cl.enqueue_copy(q, self.refl, refl)
+        cl.enqueue_copy(q, self.meta, meta)
+
+    def render(self, state, target):
+        g = self.geometry
+        dev, q = self.device, self.device.queue
+        layout = state.layout
+        stats = {"points": 0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0, "capped_triangles": 0}
+        if g.n_triangles == 0 or len(layout.active) == 0:
+            return stats
+        self._tables(layout)
+        params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
+                              density_scale=self.config.density_scale, n_triangles=g.n_triangles,
+                              n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
+                              n_texels=target.n_texels)
+        base = self._options(target.options(1))
+        gsize = ((g.n_triangles + 63) // 64 * 64,)
+        ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
+              cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (g.n_triangles + 1))]
+        count = dev.kernel("points.cl", "count_points", base)
+        ev.append(count(q, gsize, None, params, g.pos, g.tris, self.refl, self.meta, self.counts,
+                        self.spacing, self.counters))
+        # exclusive scan over n+1 entries: the last one is the total
+        counts = _array(q, self.counts, g.n_triangles + 1)
+        self.scan(counts, queue=q)
+        ev.extend(counts.events)
+        total = np.empty(1, np.uint32)
+        cl.enqueue_copy(q, total, self.counts, src_offset=4 * g.n_triangles)
+        capped = np.empty(2, np.uint32)
+        cl.enqueue_copy(q, capped, self.counters)
+        n_points = int(total[0])
+        stats["capped_triangles"] = int(capped[0])
+        if capped[0] and not self.warned_cap:
+            import warnings
+            warnings.warn(f"{capped[0]} triangles needed more than {MAX_POINTS_PER_TRIANGLE} points each and were "
+                          "sampled coarser (see stats 'capped_triangles')", RuntimeWarning, stacklevel=3)
+            self.warned_cap = True
+        self._ensure_points(n_points)
+        if n_points:
+            emit = dev.kernel("points.cl", "emit_points", base)
+            ev.append(emit(q, gsize, None, params, g.pos, g.color, g.tris, self.counts, self.spacing, self.points))
+        stats["pointgen_ms"] = event_ms(ev)
+        stats["points"] = n_points
+        if n_points == 0:
+            return stats
+        params["n_points"] = n_points
+        sev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)]
+        psize = ((n_points + 63) // 64 * 64,)
+        for p in target.passes:
+            splat = dev.kernel("points.cl", "splat_points", self._options(target.options(p)))
+            sev.append(splat(q, psize, None, params, self.points, g.pos, g.tris, self.refl, self.meta,
+                             target.draw_buffer, self.counters))
+        written = np.empty(2, np.uint32)
+        cl.enqueue_copy(q, written, self.counters)
+        stats["splat_ms"] = event_ms(sev)
+        # in the fallback each texel write happens in both passes; report writes per frame
+        stats["texels_written"] = int(written[0]) // len(target.passes)
+        return stats
+
+    def _ensure_points(self, n):
+        if n <= self.point_capacity:
+            return
+        nbytes = n * POINT.itemsize
+        if nbytes > self.device.caps.max_alloc_bytes:
+            raise DeviceError(f"{self.name} point cloud of {n} points ({nbytes / 2**20:.0f} MiB) exceeds the device's "
+                              f"max allocation ({self.device.caps.max_alloc_bytes / 2**20:.0f} MiB) on "
+                              f"{self.device.caps.name}; lower --max-cube-res or --density-scale")
+        cap = int(n * 1.25) + 1024  # headroom so animation does not reallocate every frame
+        cap = min(cap, self.device.caps.max_alloc_bytes // POINT.itemsize)
+        self.points = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * POINT.itemsize)
+        self.point_capacity = cap
+
+    def read_points(self, n) -> np.ndarray:
+        out = np.empty(n, POINT)
+        if n:
+            cl.enqueue_copy(self.device.queue, out, self.points)
+        return out
+
+    def read_counts(self) -> tuple[np.ndarray, np.ndarray]:
+        n = self.geometry.n_triangles
+        offs = np.empty(n + 1, np.uint32)
+        sp = np.empty(n, np.float32)
+        cl.enqueue_copy(self.device.queue, offs, self.counts)
+        cl.enqueue_copy(self.device.queue, sp, self.spacing)
+        return offs, sp
+
+
+def _array(queue, buf, n):
+    import pyopencl.array as cla
+    return cla.Array(queue, (n,), np.uint32, data=buf)
+
+
+@register
+class VIR(PointTechnique):
+    """View-independent rasterization: points dense enough for every texel of every cube map."""
+
+    name = "vir"
+    is_epr = False
+
+
+@register
+class EPR(PointTechnique):
+    """Eye-resolution point rendering: points as dense as the eye resolves in reflections."""
+
+    name = "epr"
+    is_epr = True

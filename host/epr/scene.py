@@ -1,0 +1,437 @@
+"""The TOML scene format and the scene model.
+
+A scene file names a camera that orbits a point, one point light, an animation (the eye orbits,
+reflectors spin about their own vertical axis) and a list of objects, each a mesh file or a
+named procedural mesh, optionally followed by a procedural group (`[generator]`). Y is up,
+angles are in degrees, lengths in scene units. `load_scene` validates everything strictly:
+every problem raises `InputError` whose message starts with the file and names the key
+(`object[2].color`, indices from 0).
+
+Mesh vertices are centered at load (the bounding-box center, in float64, is subtracted and
+folded into the object's translation), so local coordinates stay small for meshes modelled far
+from the origin, and a reflector's local origin is the center of its cube map.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.resources
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from epr.errors import InputError
+from epr.generators import (check_bool, check_float, check_int, check_str, check_table,
+                            check_vec, fmt, generate_group, generate_mesh, is_number)
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
+MAX_RESOLUTION = 16384
+
+# --------------------------------------------------------------------------------------------
+# Model
+# --------------------------------------------------------------------------------------------
+
+
+def _unit(v):
+    """Rows of v scaled to unit length; zero rows become +Y (degenerate faces)."""
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    out = np.divide(v, n, out=np.zeros_like(v), where=n > 0)
+    out[n[:, 0] == 0] = (0.0, 1.0, 0.0)
+    return out
+
+
+def face_normals(vertices, faces, unit=True):
+    """Per-face normals (area-weighted, i.e. twice the area, unless unit)."""
+    a = vertices[faces[:, 0]]
+    fn = np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
+    return _unit(fn) if unit else fn
+
+
+class Mesh:
+    """Triangle mesh in local coordinates, centered on its bounding box.
+
+    vertices (V,3) float64, normals (V,3) float64 unit vertex normals, faces (F,3) int32,
+    center_offset (3,) the bounding-box center that was subtracted, bounding_radius max |v|.
+    With smooth=False vertices are unmerged (three per face) so vertex normals = face normals.
+    """
+
+    def __init__(self, vertices, faces, smooth=True):
+        v = np.asarray(vertices, np.float64)
+        f = np.asarray(faces, np.int32)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        self.center_offset = (lo + hi) / 2.0
+        v = v - self.center_offset
+        if smooth:
+            fn = face_normals(v, f, unit=False)
+            vn = np.empty_like(v)
+            for c in range(3):  # area-weighted sum of the faces around each vertex
+                vn[:, c] = sum(np.bincount(f[:, k], weights=fn[:, c], minlength=len(v))
+                               for k in range(3))
+            self.vertices, self.faces, self.normals = v, f, _unit(vn)
+        else:
+            self.vertices = v[f.reshape(-1)]
+            self.faces = np.arange(3 * len(f), dtype=np.int32).reshape(-1, 3)
+            self.normals = np.repeat(face_normals(v, f), 3, axis=0)
+        self.bounding_radius = float(np.sqrt((self.vertices**2).sum(axis=1).max()))
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.faces)
+
+
+def rotation_xyz(deg) -> np.ndarray:
+    """3x3 rotation: about X, then Y, then Z (Euler XYZ, degrees): Rz @ Ry @ Rx."""
+    x, y, z = np.radians(np.asarray(deg, np.float64))
+    cx, sx, cy, sy, cz, sz = np.cos(x), np.sin(x), np.cos(y), np.sin(y), np.cos(z), np.sin(z)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+@dataclass
+class SceneObject:
+    """One object: a centered mesh and its pose.
+
+    translate is the world position of the mesh's local origin (the bounding-box center of the
+    mesh as given, posed), i.e. the scene file's translate plus the posed centering offset.
+    """
+
+    name: str
+    mesh: Mesh
+    translate: np.ndarray
+    rotate: np.ndarray
+    scale: np.ndarray
+    color: np.ndarray
+    reflective: bool = False
+    smooth: bool = True
+
+    def model_matrix(self, spin_deg=0.0) -> np.ndarray:
+        """4x4 M = T . Ry(spin) . R_xyz . S (spin about the vertical through the local origin)."""
+        m = np.eye(4)
+        m[:3, :3] = rotation_xyz((0.0, spin_deg, 0.0)) @ rotation_xyz(self.rotate) * self.scale
+        m[:3, 3] = self.translate
+        return m
+
+
+@dataclass
+class Light:
+    position: np.ndarray
+    color: np.ndarray
+    ambient: float
+
+
+@dataclass
+class Orbit:
+    """The eye circles `center` at world height `height`; angle 0 puts it at +z of center."""
+
+    center: np.ndarray
+    radius: float
+    height: float
+    start: float
+    target: np.ndarray
+
+
+@dataclass
+class Camera:
+    fov: float  # vertical field of view, degrees
+    resolution: tuple  # (width, height) pixels
+    orbit: Orbit
+
+
+@dataclass
+class Animation:
+    frames: int
+    spin: float  # reflector revolutions over the sequence
+    orbit: float  # eye revolutions over the sequence
+
+
+@dataclass
+class PosedObject:
+    """An object in world coordinates at one frame (float64)."""
+
+    name: str
+    vertices: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    reflective: bool
+    color: np.ndarray
+    center: np.ndarray  # world position of the local origin (the cube-map center of a reflector)
+    radius: float  # world bounding-sphere radius about center
+
+
+@dataclass
+class Scene:
+    objects: list
+    camera: Camera
+    light: Light
+    animation: Animation
+    background: np.ndarray
+    source: str
+    reflectors: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.reflectors = [i for i, o in enumerate(self.objects) if o.reflective]
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(o.mesh.triangle_count for o in self.objects)
+
+    def spin_deg(self, frame) -> float:
+        """Spin angle of every reflector at `frame`, degrees."""
+        return 360.0 * self.animation.spin * frame / self.animation.frames
+
+    def eye(self, frame):
+        """(eye position (3,), look-at target (3,)) float64 at `frame`."""
+        o = self.camera.orbit
+        a = math.radians(o.start + 360.0 * self.animation.orbit * frame / self.animation.frames)
+        pos = o.center + np.array([o.radius * math.sin(a), 0.0, o.radius * math.cos(a)])
+        pos[1] = o.height
+        return pos, o.target.copy()
+
+    def model_matrices(self, frame) -> np.ndarray:
+        """(N,4,4) float64 model matrices at `frame` (only reflectors spin)."""
+        spin = self.spin_deg(frame)
+        return np.stack([o.model_matrix(spin if o.reflective else 0.0) for o in self.objects])
+
+    def posed(self, frame) -> list:
+        """Every object in world coordinates at `frame`.
+
+        Faces are reversed for mirroring scales (negative determinant) so winding stays
+        counter-clockwise seen from the front.
+        """
+        out = []
+        for o, m in zip(self.objects, self.model_matrices(frame)):
+            lin = m[:3, :3]
+            v = o.mesh.vertices @ lin.T + m[:3, 3]
+            n = _unit(o.mesh.normals @ np.linalg.inv(lin))  # inverse transpose, row vectors
+            f = o.mesh.faces if np.linalg.det(lin) > 0 else np.ascontiguousarray(o.mesh.faces[:, ::-1])
+            out.append(PosedObject(o.name, v, n, f, o.reflective, o.color.copy(), m[:3, 3].copy(),
+                                   o.mesh.bounding_radius * float(np.abs(o.scale).max())))
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+
+SHIPPED = ("default", "breakfast")
+
+
+def _deep_merge(base, over):
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _resolve(path_or_name):
+    """(path of the scene file, name to show in messages)."""
+    if path_or_name is None:
+        path_or_name = "default"
+    if not isinstance(path_or_name, (str, os.PathLike)):
+        raise InputError("scene", f"expected a path or a scene name, got {fmt(path_or_name)}")
+    text = os.fspath(path_or_name)
+    p = Path(text)
+    if p.suffix == "" and os.sep not in text and "/" not in text and not p.exists():
+        res = importlib.resources.files("epr.scenes") / f"{text}.toml"
+        if not res.is_file():
+            raise InputError(text, "no such scene file, and not a shipped scene "
+                                   f"(shipped: {', '.join(SHIPPED)})")
+        return Path(str(res)), str(res)
+    return p, text
+
+
+def _read_toml(path, shown):
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(shown, "scene file not found") from None
+    except IsADirectoryError:
+        raise InputError(shown, "is a directory, not a scene file") from None
+    except OSError as e:
+        raise InputError(shown, f"cannot read scene file ({e.strerror or e})") from None
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(shown, "scene file is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(shown, f"invalid TOML: {e}") from None
+
+
+def load_mesh_file(path, source, where, smooth=True, given=None) -> Mesh:
+    """Read and check one mesh file; every problem is an InputError naming `source`."""
+    import trimesh
+
+    shown = f"{where} = {(given if given is not None else str(path))!r}"
+    if not path.exists():
+        raise InputError(source, f"{shown}: mesh file not found")
+    if not path.is_file():
+        raise InputError(source, f"{shown}: not a file")
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise InputError(source, f"{shown}: unsupported mesh format "
+                                 f"(supported: {', '.join(MESH_SUFFIXES)})")
+    try:
+        m = trimesh.load(str(path), force="mesh", process=False)
+        v = np.asarray(m.vertices, np.float64)
+        f = np.asarray(m.faces)
+    except Exception as e:  # trimesh raises many kinds; all mean "cannot read this file"
+        reason = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
+        raise InputError(source, f"{shown}: cannot read mesh ({reason})") from None
+    return mesh_from_arrays(v, f, source, shown, smooth)
+
+
+def mesh_from_arrays(v, f, source, shown, smooth=True) -> Mesh:
+    """Check raw arrays (shape, finiteness, indices) and build a centered Mesh."""
+    if f.size == 0 or v.size == 0:
+        raise InputError(source, f"{shown}: mesh is empty (no triangles)")
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(source, f"{shown}: vertices must be 3D points, got shape {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise InputError(source, f"{shown}: faces must be triangles, got {f.shape[-1]}-gons")
+    if not np.issubdtype(f.dtype, np.integer):
+        raise InputError(source, f"{shown}: face indices are not integers")
+    if not np.isfinite(v).all():
+        raise InputError(source, f"{shown}: mesh has NaN or infinite vertex coordinates")
+    if f.min() < 0 or f.max() >= len(v):
+        raise InputError(source, f"{shown}: face index out of range (0..{len(v) - 1}), "
+                                 f"found {int(f.min()) if f.min() < 0 else int(f.max())}")
+    return Mesh(v, f.astype(np.int32), smooth=smooth)
+
+
+class _Loader:
+    def __init__(self, source, base_dir):
+        self.source = source
+        self.base_dir = base_dir
+        self.cache = {}
+
+    # ---- top level -----------------------------------------------------------------------
+    def scene(self, d) -> Scene:
+        s = self.source
+        check_table(d, "", s, {"background", "camera", "light", "animation", "generator", "object"})
+        background = (check_vec(d["background"], "background", s, 3, 0.0, 1.0)
+                      if "background" in d else np.array([0.05, 0.05, 0.08]))
+        camera = self.camera(d.get("camera", {}))
+        light = self.light(d.get("light", {}))
+        animation = self.animation(d.get("animation", {}))
+        entries = d.get("object", [])
+        if not isinstance(entries, list):
+            raise InputError(s, f"object must be an array of tables ([[object]]), got {fmt(entries)}")
+        objects = [self.object(e, f"object[{i}]", f"object{i}") for i, e in enumerate(entries)]
+        if "generator" in d:
+            g = check_table(d["generator"], "generator", s,
+                            {"name", "reflectors", "size", "seed"})
+            if "name" not in g:
+                raise InputError(s, "generator.name is required")
+            params = {k: v for k, v in g.items() if k != "name"}
+            for i, e in enumerate(generate_group(g["name"], params, s)):
+                objects.append(self.object(e, f"generator.object[{i}]", f"generated{i}"))
+        if not objects:
+            raise InputError(s, "scene has no objects (add [[object]] entries or a [generator])")
+        seen = set()
+        for o in objects:
+            if o.name in seen:
+                raise InputError(s, f"two objects are named {fmt(o.name)}")
+            seen.add(o.name)
+        return Scene(objects, camera, light, animation, background, str(s))
+
+    def camera(self, d) -> Camera:
+        s = self.source
+        check_table(d, "camera", s, {"fov", "resolution", "orbit"})
+        fov = check_float(d.get("fov", 60.0), "camera.fov", s, 0.0, 180.0, True, True)
+        res = d.get("resolution", [320, 240])
+        if not isinstance(res, list) or len(res) != 2:
+            raise InputError(s, f"camera.resolution must be [width, height], got {fmt(res)}")
+        res = tuple(check_int(x, "camera.resolution", s, 1, MAX_RESOLUTION) for x in res)
+        o = check_table(d.get("orbit", {}), "camera.orbit", s,
+                        {"center", "radius", "height", "start", "target"})
+        center = check_vec(o.get("center", [0.0, 1.0, 0.0]), "camera.orbit.center", s)
+        radius = check_float(o.get("radius", 4.0), "camera.orbit.radius", s, 0.0)
+        height = check_float(o.get("height", 1.6), "camera.orbit.height", s)
+        start = check_float(o.get("start", 0.0), "camera.orbit.start", s)
+        target = (check_vec(o["target"], "camera.orbit.target", s) if "target" in o
+                  else center.copy())
+        if radius == 0 and target[0] == center[0] and target[2] == center[2]:
+            raise InputError(s, "camera.orbit: with radius 0 the target must not be straight "
+                                "above or below the eye")
+        return Camera(fov, res, Orbit(center, radius, height, start, target))
+
+    def light(self, d) -> Light:
+        s = self.source
+        check_table(d, "light", s, {"position", "color", "ambient"})
+        return Light(check_vec(d.get("position", [2.0, 3.5, 1.0]), "light.position", s),
+                     check_vec(d.get("color", [1.0, 1.0, 1.0]), "light.color", s, 3, 0.0, 1.0),
+                     check_float(d.get("ambient", 0.2), "light.ambient", s, 0.0, 1.0))
+
+    def animation(self, d) -> Animation:
+        s = self.source
+        check_table(d, "animation", s, {"frames", "spin", "orbit"})
+        return Animation(check_int(d.get("frames", 1), "animation.frames", s, 1, 10_000_000),
+                         check_float(d.get("spin", 0.0), "animation.spin", s, -1e6, 1e6),
+                         check_float(d.get("orbit", 0.0), "animation.orbit", s, -1e6, 1e6))
+
+    # ---- objects -------------------------------------------------------------------------
+    def object(self, d, where, default_name) -> SceneObject:
+        s = self.source
+        check_table(d, where, s, {"name", "mesh", "generator", "params", "translate", "rotate",
+                                  "scale", "color", "reflective", "smooth"})
+        name = check_str(d["name"], f"{where}.name", s) if "name" in d else default_name
+        smooth = check_bool(d.get("smooth", True), f"{where}.smooth", s)
+        reflective = check_bool(d.get("reflective", False), f"{where}.reflective", s)
+        translate = check_vec(d.get("translate", [0.0, 0.0, 0.0]), f"{where}.translate", s, 3,
+                              -1e12, 1e12)
+        rotate = check_vec(d.get("rotate", [0.0, 0.0, 0.0]), f"{where}.rotate", s, 3, -1e6, 1e6)
+        sc = d.get("scale", 1.0)
+        if is_number(sc):
+            k = check_float(sc, f"{where}.scale", s, -1e6, 1e6)
+            if k == 0:
+                raise InputError(s, f"{where}.scale must be nonzero")
+            scale = np.full(3, k)
+        else:
+            scale = check_vec(sc, f"{where}.scale", s, 3, -1e6, 1e6, nonzero=True)
+        if np.any(np.abs(scale) < 1e-6):
+            raise InputError(s, f"{where}.scale components must have magnitude >= 1e-6, got {fmt(sc)}")
+        color = check_vec(d.get("color", [0.8, 0.8, 0.8]), f"{where}.color", s, 3, 0.0, 1.0)
+        if ("mesh" in d) == ("generator" in d):
+            raise InputError(s, f"{where} needs exactly one of mesh or generator")
+        if "params" in d and "mesh" in d:
+            raise InputError(s, f"{where}.params goes with generator, not with mesh")
+        if "mesh" in d:
+            rel = check_str(d["mesh"], f"{where}.mesh", s)
+            path = (self.base_dir / rel).resolve()
+            key = (str(path), smooth)
+            if key not in self.cache:
+                self.cache[key] = load_mesh_file(path, s, f"{where}.mesh", smooth, rel)
+        else:
+            gname = check_str(d["generator"], f"{where}.generator", s)
+            params = d.get("params", {})
+            check_table(params, f"{where}.params", s, set(params) if isinstance(params, dict) else ())
+            key = (gname, repr(params), smooth)
+            if key not in self.cache:
+                v, f = generate_mesh(gname, params, s, f"{where}.params")
+                self.cache[key] = mesh_from_arrays(v, f, s, f"{where}.generator", smooth)
+        mesh = self.cache[key]
+        r = rotation_xyz(rotate)
+        # Fold the centering offset into the translation: world = T + R S (v_local + offset).
+        translate = translate + r @ (scale * mesh.center_offset)
+        return SceneObject(name, mesh, translate, rotate, scale, color, reflective, smooth)
+
+
+def load_scene(path_or_name=None, **overrides) -> Scene:
+    """Load and validate a scene file (a path, or a shipped name: "default", "breakfast").
+
+    overrides: top-level tables deep-merged into the file before validation, e.g.
+    load_scene("breakfast", generator={"reflectors": 5, "size": 0.02}, camera={"resolution": [64, 48]}).
+    """
+    path, shown = _resolve(path_or_name)
+    data = _read_toml(path, shown)
+    if overrides:
+        data = _deep_merge(data, overrides)
+    return _Loader(shown, path.parent).scene(data)

@@ -1,0 +1,370 @@
+/* points.cl -- the point techniques, VIR and EPR: one traversal of the geometry per frame
+ * makes a point cloud for every cube map at once, which is then splatted into all of them.
+ *
+ *   count_points:  per triangle, a lattice spacing s and the number of lattice cells
+ *   (host scan):   exclusive prefix sum of the counts -> each triangle's first point
+ *   emit_points:   per triangle, the points of its lattice
+ *   splat_points:  per point and reflector, atom_min into the texels it covers
+ *
+ * The lattice lies in the triangle's plane with its u axis along the longest edge, cells of side
+ * s. Every cell overlapping the triangle yields one point, so the cells tile the triangle: the
+ * cloud is watertight for its spacing, and a sliver costs about area/s^2 + length/s + rows
+ * points rather than (length/s)^2. */
+#include "epr.h"
+
+/* 1: EPR (spacing from the eye, footprints splat every covered texel); 0: VIR (spacing from
+ * the cube maps' texels, one texel per point). */
+#ifndef EPR_TECHNIQUE_EPR
+#define EPR_TECHNIQUE_EPR 1
+#endif
+/* VIR spacing safety factor below the exact bound (the bound linearizes the cube projection). */
+#ifndef EPR_VIR_SAFETY
+#define EPR_VIR_SAFETY 0.9f
+#endif
+/* Relative slack of the footprint tests, so footprints of neighboring cells and triangles
+ * overlap by a hair instead of leaving a crack to rounding. */
+#ifndef EPR_FOOTPRINT_SLACK
+#define EPR_FOOTPRINT_SLACK 1e-4f
+#endif
+
+/* Angular radius, in face units per texel, of the disk inscribed in the smallest texel of a
+ * face: the gnomonic projection shrinks most (by 1/3) at the face corners. */
+#define VIR_TEXEL_FACTOR (0.47140452f) /* sqrt(2)/3: s <= d * sqrt(2) * (1/(3 res)) */
+
+/* Closest point of triangle abc to p (Voronoi-region walk over vertices, edges, face). */
+inline float3 closest_on_triangle(float3 p, float3 a, float3 b, float3 c)
+{
+    float3 ab = b - a, ac = c - a, ap = p - a;
+    float d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0.0f && d2 <= 0.0f) return a;
+    float3 bp = p - b;
+    float d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0.0f && d4 <= d3) return b;
+    float vc = d1 * d4 - d3 * d2;
+    if (vc <= 0.0f && d1 >= 0.0f && d3 <= 0.0f) return a + ab * (d1 / (d1 - d3));
+    float3 cp = p - c;
+    float d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0.0f && d5 <= d6) return c;
+    float vb = d5 * d2 - d1 * d6;
+    if (vb <= 0.0f && d2 >= 0.0f && d6 <= 0.0f) return a + ac * (d2 / (d2 - d6));
+    float va = d3 * d6 - d5 * d4;
+    if (va <= 0.0f && (d4 - d3) >= 0.0f && (d5 - d6) >= 0.0f)
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    float den = 1.0f / (va + vb + vc);
+    return a + ab * (vb * den) + ac * (vc * den);
+}
+
+/* A triangle's lattice frame: A->B is the longest edge (so C projects inside it), u along it,
+ * v in the plane toward C; C = A + cu u + h v. */
+typedef struct {
+    float3 A, u, v, n;
+    float L, h, cu;
+    uint ia, ib, ic; /* vertex indices in A, B, C order */
+} lattice_t;
+
+/* Returns 0 for a degenerate triangle (zero area or length, or not finite). */
+inline int lattice_frame(global const float4 *pos, uint4 tri, lattice_t *f)
+{
+    float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, c = pos[tri.z].xyz;
+    float l0 = length(b - a), l1 = length(c - b), l2 = length(a - c);
+    /* rotate the vertices (keeping the winding) so the longest edge comes first */
+    if (l1 > l0 && l1 >= l2) { f->A = b; f->ia = tri.y; f->ib = tri.z; f->ic = tri.x; f->L = l1; b = c; c = a; }
+    else if (l2 > l0 && l2 > l1) { f->A = c; f->ia = tri.z; f->ib = tri.x; f->ic = tri.y; f->L = l2; float3 t = a; b = t; c = pos[tri.y].xyz; }
+    else { f->A = a; f->ia = tri.x; f->ib = tri.y; f->ic = tri.z; f->L = l0; }
+    float3 B = b, C = c;
+    float3 cr = cross(B - f->A, C - f->A);
+    float area2 = length(cr);
+    if (!(f->L > 0.0f) || !(area2 > 1e-12f * f->L * f->L) || !isfinite(area2))
+        return 0;
+    f->n = cr / area2;
+    f->u = (B - f->A) / f->L;
+    f->v = cross(f->n, f->u);
+    f->h = dot(C - f->A, f->v);
+    f->cu = clamp(dot(C - f->A, f->u), 0.0f, f->L);
+    return f->h > 0.0f;
+}
+
+/* The sampling spacing of a triangle over every cube map it can reach, or 0 if it reaches none
+ * (all of them disabled this frame, its own object's, or facing away from their centers). */
+inline float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c, uint obj,
+                              global const float4 *refl, global const uint4 *meta)
+{
+    float s_vir = INFINITY, s_epr = INFINITY;
+    for (uint k = 0; k < p->n_reflectors; ++k) {
+        uint4 m = meta[k]; /* res, atlas offset, object, 0 */
+        if (m.x == 0 || m.z == obj)
+            continue;
+        float3 ck = refl[k].xyz;
+        float rk = refl[k].w;
+        if (dot(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
+            continue;
+        float d = length(closest_on_triangle(ck, a, b, c) - ck);
+        s_vir = fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
+        /* shortest light path triangle -> bounding sphere -> eye, a lower bound */
+        float path = fmax(0.0f, d - rk) + fmax(0.0f, length(p->eye.xyz - ck) - rk);
+        s_epr = fmin(s_epr, path * p->eye_angle / p->density_scale);
+    }
+    if (s_vir == INFINITY)
+        return 0.0f;
+#if EPR_TECHNIQUE_EPR
+    return fmax(s_epr, s_vir); /* never finer than VIR: EPR never makes more points */
+#else
+    return s_vir;
+#endif
+}
+
+/* Raise s until the lattice's bounding rectangle has at most max_points cells; returns whether
+ * it had to (the triangle is "capped": sampled coarser than its technique asks). */
+inline int cap_spacing(float L, float h, uint max_points, float *s)
+{
+    int capped = 0;
+    float lim = (float)max_points;
+    float smin = fmax(L, h) / lim; /* never below one cell per point of the cap along an edge */
+    if (!(*s >= smin)) { *s = smin; capped = 1; }
+    for (int it = 0; it < 8; ++it) {
+        float est = (ceil(h / *s) + 1.0f) * (ceil(L / *s) + 1.0f);
+        if (est <= lim)
+            break;
+        *s *= sqrt(est / lim) * 1.001f;
+        capped = 1;
+    }
+    return capped;
+}
+
+/* Cells of row j: [i0, i0 + n) */
+inline uint row_cells(const lattice_t *f, float s, uint j, int *i0)
+{
+    /* the triangle's u-extent over the strip v in [j s, (j+1) s] is widest at its bottom */
+    float v0 = (float)j * s;
+    float t = fmin(v0 / f->h, 1.0f);
+    float ul = f->cu * t, ur = f->L + (f->cu - f->L) * t;
+    int a = (int)floor(ul / s), b = (int)ceil(ur / s);
+    *i0 = a;
+    return (uint)max(b - a, 1);
+}
+
+inline uint lattice_rows(const lattice_t *f, float s)
+{
+    return max((uint)ceil(f->h / s), 1u);
+}
+
+kernel void count_points(points_params p, global const float4 *pos, global const uint4 *tris,
+                         global const float4 *refl, global const uint4 *meta,
+                         global uint *counts,   /* per triangle */
+                         global float *spacing, /* per triangle: s (0: no points) */
+                         global uint *capped)   /* [0]: triangles whose spacing hit the cap */
+{
+    uint t = get_global_id(0);
+    if (t >= p.n_triangles)
+        return;
+    uint4 tri = tris[t];
+    lattice_t f;
+    float s = 0.0f;
+    uint n = 0;
+    if (lattice_frame(pos, tri, &f)) {
+        s = triangle_spacing(&p, &f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, tri.w, refl, meta);
+        if (s > 0.0f) {
+            if (cap_spacing(f.L, f.h, p.max_points, &s))
+                atomic_inc(capped);
+            uint rows = lattice_rows(&f, s);
+            for (uint j = 0; j < rows; ++j) {
+                int i0;
+                n += row_cells(&f, s, j, &i0);
+            }
+        }
+    }
+    counts[t] = n;
+    spacing[t] = s;
+}
+
+/* Closest point of (x, y) in the 2-D triangle (0,0), (L,0), (cu,h). */
+inline float2 clamp_to_triangle(float2 q, float L, float h, float cu)
+{
+    float2 A = (float2)(0.0f, 0.0f), B = (float2)(L, 0.0f), C = (float2)(cu, h);
+    float eb = (B.x - A.x) * (q.y - A.y) - (B.y - A.y) * (q.x - A.x);
+    float ec = (C.x - B.x) * (q.y - B.y) - (C.y - B.y) * (q.x - B.x);
+    float ea = (A.x - C.x) * (q.y - C.y) - (A.y - C.y) * (q.x - C.x);
+    if (eb >= 0.0f && ec >= 0.0f && ea >= 0.0f)
+        return q;
+    float2 best = A;
+    float bd = INFINITY;
+    float2 P[3] = {A, B, C};
+    for (int e = 0; e < 3; ++e) {
+        float2 p0 = P[e], d = P[(e + 1) % 3] - p0;
+        float tt = clamp(dot(q - p0, d) / fmax(dot(d, d), 1e-30f), 0.0f, 1.0f);
+        float2 c = p0 + tt * d;
+        float dd = dot(q - c, q - c);
+        if (dd < bd) { bd = dd; best = c; }
+    }
+    return best;
+}
+
+kernel void emit_points(points_params p, global const float4 *pos, global const float4 *color,
+                        global const uint4 *tris, global const uint *offsets, global const float *spacing,
+                        global point_t *points)
+{
+    uint t = get_global_id(0);
+    if (t >= p.n_triangles)
+        return;
+    float s = spacing[t];
+    if (!(s > 0.0f))
+        return;
+    uint4 tri = tris[t];
+    lattice_t f;
+    lattice_frame(pos, tri, &f);
+    float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
+    uint out = offsets[t];
+    uint rows = lattice_rows(&f, s);
+    for (uint j = 0; j < rows; ++j) {
+        int i0;
+        uint n = row_cells(&f, s, j, &i0);
+        for (uint i = 0; i < n; ++i) {
+            float2 q = (float2)(((float)(i0 + (int)i) + 0.5f) * s, ((float)j + 0.5f) * s);
+            /* the color (and, for VIR, the position) of the cell's nearest point of the triangle */
+            float2 qc = clamp_to_triangle(q, f.L, f.h, f.cu);
+            float lc = qc.y / f.h, lb = (qc.x - lc * f.cu) / f.L;
+            float3 c = (1.0f - lb - lc) * ca + lb * cb + lc * cc;
+#if EPR_TECHNIQUE_EPR
+            float2 at = q;  /* footprint cell center; the footprint is clipped to the triangle */
+#else
+            float2 at = qc; /* VIR writes the texel under a point of the triangle itself */
+#endif
+            point_t pt;
+            pt.pos = (float4)(f.A + at.x * f.u + at.y * f.v, s);
+            pt.axis_u = (float4)(f.u, 0.0f);
+            pt.normal = (float4)(f.n, 0.0f);
+            pt.color = pack_rgba8(c);
+            pt.object = tri.w;
+            pt.triangle = t;
+            pt.pad0 = 0;
+            points[out++] = pt;
+        }
+    }
+}
+
+#if EPR_TECHNIQUE_EPR
+/* Texel range of face f (in texel-center terms) that the footprint polygon q[0..3] (relative to
+ * the cube center) can cover; 0 if none. Corners behind the face plane are clipped away. */
+inline int face_rect(int f, const float3 *q, int res, float eps, int4 *rect)
+{
+    float3 fc[4];
+    int in = 0;
+    for (int i = 0; i < 4; ++i) {
+        fc[i] = face_coords(f, q[i]);
+        in += fc[i].z > eps;
+    }
+    if (in == 0)
+        return 0;
+    float xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
+    for (int i = 0; i < 4; ++i) {
+        int j = (i + 1) & 3;
+        float3 a = fc[i], b = fc[j];
+        if (a.z > eps) {
+            float x = a.x / a.z, y = a.y / a.z;
+            xmin = fmin(xmin, x); xmax = fmax(xmax, x); ymin = fmin(ymin, y); ymax = fmax(ymax, y);
+        }
+        if ((a.z > eps) != (b.z > eps)) { /* the edge crosses the clip plane ma = eps */
+            float3 in_p = a.z > eps ? a : b, out_p = a.z > eps ? b : a;
+            float3 c = in_p + (out_p - in_p) * ((in_p.z - eps) / (in_p.z - out_p.z));
+            float x = c.x / eps, y = c.y / eps;
+            xmin = fmin(xmin, x); xmax = fmax(xmax, x); ymin = fmin(ymin, y); ymax = fmax(ymax, y);
+        }
+    }
+    /* face units [-1, 1] -> texel-center indices */
+    float h = 0.5f * (float)res;
+    float x0 = (xmin + 1.0f) * h, x1 = (xmax + 1.0f) * h, y0 = (ymin + 1.0f) * h, y1 = (ymax + 1.0f) * h;
+    x0 = fmax(x0, -1.0f); y0 = fmax(y0, -1.0f); x1 = fmin(x1, (float)res + 1.0f); y1 = fmin(y1, (float)res + 1.0f);
+    int i0 = max((int)ceil(x0 - 0.5f), 0), i1 = min((int)floor(x1 - 0.5f), res - 1);
+    int j0 = max((int)ceil(y0 - 0.5f), 0), j1 = min((int)floor(y1 - 0.5f), res - 1);
+    if (i0 > i1 || j0 > j1)
+        return 0;
+    *rect = (int4)(i0, i1, j0, j1);
+    return 1;
+}
+#endif
+
+kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
+                         global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
+                         TEXEL_BUF atlas, global uint *texels_written)
+{
+    uint i = get_global_id(0);
+    if (i >= p.n_points)
+        return;
+    point_t pt = points[i];
+    float3 P = pt.pos.xyz, n = pt.normal.xyz;
+    uint written = 0;
+#if EPR_TECHNIQUE_EPR
+    float s = pt.pos.w;
+    float3 u = pt.axis_u.xyz, v = cross(n, u);
+    float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
+    uint4 tri = tris[pt.triangle];
+    float3 ta = pos[tri.x].xyz, tb = pos[tri.y].xyz, tc = pos[tri.z].xyz;
+#endif
+    for (uint k = 0; k < p.n_reflectors; ++k) {
+        uint4 m = meta[k];
+        if (m.x == 0 || m.z == pt.object)
+            continue;
+        float3 q = P - refl[k].xyz;
+        if (dot(n, q) >= 0.0f) /* faces away from this cube's center */
+            continue;
+        int res = (int)m.x;
+#if EPR_TECHNIQUE_EPR
+        float3 ck = refl[k].xyz;
+        float3 a = ta - ck, b = tb - ck, c = tc - ck;
+        /* edge slack: a hair of the triangle's size plus the rounding of its distance */
+        float slack = EPR_FOOTPRINT_SLACK * 0.01f * (length(q) + s);
+        float3 corner[4] = {q - half_s * u - half_s * v, q + half_s * u - half_s * v,
+                            q + half_s * u + half_s * v, q - half_s * u + half_s * v};
+        float sc, tcc, ma;
+        int f0 = cube_face(corner[0], &sc, &tcc, &ma);
+        int same = f0 == cube_face(corner[1], &sc, &tcc, &ma) && f0 == cube_face(corner[2], &sc, &tcc, &ma) &&
+                   f0 == cube_face(corner[3], &sc, &tcc, &ma);
+        float nq = dot(n, q);
+        for (int f = same ? f0 : 0; f < (same ? f0 + 1 : 6); ++f) {
+            int4 r;
+            if (!face_rect(f, corner, res, 1e-6f * s, &r))
+                continue;
+            uint base = m.y + (uint)f * (uint)(res * res);
+            float inv = 2.0f / (float)res;
+            for (int y = r.z; y <= r.w; ++y) {
+                float tcf = ((float)y + 0.5f) * inv - 1.0f;
+                for (int x = r.x; x <= r.y; ++x) {
+                    float scf = ((float)x + 0.5f) * inv - 1.0f;
+                    float3 d = face_direction(f, scf, tcf);
+                    float nd = dot(n, d);
+                    if (nd >= 0.0f)
+                        continue;
+                    float tt = nq / nd; /* the texel's ray meets the footprint's plane here */
+                    float3 H = tt * d;
+                    float3 rel = H - q;
+                    if (fabs(dot(rel, u)) > half_s || fabs(dot(rel, v)) > half_s)
+                        continue;
+                    /* ... and inside the triangle (footprints tile it, edges with slack) */
+                    if (dot(cross(b - a, H - a), n) < -slack * length(b - a) ||
+                        dot(cross(c - b, H - b), n) < -slack * length(c - b) ||
+                        dot(cross(a - c, H - c), n) < -slack * length(a - c))
+                        continue;
+                    texel_min(atlas, p.n_texels, base + (uint)(y * res + x), tt * length(d), pt.color);
+                    ++written;
+                }
+            }
+        }
+#else
+        /* VIR: the one texel under the point */
+        float sc, tcc, ma;
+        int f = cube_face(q, &sc, &tcc, &ma);
+        int x = clamp((int)floor(0.5f * (sc / ma + 1.0f) * (float)res), 0, res - 1);
+        int y = clamp((int)floor(0.5f * (tcc / ma + 1.0f) * (float)res), 0, res - 1);
+        /* the distance where the texel's center ray meets the point's plane (what a ray cast
+         * of the surface would give); the point's own distance if that ray misses the plane */
+        float inv = 2.0f / (float)res;
+        float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
+        float nd = dot(n, d);
+        float dist = nd < 0.0f ? dot(n, q) / nd * length(d) : length(q);
+        texel_min(atlas, p.n_texels, m.y + (uint)f * (uint)(res * res) + (uint)(y * res + x), dist, pt.color);
+        ++written;
+#endif
+    }
+    if (written)
+        atomic_add(texels_written, written);
+}
