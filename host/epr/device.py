@@ -135,7 +135,7 @@ class Device:
         t0 = time.perf_counter()
         try:
             prog = cl.Program(self.ctx, source).build(options=opts)
-        except cl.RuntimeError as e:
+        except cl.Error as e:
             log = _build_log(e)
             raise DeviceError(f"building kernels/{filename} for {self.caps.name} failed "
                               f"(options: {' '.join(options) or 'none'}):\n{log}") from None

@@ -67,7 +67,10 @@ def check_layouts(device, options=()) -> None:
 
     names = sorted(STRUCTS)
     count = sum(1 + len(STRUCTS[n].names) for n in names)
-    prog = cl.Program(device.ctx, _layout_source(names)).build(options=[f"-I{kernel_dir()}", *options])
+    try:
+        prog = cl.Program(device.ctx, _layout_source(names)).build(options=[f"-I{kernel_dir()}", *options])
+    except cl.Error as e:
+        raise DeviceError(f"building the struct layout check (kernels/epr.h) for {device.caps.name} failed:\n{e}") from None
     out = np.zeros(count, np.uint32)
     buf = cl.Buffer(device.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
     prog.layouts(device.queue, (1,), None, buf)

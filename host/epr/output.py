@@ -1,0 +1,305 @@
+"""Files epr writes: images (OpenImageIO), cube-map crosses, frame-numbered paths, JSON.
+
+Every write is atomic: the data goes to a temporary file in the destination directory (named
+`.<name>.tmp-<pid><ext>`, so the real extension stays last and OpenImageIO picks the format
+from it) and is then moved over the destination with `os.replace`. A failed write removes the
+temporary file, so a destination is either the old file, the complete new one, or absent.
+
+Images arrive as linear float RGB. 8-bit formats (PNG, JPEG, TIFF) are encoded with the sRGB
+transfer function (IEC 61966-2-1, piecewise: linear toe, then a 1/2.4 power); OpenEXR keeps
+the linear values as 32-bit float.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import tempfile
+
+import numpy as np
+
+from .errors import InputError
+
+# extension -> how the pixels are stored
+_FORMATS = {".png": "srgb8", ".jpg": "srgb8", ".jpeg": "srgb8", ".tif": "srgb8", ".tiff": "srgb8",
+            ".exr": "linear_float"}
+IMAGE_EXTENSIONS = tuple(_FORMATS)
+
+EMPTY_TEXEL_COLOR = (1.0, 0.0, 1.0)  # magenta (linear) marks cube-map texels nothing wrote
+CROSS_BACKGROUND = (0.0, 0.0, 0.0)   # the unused cells of the cross
+
+
+# --------------------------------------------------------------------------------------------
+# Color
+# --------------------------------------------------------------------------------------------
+
+def linear_to_srgb(x) -> np.ndarray:
+    """sRGB-encode linear values (clipped to [0, 1]; NaN becomes 0), float in [0, 1]."""
+    x = np.nan_to_num(np.asarray(x, np.float64), nan=0.0, posinf=1.0, neginf=0.0)
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def srgb_to_linear(x) -> np.ndarray:
+    """Inverse of linear_to_srgb on [0, 1]."""
+    x = np.clip(np.asarray(x, np.float64), 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
+
+
+def to_srgb8(image) -> np.ndarray:
+    """uint8 sRGB-encoded pixels of a linear float image (rounded to nearest)."""
+    return np.floor(linear_to_srgb(image) * 255.0 + 0.5).astype(np.uint8)
+
+
+# --------------------------------------------------------------------------------------------
+# Paths
+# --------------------------------------------------------------------------------------------
+
+# printf-style integer conversions: %d, %4d, %04d (and %% for a literal percent sign)
+_CONV = re.compile(r"%(%|0?\d*d)")
+
+
+def _conversions(pattern: str, source: str) -> int:
+    """Number of %d-style conversions in `pattern`; any other % use is an InputError."""
+    n = 0
+    rest = _CONV.sub(lambda m: "" if m.group(1) == "%" else "", pattern)
+    if "%" in rest:
+        raise InputError(source, f"{pattern!r}: a '%' must start a frame-number field like %04d "
+                                 "(write %% for a literal percent sign)")
+    for m in _CONV.finditer(pattern):
+        if m.group(1) != "%":
+            n += 1
+    if n > 1:
+        raise InputError(source, f"{pattern!r}: use one frame-number field (like %04d), found {n}")
+    return n
+
+
+def has_frame_field(pattern, source: str = "--out") -> bool:
+    """True if `pattern` holds a %04d-style frame-number field."""
+    return _conversions(os.fspath(pattern), source) == 1
+
+
+def frame_path(pattern, frame: int, source: str = "--out") -> str:
+    """`pattern` with its %04d-style field replaced by `frame` (unchanged if it has none)."""
+    pattern = os.fspath(pattern)
+    if _conversions(pattern, source) == 0:
+        return pattern.replace("%%", "%")
+    return _CONV.sub(lambda m: "%" if m.group(1) == "%" else ("%" + m.group(1)) % frame, pattern)
+
+
+def frame_paths(pattern, frames, source: str = "--out") -> list[str]:
+    """One path per frame; several frames need a %04d-style field (else an InputError)."""
+    frames = list(frames)
+    if len(frames) > 1 and not has_frame_field(pattern, source):
+        raise InputError(source, f"{os.fspath(pattern)!r} names one file but {len(frames)} frames are "
+                                 "rendered; put a frame-number field in the name, e.g. out/frame_%04d.png")
+    return [frame_path(pattern, f, source) for f in frames]
+
+
+def image_kind(path, source=None) -> str:
+    """'srgb8' or 'linear_float' by extension; unknown extensions are an InputError."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    kind = _FORMATS.get(ext)
+    if kind is None:
+        shown = source if source is not None else os.fspath(path)
+        what = f"{os.fspath(path)!r}: " if source is not None else ""
+        raise InputError(shown, f"{what}unknown image format {ext or '(no extension)'!r}; "
+                                f"use one of {', '.join(IMAGE_EXTENSIONS)}")
+    return kind
+
+
+def _nearest_existing(path: str) -> str:
+    d = os.path.abspath(path)
+    while not os.path.exists(d):
+        parent = os.path.dirname(d)
+        if parent == d:
+            break
+        d = parent
+    return d
+
+
+def check_writable_dir(directory, source, shown=None) -> None:
+    """InputError unless `directory` exists as a writable directory or could be created.
+
+    `shown` is the path the user gave (a file in `directory`), for the message.
+    """
+    directory = os.fspath(directory) or "."
+    shown = repr(os.fspath(shown) if shown is not None else directory)
+    if os.path.exists(directory) and not os.path.isdir(directory):
+        what = f"{shown}: {directory!r}" if shown != repr(directory) else shown
+        raise InputError(source, f"{what} exists and is not a directory")
+    base = _nearest_existing(directory)
+    if not os.path.isdir(base):
+        raise InputError(source, f"{shown}: cannot create the directory, {base!r} is not a directory")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(source, f"{shown}: the directory {base!r} is not writable")
+    # os.access says yes to root even on a read-only file system: try for real (and clean up)
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".epr-probe-", dir=base)
+    except OSError as e:
+        raise InputError(source, f"{shown}: cannot write in {base!r} ({e.strerror or e})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def check_writable_file(path, source) -> None:
+    """InputError unless a file could be written at `path` (its directory may not exist yet)."""
+    path = os.fspath(path)
+    if not path or path.endswith(("/", os.sep)):
+        raise InputError(source, f"{path!r} is a directory name, expected a file name")
+    if os.path.isdir(path):
+        raise InputError(source, f"{path!r} is a directory, expected a file name")
+    if os.path.exists(path) and not os.access(path, os.W_OK):
+        raise InputError(source, f"{path!r} exists and is not writable")
+    check_writable_dir(os.path.dirname(path) or ".", source, path)
+
+
+# --------------------------------------------------------------------------------------------
+# Atomic writes
+# --------------------------------------------------------------------------------------------
+
+def _make_parent(path: str) -> str:
+    parent = os.path.dirname(os.path.abspath(path))
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as e:
+        raise InputError(path, f"cannot create the directory {parent!r} ({e.strerror or e})") from None
+    return parent
+
+
+def _temp_name(path: str) -> str:
+    parent, name = os.path.split(os.path.abspath(path))
+    ext = os.path.splitext(name)[1]
+    return os.path.join(parent, f".{name}.tmp-{os.getpid()}{ext}")
+
+
+def _commit(tmp: str, path: str) -> None:
+    try:
+        os.replace(tmp, path)
+    except OSError as e:
+        _remove(tmp)
+        raise InputError(path, f"cannot write ({e.strerror or e})") from None
+
+
+def _remove(tmp: str) -> None:
+    try:
+        os.unlink(tmp)
+    except FileNotFoundError:
+        pass
+
+
+def write_image(path, image) -> None:
+    """Write a linear float RGB(A) image (H, W, C) to `path`, format by extension, atomically."""
+    import OpenImageIO as oiio
+
+    path = os.fspath(path)
+    kind = image_kind(path)
+    img = np.asarray(image)
+    if img.ndim == 2:
+        img = img[:, :, None]
+    if img.ndim != 3 or img.shape[2] not in (1, 3, 4) or img.shape[0] < 1 or img.shape[1] < 1:
+        raise InputError("image", f"expected an (H, W, 1|3|4) image, got shape {np.asarray(image).shape}")
+    h, w, c = img.shape
+    if kind == "srgb8":
+        pixels = to_srgb8(img)
+        if c == 4:  # alpha is not a color: store it linearly
+            pixels[..., 3] = np.floor(np.clip(np.nan_to_num(img[..., 3].astype(np.float64)), 0, 1) * 255 + 0.5)
+        spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
+        spec.attribute("oiio:ColorSpace", "sRGB")
+    else:
+        pixels = np.ascontiguousarray(img, np.float32)
+        spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+        spec.attribute("oiio:ColorSpace", "lin_rec709")
+    if c == 4:
+        spec.alpha_channel = 3
+    _make_parent(path)
+    tmp = _temp_name(path)
+    out = None
+    try:
+        out = oiio.ImageOutput.create(tmp)
+        if out is None:
+            raise InputError(path, f"cannot write this image format ({oiio.geterror() or 'no plugin'})")
+        if not out.open(tmp, spec):
+            raise InputError(path, f"cannot open for writing ({out.geterror() or oiio.geterror()})")
+        ok = out.write_image(np.ascontiguousarray(pixels))
+        err = out.geterror() if not ok else ""
+        closed = out.close()
+        out = None
+        if not ok or not closed:
+            raise InputError(path, f"writing the image failed ({err or oiio.geterror() or 'unknown error'})")
+        _commit(tmp, path)
+    except BaseException:
+        if out is not None:
+            try:
+                out.close()
+            except Exception:
+                pass
+        _remove(tmp)
+        raise
+
+
+def cubemap_cross_image(words) -> np.ndarray:
+    """Linear float (3 res, 4 res, 3) horizontal cross of one cube map's packed texels.
+
+    Texel colors are the stored (linear) RGB; texels nothing wrote are magenta; the unused
+    cells of the cross are black.
+    """
+    from .cubemap import EMPTY, cross_layout, decode
+
+    words = np.asarray(words)
+    if words.ndim != 3 or words.shape[0] != 6 or words.shape[1] != words.shape[2] or words.shape[1] < 1:
+        raise InputError("cubemap", f"expected a (6, res, res) cube map with res >= 1, got shape {words.shape}")
+    _, rgba = decode(words)
+    rgb = rgba[..., :3].astype(np.float32) / 255.0
+    rgb[words == EMPTY] = EMPTY_TEXEL_COLOR
+    cross = cross_layout(rgb, fill=np.nan)  # mark the unused cells, then paint them
+    unused = np.isnan(cross[..., 0])
+    cross[unused] = CROSS_BACKGROUND
+    return cross
+
+
+def write_cubemap_cross(path, words) -> None:
+    """Write one cube map (6, res, res) uint64 as a horizontal cross image, atomically."""
+    write_image(path, cubemap_cross_image(words))
+
+
+def _json_safe(x):
+    """Plain JSON values: numpy scalars/arrays to Python, non-finite floats to None."""
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _json_safe(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if x is None or isinstance(x, str):
+        return x
+    return str(x)
+
+
+def write_json(path, data) -> None:
+    """Write `data` as indented JSON (numpy values converted, NaN/inf as null), atomically."""
+    path = os.fspath(path)
+    text = json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n"
+    _make_parent(path)
+    tmp = _temp_name(path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:
+        _remove(tmp)
+        raise InputError(path, f"cannot write ({e.strerror or e})") from None
+    except BaseException:
+        _remove(tmp)
+        raise
+    _commit(tmp, path)
