@@ -30,6 +30,7 @@ def encode(distance, rgba) -> np.ndarray:
     d = np.asarray(distance, np.float32)
     if np.any(~(d >= 0)):
         raise InputError("distance", "distances must be non-negative (no NaN)")
+    d = d + np.float32(0.0)  # -0.0 + 0.0 is +0.0: its sign bit would sort it after inf
     c = np.asarray(rgba)
     if c.dtype == np.uint8 and c.shape[-1:] == (4,):
         c = c.astype(np.uint32)

@@ -37,7 +37,10 @@ class SceneGeometry:
         tris = []
         for i, o in enumerate(objs):
             t = np.empty((len(o.mesh.faces), 4), np.uint32)
-            t[:, :3] = o.mesh.faces + self.vertex_base[i]
+            faces = o.mesh.faces
+            if np.linalg.det(o.model_matrix()[:3, :3]) < 0:
+                faces = faces[:, ::-1]  # a mirroring transform flips the winding; keep fronts CCW
+            t[:, :3] = faces + self.vertex_base[i]
             t[:, 3] = i
             tris.append(t)
         self.tris_host = np.concatenate(tris) if tris else np.zeros((0, 4), np.uint32)

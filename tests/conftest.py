@@ -1,0 +1,95 @@
+"""Shared fixtures: the OpenCL device(s) under test, the test scenes, cached reference cube maps.
+
+Device selection: every test that takes the `device` fixture runs once per device spec.
+The specs come from `--epr-device SPEC[,SPEC...]`, else from PYOPENCL_CTX (comma-separated specs
+allowed, e.g. PYOPENCL_CTX="0:0,1:0"), else PoCL (the CPU device every machine here has).
+A spec is what `epr.device.default_device` accepts: "platform:device" indices or a substring
+of the device or platform name.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+SCENES = HERE / "scenes"
+sys.path.insert(0, str(HERE))  # `import reference` from the test modules
+
+POCL = "portable computing language"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--epr-device", action="store", default=None,
+                     help="comma-separated OpenCL device specs to run the device tests on "
+                          "(default: PYOPENCL_CTX, else PoCL)")
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "opencl: needs an OpenCL device (runs once per selected device)")
+
+
+def _device_specs(config) -> list[str]:
+    raw = config.getoption("--epr-device") or os.environ.get("PYOPENCL_CTX") or POCL
+    return [s.strip() for s in raw.split(",") if s.strip()] or [POCL]
+
+
+def pytest_generate_tests(metafunc):
+    if "device_spec" in metafunc.fixturenames:
+        specs = _device_specs(metafunc.config)
+        metafunc.parametrize("device_spec", specs, ids=[f"dev={s[:24]}" for s in specs], scope="session")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if "device" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.opencl)
+
+
+@pytest.fixture(scope="session")
+def device(device_spec):
+    """The shared epr Device for one spec (programs build once per session per device)."""
+    import epr.device
+    from epr.errors import EprError
+
+    try:
+        return epr.device.default_device(device_spec)
+    except EprError as e:
+        pytest.skip(f"OpenCL device {device_spec!r} unavailable: {e}")
+
+
+@functools.lru_cache(maxsize=None)
+def _scene(name: str):
+    import epr
+
+    return epr.load_scene(str(SCENES / f"{name}.toml"))
+
+
+@pytest.fixture(scope="session")
+def load_test_scene():
+    """load_test_scene("room") -> the parsed tests/scenes/room.toml (cached; do not mutate)."""
+    return _scene
+
+
+@pytest.fixture(scope="session")
+def room_scene():
+    return _scene("room")
+
+
+@functools.lru_cache(maxsize=None)
+def _reference(name: str, frame: int, object_index: int, res: int, near: float, cull: bool):
+    import reference
+
+    return reference.reference_cubemap(_scene(name), frame, object_index, res, near, cull)
+
+
+@pytest.fixture(scope="session")
+def reference_cube():
+    """reference_cube(scene_name, frame, object_index, res, near, cull=True) -> RefCube (cached)."""
+    def get(name, frame, object_index, res, near=0.0, cull=True):
+        return _reference(name, int(frame), int(object_index), int(res), float(near), bool(cull))
+    return get

@@ -1,0 +1,77 @@
+"""Bitwise determinism: repeated renders, the two atomic paths, and the program cache."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import epr
+from epr.device import open_device
+
+SIZE = (40, 30)
+
+
+def _frames(device, scene, frames, **knobs):
+    r = epr.Renderer(scene, "mvr", 32, device=device, size=SIZE, **knobs)
+    return [r.render(i) for i in frames]
+
+
+def _assert_same(a, b):
+    assert len(a.cubemaps) == len(b.cubemaps)
+    for x, y in zip(a.cubemaps, b.cubemaps):
+        assert x.dtype == y.dtype == np.uint64
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(a.eye_words, b.eye_words)
+    np.testing.assert_array_equal(a.image.view(np.uint32), b.image.view(np.uint32))  # bits, not values
+    np.testing.assert_array_equal(a.cube_centers, b.cube_centers)
+
+
+def test_repeated_renders_are_bitwise_identical(device, room_scene):
+    r = epr.Renderer(room_scene, "mvr", 32, device=device, size=SIZE)
+    first = [r.render(i) for i in (0, 1)]
+    again = [r.render(i) for i in (1, 0)]  # other order: no state carried between frames
+    _assert_same(first[0], again[1])
+    _assert_same(first[1], again[0])
+    # and a fresh renderer on the same device gives the same bits
+    fresh = epr.Renderer(room_scene, "mvr", 32, device=device, size=SIZE).render(1)
+    _assert_same(first[1], fresh)
+    # the frames differ (the eye orbits), so the comparison is not vacuous
+    assert not np.array_equal(first[0].image, first[1].image)
+
+
+@pytest.mark.parametrize("name", ["room", "inside"])
+def test_atomics_paths_bitwise_identical(device, load_test_scene, name):
+    if not device.caps.int64_atomics:
+        pytest.skip("no 64-bit atomics on this device")
+    scene = load_test_scene(name)
+    a = _frames(device, scene, (0, 1), atomics="64")
+    b = _frames(device, scene, (0, 1), atomics="fallback")
+    for x, y in zip(a, b):
+        _assert_same(x, y)
+        # meaningful: the cube maps and the eye buffer are mostly written
+        assert all((c != epr.cubemap.EMPTY).mean() > 0.5 for c in x.cubemaps)
+        assert (x.eye_words != epr.cubemap.EMPTY).any()
+
+
+def test_auto_atomics_picks_a_path_matching_both(device, room_scene):
+    auto = _frames(device, room_scene, (0,))[0]
+    fb = _frames(device, room_scene, (0,), atomics="fallback")[0]
+    _assert_same(auto, fb)
+
+
+def test_second_build_is_a_cache_hit(device_spec, room_scene):
+    """A fresh Device compiles each program once; a second Renderer with the same config reuses them."""
+    dev = open_device(device_spec)
+    assert dev.builds == 0
+    r1 = epr.Renderer(room_scene, "mvr", 32, device=dev, size=SIZE)
+    r1.render(0)
+    built = dev.builds
+    assert built > 0
+    r2 = epr.Renderer(room_scene, "mvr", 32, device=dev, size=SIZE)
+    f = r2.render(0)
+    r2.render(1)
+    assert dev.builds == built, "a second renderer with the same config rebuilt programs"
+    _assert_same(r1.render(0), f)
+    # a config with other -D options does build (the counter counts real builds)
+    epr.Renderer(room_scene, "mvr", 32, device=dev, size=SIZE, cull_backfaces=False).render(0)
+    assert dev.builds > built
