@@ -12,10 +12,28 @@
  * points rather than (length/s)^2. */
 #include "epr.h"
 
+/* Exact antisymmetry of cross products (cross(b, a) == -cross(a, b) bit for bit) is what makes
+ * the footprint edge tests watertight: no fused multiply-adds here. */
+#pragma OPENCL FP_CONTRACT OFF
+
 /* 1: EPR (spacing from the eye, footprints splat every covered texel); 0: VIR (spacing from
  * the cube maps' texels, one texel per point). */
 #ifndef EPR_TECHNIQUE_EPR
 #define EPR_TECHNIQUE_EPR 1
+#endif
+/* EPR: no cell finer than the cube map's texels (the texel, not the eye, limits what a reflection
+ * can show when the cube map is coarser than the eye's view of it). */
+#ifndef EPR_TEXEL_CLAMP
+#define EPR_TEXEL_CLAMP 1
+#endif
+/* VIR: write a point's texel only if the texel's center ray passes inside the point's triangle
+ * (0: as published, the texel under the point whatever its center sees). */
+#ifndef EPR_VIR_EDGE_TEST
+#define EPR_VIR_EDGE_TEST 1
+#endif
+/* Read a texel before its atomic and skip when it already holds something nearer. */
+#ifndef EPR_EARLY_Z
+#define EPR_EARLY_Z 1
 #endif
 /* VIR spacing safety factor below the exact bound (the bound linearizes the cube projection). */
 #ifndef EPR_VIR_SAFETY
@@ -102,7 +120,13 @@ inline float triangle_spacing(const points_params *p, const lattice_t *f, float3
         s_vir = fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
         /* shortest light path triangle -> bounding sphere -> eye, a lower bound */
         float path = fmax(0.0f, d - rk) + fmax(0.0f, length(p->eye.xyz - ck) - rk);
-        s_epr = fmin(s_epr, path * p->eye_angle / p->density_scale);
+        float s_eye = path * p->eye_angle / p->density_scale;
+#if EPR_TEXEL_CLAMP
+        /* a texel shows one color: cells smaller than cube k's largest texel (2/res at a face
+         * center, at distance d) add points but nothing the cube map can hold */
+        s_eye = fmax(s_eye, d * 2.0f / (float)m.x / p->density_scale);
+#endif
+        s_epr = fmin(s_epr, s_eye);
     }
     if (s_vir == INFINITY)
         return 0.0f;
@@ -243,25 +267,19 @@ kernel void emit_points(points_params p, global const float4 *pos, global const 
 }
 
 #if EPR_TECHNIQUE_EPR
-/* Texel range of face f (in texel-center terms) that the footprint polygon q[0..3] (relative to
- * the cube center) can cover; 0 if none. Corners behind the face plane are clipped away. */
-inline int face_rect(int f, const float3 *q, int res, float eps, int4 *rect)
+/* Texel-center index range of face f that a convex polygon q[0..3] (relative to the cube
+ * center, in face f's coordinates (sc, tc, ma)) can cover; 0 if none. Corners behind the plane
+ * ma = eps are clipped away first. */
+inline int face_rect(const float3 *fc, int res, float eps, int4 *rect)
 {
-    float3 fc[4];
-    int in = 0;
-    for (int i = 0; i < 4; ++i) {
-        fc[i] = face_coords(f, q[i]);
-        in += fc[i].z > eps;
-    }
-    if (in == 0)
-        return 0;
     float xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
+    int any = 0;
     for (int i = 0; i < 4; ++i) {
-        int j = (i + 1) & 3;
-        float3 a = fc[i], b = fc[j];
+        float3 a = fc[i], b = fc[(i + 1) & 3];
         if (a.z > eps) {
             float x = a.x / a.z, y = a.y / a.z;
             xmin = fmin(xmin, x); xmax = fmax(xmax, x); ymin = fmin(ymin, y); ymax = fmax(ymax, y);
+            any = 1;
         }
         if ((a.z > eps) != (b.z > eps)) { /* the edge crosses the clip plane ma = eps */
             float3 in_p = a.z > eps ? a : b, out_p = a.z > eps ? b : a;
@@ -270,10 +288,12 @@ inline int face_rect(int f, const float3 *q, int res, float eps, int4 *rect)
             xmin = fmin(xmin, x); xmax = fmax(xmax, x); ymin = fmin(ymin, y); ymax = fmax(ymax, y);
         }
     }
-    /* face units [-1, 1] -> texel-center indices */
+    if (!any)
+        return 0;
+    /* face units [-1, 1] -> texel-center indices (clamped first so huge values stay finite ints) */
     float h = 0.5f * (float)res;
-    float x0 = (xmin + 1.0f) * h, x1 = (xmax + 1.0f) * h, y0 = (ymin + 1.0f) * h, y1 = (ymax + 1.0f) * h;
-    x0 = fmax(x0, -1.0f); y0 = fmax(y0, -1.0f); x1 = fmin(x1, (float)res + 1.0f); y1 = fmin(y1, (float)res + 1.0f);
+    float x0 = fmax((xmin + 1.0f) * h, -1.0f), x1 = fmin((xmax + 1.0f) * h, (float)res + 1.0f);
+    float y0 = fmax((ymin + 1.0f) * h, -1.0f), y1 = fmin((ymax + 1.0f) * h, (float)res + 1.0f);
     int i0 = max((int)ceil(x0 - 0.5f), 0), i1 = min((int)floor(x1 - 0.5f), res - 1);
     int j0 = max((int)ceil(y0 - 0.5f), 0), j1 = min((int)floor(y1 - 0.5f), res - 1);
     if (i0 > i1 || j0 > j1)
@@ -282,6 +302,27 @@ inline int face_rect(int f, const float3 *q, int res, float eps, int4 *rect)
     return 1;
 }
 #endif
+
+/* Keep the nearer word; with early-z, skip the atomic when the texel already holds a word at
+ * least as near (reading first is cheap, and the result is the same). */
+inline void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, uint color)
+{
+#if EPR_EARLY_Z && EPR_ATOMICS64
+    if (atlas[idx] <= pack_texel(dist, color))
+        return;
+#endif
+    texel_min(atlas, n_texels, idx, dist, color);
+}
+
+/* The triangle edge planes through the cube center, for the coverage test of a texel's
+ * center ray d: for a front-facing triangle the ray passes inside iff dot(d, cross(p_i, p_i+1))
+ * <= 0 for its three edges. The test is inclusive and contraction is off (below), so the
+ * neighbor across a shared edge, which computes cross(b, a) = -cross(a, b) bit for bit, covers
+ * every ray this triangle misses there: no cracks without any slack. */
+inline void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
+{
+    e[0] = cross(a, b); e[1] = cross(b, c); e[2] = cross(c, a);
+}
 
 kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
@@ -293,58 +334,72 @@ kernel void splat_points(points_params p, global const point_t *points, global c
     point_t pt = points[i];
     float3 P = pt.pos.xyz, n = pt.normal.xyz;
     uint written = 0;
+#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
+    uint4 tri = tris[pt.triangle];
+    float3 ta = pos[tri.x].xyz, tb = pos[tri.y].xyz, tc = pos[tri.z].xyz;
+#endif
 #if EPR_TECHNIQUE_EPR
     float s = pt.pos.w;
     float3 u = pt.axis_u.xyz, v = cross(n, u);
+    /* cells are inflated by a relative hair so neighbors overlap instead of cracking */
     float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
-    uint4 tri = tris[pt.triangle];
-    float3 ta = pos[tri.x].xyz, tb = pos[tri.y].xyz, tc = pos[tri.z].xyz;
+    float3 hu = half_s * u, hv = half_s * v;
 #endif
     for (uint k = 0; k < p.n_reflectors; ++k) {
         uint4 m = meta[k];
         if (m.x == 0 || m.z == pt.object)
             continue;
-        float3 q = P - refl[k].xyz;
-        if (dot(n, q) >= 0.0f) /* faces away from this cube's center */
+        float3 ck = refl[k].xyz;
+        float3 q = P - ck;
+        float nq = dot(n, q);
+        if (nq >= 0.0f) /* faces away from this cube's center */
             continue;
         int res = (int)m.x;
+        float inv = 2.0f / (float)res;
 #if EPR_TECHNIQUE_EPR
-        float3 ck = refl[k].xyz;
-        float3 a = ta - ck, b = tb - ck, c = tc - ck;
-        /* edge slack: a hair of the triangle's size plus the rounding of its distance */
-        float slack = EPR_FOOTPRINT_SLACK * 0.01f * (length(q) + s);
-        float3 corner[4] = {q - half_s * u - half_s * v, q + half_s * u - half_s * v,
-                            q + half_s * u + half_s * v, q - half_s * u + half_s * v};
+        /* The footprint is the cell square clipped to the triangle: a texel is covered when its
+         * center ray passes inside both (4 square planes + 3 triangle planes, all inclusive),
+         * and its distance is where that ray meets the plane, t = nq / dot(n, d). */
+        float3 corner[4] = {q - hu - hv, q + hu - hv, q + hu + hv, q - hu + hv};
+        /* the faces it can reach: one when the cell's bounding sphere lies inside the cone of
+         * its center's face (distance to each side plane ma = |sc|, |tc|), else all six */
         float sc, tcc, ma;
-        int f0 = cube_face(corner[0], &sc, &tcc, &ma);
-        int same = f0 == cube_face(corner[1], &sc, &tcc, &ma) && f0 == cube_face(corner[2], &sc, &tcc, &ma) &&
-                   f0 == cube_face(corner[3], &sc, &tcc, &ma);
-        float nq = dot(n, q);
-        for (int f = same ? f0 : 0; f < (same ? f0 + 1 : 6); ++f) {
+        int f0 = cube_face(q, &sc, &tcc, &ma);
+        int one = fmin(ma - fabs(sc), ma - fabs(tcc)) > 2.2f * half_s;
+        int have_planes = 0;
+        float3 e[7];
+        for (int f = one ? f0 : 0; f < (one ? f0 + 1 : 6); ++f) {
+            float3 fc[4];
+            for (int j = 0; j < 4; ++j)
+                fc[j] = face_coords(f, corner[j]);
             int4 r;
-            if (!face_rect(f, corner, res, 1e-6f * s, &r))
+            if (!face_rect(fc, res, 1e-6f * s, &r))
                 continue;
+            if (!have_planes) {
+                e[0] = cross(corner[0], corner[1]); e[1] = cross(corner[1], corner[2]);
+                e[2] = cross(corner[2], corner[3]); e[3] = cross(corner[3], corner[0]);
+                triangle_planes(ta - ck, tb - ck, tc - ck, e + 4);
+                have_planes = 1;
+            }
+            /* the planes and the normal in face f's frame (an orthonormal map keeps dot products) */
+            float3 ef[7];
+            for (int j = 0; j < 7; ++j)
+                ef[j] = face_coords(f, e[j]);
+            float3 nf = face_coords(f, n);
             uint base = m.y + (uint)f * (uint)(res * res);
-            float inv = 2.0f / (float)res;
             for (int y = r.z; y <= r.w; ++y) {
-                float tcf = ((float)y + 0.5f) * inv - 1.0f;
+                float ty = ((float)y + 0.5f) * inv - 1.0f;
                 for (int x = r.x; x <= r.y; ++x) {
-                    float scf = ((float)x + 0.5f) * inv - 1.0f;
-                    float3 d = face_direction(f, scf, tcf);
-                    float nd = dot(n, d);
-                    if (nd >= 0.0f)
+                    float tx = ((float)x + 0.5f) * inv - 1.0f;
+                    float3 d = (float3)(tx, ty, 1.0f); /* the texel's center ray, face coords */
+                    int inside = 1;
+                    for (int j = 0; j < 7; ++j)
+                        inside &= dot(d, ef[j]) <= 0.0f;
+                    float nd = dot(nf, d);
+                    if (!inside || nd >= 0.0f)
                         continue;
-                    float tt = nq / nd; /* the texel's ray meets the footprint's plane here */
-                    float3 H = tt * d;
-                    float3 rel = H - q;
-                    if (fabs(dot(rel, u)) > half_s || fabs(dot(rel, v)) > half_s)
-                        continue;
-                    /* ... and inside the triangle (footprints tile it, edges with slack) */
-                    if (dot(cross(b - a, H - a), n) < -slack * length(b - a) ||
-                        dot(cross(c - b, H - b), n) < -slack * length(c - b) ||
-                        dot(cross(a - c, H - c), n) < -slack * length(a - c))
-                        continue;
-                    texel_min(atlas, p.n_texels, base + (uint)(y * res + x), tt * length(d), pt.color);
+                    float dl = sqrt(tx * tx + ty * ty + 1.0f);
+                    splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), nq / nd * dl, pt.color);
                     ++written;
                 }
             }
@@ -355,13 +410,21 @@ kernel void splat_points(points_params p, global const point_t *points, global c
         int f = cube_face(q, &sc, &tcc, &ma);
         int x = clamp((int)floor(0.5f * (sc / ma + 1.0f) * (float)res), 0, res - 1);
         int y = clamp((int)floor(0.5f * (tcc / ma + 1.0f) * (float)res), 0, res - 1);
-        /* the distance where the texel's center ray meets the point's plane (what a ray cast
-         * of the surface would give); the point's own distance if that ray misses the plane */
-        float inv = 2.0f / (float)res;
         float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
+#if EPR_VIR_EDGE_TEST
+        /* write only if the texel's center ray sees this point's triangle: a point from a
+         * silhouette triangle then cannot overwrite the farther surface the texel shows; the
+         * surface it shows has its own point in the texel (VIR's spacing guarantees one) */
+        float3 e[3];
+        triangle_planes(ta - ck, tb - ck, tc - ck, e);
+        if (dot(d, e[0]) > 0.0f || dot(d, e[1]) > 0.0f || dot(d, e[2]) > 0.0f)
+            continue;
+#endif
+        /* the distance where the texel's center ray meets the point's plane (what a ray cast
+         * of the surface gives); the point's own distance if that ray misses the plane */
         float nd = dot(n, d);
-        float dist = nd < 0.0f ? dot(n, q) / nd * length(d) : length(q);
-        texel_min(atlas, p.n_texels, m.y + (uint)f * (uint)(res * res) + (uint)(y * res + x), dist, pt.color);
+        float dist = nd < 0.0f ? nq / nd * length(d) : length(q);
+        splat_texel(atlas, p.n_texels, m.y + (uint)f * (uint)(res * res) + (uint)(y * res + x), dist, pt.color);
         ++written;
 #endif
     }

@@ -18,6 +18,7 @@ class RenderConfig:
     min_cube_res: int = 16         # adaptive clamp, texels a side
     max_cube_res: int = 512        # adaptive clamp (the paper's maximum)
     density_scale: float = 1.0     # EPR: >1 samples finer than the eye needs, <1 coarser
+    texel_clamp: bool = True       # EPR: no point spacing finer than the cube map's largest texel
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
@@ -43,7 +44,8 @@ class RenderConfig:
     def build_options(self, int64_atomics: bool, fallback_pass: int = 1) -> tuple[str, ...]:
         """-D options of every kernel build under this config on a device."""
         use64 = self.use_atomics64(int64_atomics)
-        opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}"]
+        opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}",
+                f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}"]
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")
         return tuple(opts)
