@@ -171,7 +171,9 @@ typedef struct {
     uint max_points;       /* per-triangle point cap (documented bound; capped triangles are counted) */
     uint n_points;         /* points in the cloud (splat) */
     uint n_texels;         /* texels in the whole atlas (fallback payload plane offset) */
-    uint pad0;
+    uint first_triangle;   /* emit: the chunk's first triangle (n_triangles is one past its last) */
+    uint first_point;      /* emit: the scan offset of the chunk's first point (its index 0) */
+    uint pad0, pad1, pad2;
 } points_params;
 
 /* One point of the cloud (64 bytes). */

@@ -227,7 +227,8 @@ kernel void emit_points(points_params p, global const float4 *pos, global const 
                         global const uint4 *tris, global const uint *offsets, global const float *spacing,
                         global point_t *points)
 {
-    uint t = get_global_id(0);
+    /* one chunk of triangles whose points fit the budget: [first_triangle, n_triangles) */
+    uint t = p.first_triangle + get_global_id(0);
     if (t >= p.n_triangles)
         return;
     float s = spacing[t];
@@ -237,7 +238,7 @@ kernel void emit_points(points_params p, global const float4 *pos, global const 
     lattice_t f;
     lattice_frame(pos, tri, &f);
     float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
-    uint out = offsets[t];
+    uint out = offsets[t] - p.first_point;
     uint rows = lattice_rows(&f, s);
     for (uint j = 0; j < rows; ++j) {
         int i0;

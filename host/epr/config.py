@@ -22,6 +22,8 @@ class RenderConfig:
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
+    work_group: int | None = None  # work-group size of every kernel launch (None: the driver's choice)
+    memory_budget: int | None = None  # bytes a frame's point cloud may use (None: from the device)
 
     def validated(self) -> "RenderConfig":
         if self.technique not in TECHNIQUES:
@@ -34,6 +36,11 @@ class RenderConfig:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
         if self.min_cube_res > self.max_cube_res:
             raise InputError("--min-cube-res", f"{self.min_cube_res} exceeds --max-cube-res {self.max_cube_res}")
+        if self.work_group is not None and (not isinstance(self.work_group, int) or isinstance(self.work_group, bool)
+                                            or not 1 <= self.work_group <= 1024):
+            raise InputError("work_group", f"must be None or an integer in [1, 1024], got {self.work_group!r}")
+        if self.memory_budget is not None and (not isinstance(self.memory_budget, int) or self.memory_budget < 1):
+            raise InputError("--memory-budget", f"must be a positive number of bytes, got {self.memory_budget!r}")
         if not (isinstance(self.density_scale, (int, float)) and 0 < self.density_scale <= 1e3):
             raise InputError("--density-scale", f"must be a number in (0, 1000], got {self.density_scale!r}")
         return self

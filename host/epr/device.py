@@ -144,12 +144,53 @@ class Device:
         self._programs[key] = prog
         return prog
 
+    def launch(self, kernel, n_items, *args, local_size: int | None = None, wait_for=None):
+        """Enqueue `kernel` over n_items work items (an int, or (w, h) for 2-D), rounded up to
+        whole work groups of `local_size` (None: the driver chooses; 64 rounds the 1-D size).
+        Kernels guard their own bounds. OpenCL failures become DeviceErrors naming the kernel."""
+        if isinstance(n_items, tuple):
+            ls = (local_size, 1) if local_size else None
+            gs = tuple(_round_up(int(x), (local_size or 1) if i == 0 else 1) for i, x in enumerate(n_items))
+        else:
+            ls = (local_size,) if local_size else None
+            gs = (_round_up(int(n_items), local_size or 64),)
+        try:
+            return kernel(self.queue, gs, ls, *args, wait_for=wait_for)
+        except cl.Error as e:
+            raise DeviceError(f"kernel {kernel.function_name} failed on {self.caps.name}: {_status(e)}") from None
+
     def kernel(self, filename: str, name: str, options: tuple[str, ...] = ()):
         key = ("kernel", filename, tuple(options), name)
         k = self._programs.get(key)
         if k is None:
             k = self._programs[key] = getattr(self.program(filename, options), name)
         return k
+
+
+def _round_up(n: int, m: int) -> int:
+    return max(m, (n + m - 1) // m * m)
+
+
+_STATUS_ADVICE = {
+    "OUT_OF_RESOURCES": "the device ran out of resources (try a smaller --cube-res, image or --memory-budget)",
+    "MEM_OBJECT_ALLOCATION_FAILURE": "a buffer could not be allocated (lower --memory-budget or the resolutions)",
+    "OUT_OF_HOST_MEMORY": "the host ran out of memory",
+    "DEVICE_NOT_AVAILABLE": "the device is no longer available (lost or reset)",
+    "INVALID_WORK_GROUP_SIZE": "the work-group size does not suit this kernel on this device",
+}
+
+
+def _status(err) -> str:
+    """The OpenCL status by name, with what it usually means."""
+    code = getattr(err, "code", None)
+    name = None
+    if code is not None:
+        for attr in dir(cl.status_code):
+            if not attr.startswith("_") and getattr(cl.status_code, attr) == code:
+                name = attr
+                break
+    name = name or str(err)
+    return f"{name}: {_STATUS_ADVICE[name]}" if name in _STATUS_ADVICE else name
 
 
 def _build_log(err) -> str:
@@ -187,8 +228,12 @@ def event_ms(events) -> float:
     """Sum of the device execution times of profiling events, in milliseconds."""
     total = 0
     for ev in events:
-        ev.wait()
-        total += ev.profile.end - ev.profile.start
+        try:
+            ev.wait()
+            total += ev.profile.end - ev.profile.start
+        except cl.Error as e:
+            cmd = getattr(ev, "command_type", "?")
+            raise DeviceError(f"an OpenCL command (type {cmd}) failed on the device: {_status(e)}") from None
     return total * 1e-6
 
 

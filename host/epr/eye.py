@@ -23,6 +23,7 @@ NO_OBJECT = 0xFFFFFFFF
 class EyeStage:
     def __init__(self, device, config, geometry, width: int, height: int):
         self.device = device
+        self.config = config
         self.geometry = geometry
         self.width, self.height = int(width), int(height)
         self.target = TexelTarget(device, config, "the eye buffer")
@@ -68,10 +69,10 @@ class EyeStage:
                          width=self.width, height=self.height, near=near, skip_object=NO_OBJECT,
                          n_triangles=g.n_triangles, out_offset=0, n_texels=t.n_texels)
         ev = []
+        ls = self.config.work_group
         if g.n_triangles:
-            gsize = ((g.n_triangles + 63) // 64 * 64,)
             for kern in self._raster:
-                ev.append(kern(q, gsize, None, v, g.pos, g.tris, t.draw_buffer))
+                ev.append(self.device.launch(kern, g.n_triangles, v, g.pos, g.tris, t.draw_buffer, local_size=ls))
         ev += t.finish()
         self._tables(layout)
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
@@ -79,9 +80,9 @@ class EyeStage:
                          background=background, width=self.width, height=self.height,
                          n_reflectors=len(layout.objects))
         atlas_words = atlas.words if atlas.words is not None else self._dummy()
-        cev = self._composite(q, (self.width, self.height), None, p, t.words, g.pos, g.nrm, g.color, g.tris,
-                              self.object_reflector, self.tint, self.cube, atlas_words, self.image,
-                              self.counters)
+        cev = self.device.launch(self._composite, (self.width, self.height), p, t.words, g.pos, g.nrm, g.color,
+                                 g.tris, self.object_reflector, self.tint, self.cube, atlas_words, self.image,
+                                 self.counters, local_size=ls)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
         return {"eye_ms": event_ms(clear_ev + ev), "composite_ms": event_ms([cev]),

@@ -26,8 +26,9 @@ def _f4(a) -> np.ndarray:
 class SceneGeometry:
     """Device copies of a scene's meshes and the per-frame transformed vertices."""
 
-    def __init__(self, device, scene, options):
+    def __init__(self, device, scene, options, local_size=None):
         self.device = device
+        self.local_size = local_size
         self.scene = scene
         ctx = device.ctx
         objs = scene.objects
@@ -92,9 +93,9 @@ class SceneGeometry:
         p = structs.make(structs.SHADE_PARAMS,
                          light_pos=np.asarray(light.position, np.float64) - np.asarray(origin, np.float64),
                          light_color=light.color, ambient=light.ambient, n_vertices=self.n_vertices)
-        ev = self._kernel(q, (_round_up(self.n_vertices, 64),), None, p, self.local_pos, self.local_nrm,
-                          self.vertex_object, self.xform, self.nxform, self.albedo,
-                          self.pos, self.nrm, self.color)
+        ev = self.device.launch(self._kernel, self.n_vertices, p, self.local_pos, self.local_nrm,
+                                self.vertex_object, self.xform, self.nxform, self.albedo,
+                                self.pos, self.nrm, self.color, local_size=self.local_size)
         return event_ms([ev])
 
     def read_positions(self) -> np.ndarray:
@@ -102,6 +103,3 @@ class SceneGeometry:
         cl.enqueue_copy(self.device.queue, out, self.pos)
         return out[:, :3]
 
-
-def _round_up(n: int, m: int) -> int:
-    return max(m, (n + m - 1) // m * m)

@@ -14,7 +14,7 @@ from pyopencl.scan import ExclusiveScanKernel
 
 from . import structs
 from .device import event_ms
-from .errors import DeviceError
+from .errors import InputError
 from .techniques import Technique, register
 
 MF = cl.mem_flags
@@ -23,7 +23,8 @@ F4 = (np.float32, 4)
 POINTS_PARAMS = np.dtype([
     ("eye", F4), ("eye_angle", np.float32), ("density_scale", np.float32), ("n_triangles", np.uint32),
     ("n_reflectors", np.uint32), ("max_points", np.uint32), ("n_points", np.uint32), ("n_texels", np.uint32),
-    ("pad0", np.uint32)])
+    ("first_triangle", np.uint32), ("first_point", np.uint32), ("pad0", np.uint32), ("pad1", np.uint32),
+    ("pad2", np.uint32)])
 POINT = np.dtype([("pos", F4), ("axis_u", F4), ("normal", F4), ("color", np.uint32), ("object", np.uint32),
                   ("triangle", np.uint32), ("pad0", np.uint32)])
 structs.register("points_params", POINTS_PARAMS)
@@ -82,11 +83,20 @@ class PointTechnique(Technique):
         cl.enqueue_copy(q, self.refl, refl)
         cl.enqueue_copy(q, self.meta, meta)
 
+    def point_budget(self) -> int:
+        """Points one chunk of the cloud may hold: the memory budget, else a quarter of the
+        device's memory, never more than one allocation."""
+        caps = self.device.caps
+        budget = self.config.memory_budget or caps.global_mem_bytes // 4
+        return max(1, min(budget, caps.max_alloc_bytes) // POINT.itemsize)
+
     def render(self, state, target):
         g = self.geometry
         dev, q = self.device, self.device.queue
+        ls = self.config.work_group
         layout = state.layout
-        stats = {"points": 0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0, "capped_triangles": 0}
+        stats = {"points": 0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0, "capped_triangles": 0,
+                 "chunks": 0}
         if g.n_triangles == 0 or len(layout.active) == 0:
             return stats
         self._tables(layout)
@@ -95,12 +105,11 @@ class PointTechnique(Technique):
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
                               n_texels=target.n_texels)
         base = self._options(target.options(1))
-        gsize = ((g.n_triangles + 63) // 64 * 64,)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
               cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (g.n_triangles + 1))]
         count = dev.kernel("points.cl", "count_points", base)
-        ev.append(count(q, gsize, None, params, g.pos, g.tris, self.refl, self.meta, self.counts,
-                        self.spacing, self.counters))
+        ev.append(dev.launch(count, g.n_triangles, params, g.pos, g.tris, self.refl, self.meta, self.counts,
+                             self.spacing, self.counters, local_size=ls))
         # exclusive scan over n+1 entries: the last one is the total
         counts = _array(q, self.counts, g.n_triangles + 1)
         self.scan(counts, queue=q)
@@ -109,6 +118,7 @@ class PointTechnique(Technique):
         cl.enqueue_copy(q, total, self.counts, src_offset=4 * g.n_triangles)
         capped = np.empty(2, np.uint32)
         cl.enqueue_copy(q, capped, self.counters)
+        gen_ms = event_ms(ev)
         n_points = int(total[0])
         stats["capped_triangles"] = int(capped[0])
         if capped[0] and not self.warned_cap:
@@ -116,38 +126,58 @@ class PointTechnique(Technique):
             warnings.warn(f"{capped[0]} triangles needed more than {MAX_POINTS_PER_TRIANGLE} points each and were "
                           "sampled coarser (see stats 'capped_triangles')", RuntimeWarning, stacklevel=3)
             self.warned_cap = True
-        self._ensure_points(n_points)
-        if n_points:
-            emit = dev.kernel("points.cl", "emit_points", base)
-            ev.append(emit(q, gsize, None, params, g.pos, g.color, g.tris, self.counts, self.spacing, self.points))
-        stats["pointgen_ms"] = event_ms(ev)
         stats["points"] = n_points
         if n_points == 0:
+            stats["pointgen_ms"] = gen_ms
             return stats
-        params["n_points"] = n_points
-        sev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)]
-        psize = ((n_points + 63) // 64 * 64,)
-        for p in target.passes:
-            splat = dev.kernel("points.cl", "splat_points", self._options(target.options(p)))
-            sev.append(splat(q, psize, None, params, self.points, g.pos, g.tris, self.refl, self.meta,
-                             target.draw_buffer, self.counters))
+        chunks = self._chunks(n_points)
+        self._ensure_points(max(p1 - p0 for _, _, p0, p1 in chunks))
+        emit = dev.kernel("points.cl", "emit_points", base)
+        splats = [dev.kernel("points.cl", "splat_points", self._options(target.options(p))) for p in target.passes]
+        splat_ms = 0.0
+        cev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)]
+        for t0, t1, p0, p1 in chunks:
+            # the same cloud, a budget's worth at a time: atom_min makes the order irrelevant
+            params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
+            params["n_points"] = p1 - p0
+            gen_ms += event_ms([dev.launch(emit, t1 - t0, params, g.pos, g.color, g.tris, self.counts,
+                                           self.spacing, self.points, local_size=ls)])
+            sev = [dev.launch(splat, p1 - p0, params, self.points, g.pos, g.tris, self.refl, self.meta,
+                              target.draw_buffer, self.counters, local_size=ls) for splat in splats]
+            splat_ms += event_ms(sev)
         written = np.empty(2, np.uint32)
         cl.enqueue_copy(q, written, self.counters)
-        stats["splat_ms"] = event_ms(sev)
-        # in the fallback each texel write happens in both passes; report writes per frame
-        stats["texels_written"] = int(written[0]) // len(target.passes)
+        stats.update(pointgen_ms=gen_ms, splat_ms=splat_ms + event_ms(cev), chunks=len(chunks),
+                     # in the fallback every texel write happens in both passes: report one frame's
+                     texels_written=int(written[0]) // len(target.passes))
         return stats
+
+    def _chunks(self, n_points):
+        """[(first triangle, end triangle, first point, end point)] within the point budget."""
+        g = self.geometry
+        budget = self.point_budget()
+        if n_points <= budget:
+            return [(0, g.n_triangles, 0, n_points)]
+        offsets = np.empty(g.n_triangles + 1, np.uint32)
+        cl.enqueue_copy(self.device.queue, offsets, self.counts)
+        offsets = offsets.astype(np.int64)
+        chunks, t0 = [], 0
+        while t0 < g.n_triangles:
+            t1 = int(np.searchsorted(offsets, offsets[t0] + budget, side="right")) - 1
+            t1 = min(t1, g.n_triangles)
+            if t1 <= t0:
+                need = int(offsets[t0 + 1] - offsets[t0]) * POINT.itemsize
+                raise InputError("--memory-budget", f"{budget * POINT.itemsize} bytes cannot hold the {need} bytes "
+                                 f"of points of triangle {t0}; raise it to at least {need} bytes")
+            chunks.append((t0, t1, int(offsets[t0]), int(offsets[t1])))
+            t0 = t1
+        return chunks
 
     def _ensure_points(self, n):
         if n <= self.point_capacity:
             return
-        nbytes = n * POINT.itemsize
-        if nbytes > self.device.caps.max_alloc_bytes:
-            raise DeviceError(f"{self.name} point cloud of {n} points ({nbytes / 2**20:.0f} MiB) exceeds the device's "
-                              f"max allocation ({self.device.caps.max_alloc_bytes / 2**20:.0f} MiB) on "
-                              f"{self.device.caps.name}; lower --max-cube-res or --density-scale")
-        cap = int(n * 1.25) + 1024  # headroom so animation does not reallocate every frame
-        cap = min(cap, self.device.caps.max_alloc_bytes // POINT.itemsize)
+        cap = min(int(n * 1.25) + 1024, self.point_budget())  # headroom: animation rarely reallocates
+        cap = max(cap, n)
         self.points = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * POINT.itemsize)
         self.point_capacity = cap
 

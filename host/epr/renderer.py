@@ -58,7 +58,8 @@ class Renderer:
         self.width, self.height = int(width), int(height)
         dev = self.device
         _check_layouts_once(dev, self.config)
-        self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics))
+        self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
+                                      local_size=self.config.work_group)
         self.technique = TECHNIQUES[self.config.technique](dev, self.config, self.geometry)
         self.atlas = TexelTarget(dev, self.config, "the cube maps")
         self.eye = EyeStage(dev, self.config, self.geometry, self.width, self.height)

@@ -76,8 +76,6 @@ class MVR(Technique):
         g = self.geometry
         events = []
         layout = state.layout
-        q = self.device.queue
-        gsize = (max(64, (g.n_triangles + 63) // 64 * 64),)
         kernels = [self.device.kernel("raster.cl", "raster_color", target.options(p)) for p in target.passes]
         for k in layout.active:
             res = int(layout.res[k])
@@ -89,7 +87,8 @@ class MVR(Technique):
                                  n_texels=target.n_texels)
                 for kern in kernels:
                     if g.n_triangles:
-                        events.append(kern(q, gsize, None, v, g.pos, g.color, g.tris, target.draw_buffer))
+                        events.append(self.device.launch(kern, g.n_triangles, v, g.pos, g.color, g.tris,
+                                                         target.draw_buffer, local_size=self.config.work_group))
         return {"raster_ms": event_ms(events), "points": 0, "views": 6 * len(layout.active)}
 
 

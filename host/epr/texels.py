@@ -68,7 +68,7 @@ class TexelTarget:
             return []
         k = self.device.kernel("cubemap.cl", "resolve_planes", self.options(1))
         n = self.n_texels
-        return [k(self.device.queue, (_round_up(n, 256),), None, self.planes, self.words, np.uint32(n))]
+        return [self.device.launch(k, n, self.planes, self.words, np.uint32(n), local_size=self.config.work_group)]
 
     def read(self, offset: int, count: int) -> np.ndarray:
         out = np.empty(count, np.uint64)
@@ -76,6 +76,3 @@ class TexelTarget:
             cl.enqueue_copy(self.device.queue, out, self.words, src_offset=offset * 8)
         return out
 
-
-def _round_up(n: int, m: int) -> int:
-    return max(m, (n + m - 1) // m * m)
