@@ -95,6 +95,20 @@ def _float_option(text):
 # Parser
 # --------------------------------------------------------------------------------------------
 
+def _bytes_option(text: str) -> int:
+    """A byte count with an optional K/M/G suffix (powers of 1024)."""
+    t = text.strip().upper().removesuffix("B")
+    mult = {"K": 2**10, "M": 2**20, "G": 2**30}.get(t[-1:], 1)
+    num = t[:-1] if mult > 1 else t
+    try:
+        value = float(num)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size like 512M or 2G, got {text!r}") from None
+    if not (value > 0 and value * mult < 2**62):
+        raise argparse.ArgumentTypeError(f"expected a positive size, got {text!r}")
+    return int(value * mult)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="epr", description="Dynamic cube-mapped reflections on OpenCL (MVR, VIR, EPR).")
     from . import __version__
@@ -134,6 +148,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="adaptive upper clamp (default: 512)")
     r.add_argument("--atomics", default="auto", choices=("auto", "64", "fallback"),
                    help="64-bit atom_min, the two-pass 32-bit fallback, or auto (default)")
+    r.add_argument("--memory-budget", type=_bytes_option, default=None, metavar="BYTES",
+                   help="most memory a frame's point cloud may use, e.g. 512M or 2G; larger clouds "
+                        "are made and splatted in chunks (default: a quarter of the device's memory)")
+    r.add_argument("--work-group", type=_int_option("work-group"), default=None, metavar="N",
+                   help="work-group size of every kernel launch (default: the driver's choice)")
+    r.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
+                   help="EPR: no point spacing finer than the cube map's texels (default: on)")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no summary")
     r.set_defaults(func=cmd_render)
 
@@ -192,7 +213,9 @@ def plan_render(args) -> RenderPlan:
     try:
         config = RenderConfig(technique=args.technique, cube_res=args.cube_res, adaptive=args.adaptive,
                               min_cube_res=args.min_cube_res, max_cube_res=args.max_cube_res,
-                              density_scale=args.density_scale, atomics=args.atomics).validated()
+                              density_scale=args.density_scale, atomics=args.atomics,
+                              memory_budget=args.memory_budget, work_group=args.work_group,
+                              texel_clamp=args.texel_clamp).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES
@@ -217,10 +240,7 @@ def plan_render(args) -> RenderPlan:
     scene = load_scene(args.scene)
     device = default_device(args.device)
     try:
-        renderer = Renderer(scene, config.technique, config.cube_res, device=device, size=size,
-                            adaptive=config.adaptive, min_cube_res=config.min_cube_res,
-                            max_cube_res=config.max_cube_res, density_scale=config.density_scale,
-                            atomics=config.atomics)
+        renderer = Renderer(scene, device=device, size=size, config=config)
     except InputError as e:
         raise _option_error(e) from None
     return RenderPlan(scene, renderer, frames, out_paths, out, args.stats, args.dump_cubemaps)

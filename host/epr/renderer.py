@@ -42,8 +42,21 @@ class Renderer:
     """Renders frames of `scene` with one technique; see RenderConfig for the knobs."""
 
     def __init__(self, scene, technique: str = "mvr", cube_res: int = 256, ctx=None, *, device=None,
-                 size: tuple[int, int] | None = None, **knobs):
-        self.config = RenderConfig(technique=technique, cube_res=cube_res, **knobs).validated()
+                 size: tuple[int, int] | None = None, config: RenderConfig | None = None, **knobs):
+        """`knobs` are RenderConfig fields (adaptive, min_cube_res, max_cube_res, density_scale,
+        atomics, texel_clamp, memory_budget, work_group, ...); or pass a whole `config`."""
+        if config is not None:
+            if knobs:
+                raise InputError("Renderer", "give either config= or knobs, not both")
+            self.config = config.validated()
+        else:
+            unknown = sorted(set(knobs) - set(RenderConfig.__dataclass_fields__))
+            if unknown:
+                raise InputError("Renderer", f"unknown option(s) {', '.join(unknown)}; known: "
+                                 f"{', '.join(RenderConfig.__dataclass_fields__)}")
+            self.config = RenderConfig(technique=technique, cube_res=cube_res, **knobs).validated()
+        if not hasattr(scene, "objects") or not hasattr(scene, "camera"):
+            raise InputError("scene", f"expected a Scene from epr.load_scene, got {type(scene).__name__}")
         if isinstance(device, Device):
             self.device = device
         elif ctx is not None:
