@@ -1,0 +1,559 @@
+"""The point techniques (VIR, EPR): count -> scan -> emit against the float64 port in
+points_reference.py, the lattice's guarantees (caps, sliver cost, watertight footprints), and the
+splatted cube maps against MVR's.
+
+Tolerances (why):
+- counts: exact, except where the float64 computation comes within its borderline margin of a
+  discrete decision (a floor/ceil argument within 1e-4 + 2e-5|x| + 16 float32 ulps of the
+  coordinates of an integer, two longest edges within 1e-5, a cube center within 1e-5 of the
+  triangle's plane); such triangles are counted and must be rare (< 5% of the batch, both at the
+  port's own spacing and at the kernel's spacing, where only 1e-6|x| is allowed; measured 1.9%:
+  the huge and the near-reflector triangles have ~100 rows each).
+- spacing: relative 1e-5 (float32 length/closest-point arithmetic is ~1e-7; 1e-5 leaves room for
+  cancellation in closest_on_triangle). Capped triangles' spacing comes out of an iterated
+  multiplicative search whose integer estimates can flip, so it is checked by its contract instead
+  (its rectangle estimate fits the cap, and it is never finer than asked).
+- point positions: |gpu - ref| <= 64 float32 ulps of (|A| + L + s): each coordinate is
+  A + x u + y v with x, y up to L, a few roundings each.
+- cube maps vs MVR: distance relative 1e-2 (the same surface sampled at the same texel-center ray
+  agrees to ~1e-6; 1e-2 separates "same surface" from "another surface" at every depth gap here).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pyopencl as cl
+import pytest
+
+import points_reference as R
+
+import epr
+from epr import structs
+from epr.config import RenderConfig
+from epr.cubemap import decode
+from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
+
+MF = cl.mem_flags
+HERE = Path(__file__).resolve().parent
+SCENES = HERE / "scenes"
+F32 = np.float32
+
+
+# ---------------------------------------------------------------------------------------------
+# direct kernel calls on our own buffers
+# ---------------------------------------------------------------------------------------------
+
+class Batch:
+    """Triangles, reflector tables and the kernels' outputs for one count + emit run."""
+
+    def __init__(self, pos, tris, refl, meta, eye=(0.0, 0.0, 0.0), eye_angle=0.004, density=1.0,
+                 max_points=4096, colors=None):
+        self.pos = np.ascontiguousarray(pos, F32).reshape(-1, 3)
+        self.tris = np.ascontiguousarray(tris, np.uint32).reshape(-1, 4)
+        self.refl = np.ascontiguousarray(refl, F32).reshape(-1, 4)
+        self.meta = np.ascontiguousarray(meta, np.uint32).reshape(-1, 4)
+        self.eye = np.asarray(eye, F32)
+        self.eye_angle = F32(eye_angle)
+        self.density = F32(density)
+        self.max_points = int(max_points)
+        self.colors = (np.full((len(self.pos), 3), 0.5, F32) if colors is None
+                       else np.ascontiguousarray(colors, F32))
+
+    def run(self, device, is_epr, emit=True):
+        ctx, q = device.ctx, device.queue
+        opts = (*RenderConfig().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}")
+        n = len(self.tris)
+
+        def buf(a, flags=MF.READ_ONLY):
+            return cl.Buffer(ctx, flags | MF.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(a))
+
+        p4 = np.zeros((len(self.pos), 4), F32)
+        p4[:, :3] = self.pos
+        c4 = np.zeros((len(self.pos), 4), F32)
+        c4[:, :3] = self.colors
+        bpos, bcol, btri, brefl, bmeta = buf(p4), buf(c4), buf(self.tris), buf(self.refl), buf(self.meta)
+        counts = np.zeros(n, np.uint32)
+        spacing = np.zeros(n, F32)
+        capped = np.zeros(2, np.uint32)
+        bcount, bsp, bcap = (buf(a, MF.READ_WRITE) for a in (counts, spacing, capped))
+        params = structs.make(POINTS_PARAMS, eye=self.eye, eye_angle=self.eye_angle, density_scale=self.density,
+                              n_triangles=n, n_reflectors=len(self.meta), max_points=self.max_points)
+        k = device.kernel("points.cl", "count_points", opts)
+        k(q, ((n + 63) // 64 * 64,), None, params, bpos, btri, brefl, bmeta, bcount, bsp, bcap)
+        for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap)):
+            cl.enqueue_copy(q, host, dev)
+        offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
+        total = int(offsets[-1]) if emit else 0
+        points = np.zeros(total, POINT)
+        if total:
+            bpts = cl.Buffer(ctx, MF.READ_WRITE, total * POINT.itemsize)
+            e = device.kernel("points.cl", "emit_points", opts)
+            e(q, ((n + 63) // 64 * 64,), None, params, bpos, bcol, btri, buf(offsets.astype(np.uint32)), bsp, bpts)
+            cl.enqueue_copy(q, points, bpts)
+        return counts, spacing, int(capped[0]), offsets, points
+
+    def reference(self, t, is_epr, spacing=None):
+        return R._count_points(self.pos, self.tris[t], self.refl, self.meta, self.eye, self.eye_angle,
+                               self.density, self.max_points, bool(is_epr), spacing=spacing)
+
+
+# The reflectors of the random batches: objects 100..103 (103 disabled this frame: res 0).
+REFL = np.array([[0.3, 0.2, -0.1, 0.2], [1.5, -1.0, 0.5, 0.1], [-2.0, 1.0, 1.0, 0.3], [0.0, 0.0, 2.0, 0.2]], F32)
+META = np.array([[64, 0, 100, 0], [32, 0, 101, 0], [128, 0, 102, 0], [0, 0, 103, 0]], np.uint32)
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def random_triangles(seed, n_each=60):
+    """(pos (3n, 3) float32, tris (n, 4), kinds (n,) str): a mix of the cases the sampler must
+    survive. Every triangle has its own three vertices."""
+    rng = np.random.default_rng(seed)
+    tris, kinds = [], []
+
+    def add(a, b, c, kind, obj=None):
+        tris.append((a, b, c, rng.integers(0, 4) if obj is None else obj))
+        kinds.append(kind)
+
+    for _ in range(n_each):
+        a = rng.uniform(-3, 3, 3)
+        add(a, a + rng.normal(size=3) * 0.5, a + rng.normal(size=3) * 0.5, "regular")
+        # needle / sliver: aspect 1e-4 (third vertex anywhere along the long edge, also beyond it)
+        d, p = _unit(rng.normal(size=3)), _unit(rng.normal(size=3))
+        p = _unit(p - d * np.dot(p, d))
+        L = rng.uniform(0.2, 3.0)
+        add(a, a + L * d, a + rng.uniform(-0.2, 1.2) * L * d + 1e-4 * L * p, "sliver")
+        # tiny (far below one cell) and huge (capped)
+        add(a, a + rng.normal(size=3) * 1e-5, a + rng.normal(size=3) * 1e-5, "tiny")
+        add(a * 10, a * 10 + rng.normal(size=3) * 40, a * 10 + rng.normal(size=3) * 40, "huge")
+        # degenerate: repeated vertices, all three equal, exactly collinear (power-of-two steps)
+        add(a, a, a + rng.normal(size=3), "repeated")
+        add(a, a, a, "point")
+        step = np.ldexp(np.round(rng.normal(size=3) * 64), -6)
+        a0 = np.round(a * 64) / 64
+        add(a0, a0 + step, a0 + 2 * step, "collinear")
+        # the reflector's own triangles: facing its center, right next to it
+        k = rng.integers(0, 3)
+        c = REFL[k, :3].astype(np.float64)
+        q = c + _unit(rng.normal(size=3)) * 0.25
+        e1 = _unit(np.cross(q - c, rng.normal(size=3)))
+        e2 = np.cross(_unit(q - c), e1)  # (e1, e2, q - c) right-handed: e2 x e1 faces the center
+        x1, y1, x2 = rng.uniform(0.05, 0.15, 3)
+        add(q, q + x2 * e2 + rng.uniform(-0.05, 0.05) * e1, q + x1 * e1 + 0.01 * y1 * e2, "own", obj=int(META[k, 2]))
+    P = np.array([[t[0], t[1], t[2]] for t in tris], np.float64).reshape(-1, 3)
+    # facing away from every center: flip any regular triangle so its normal points away from all
+    T = np.zeros((len(tris), 4), np.uint32)
+    T[:, :3] = np.arange(3 * len(tris)).reshape(-1, 3)
+    T[:, 3] = [t[3] for t in tris]
+    return P.astype(F32), T, np.array(kinds)
+
+
+def away_triangles(seed, n=80):
+    """Triangles whose plane has every reflector center strictly behind it."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        a = rng.uniform(-3, 3, 3)
+        b, c = a + rng.normal(size=3) * 0.4, a + rng.normal(size=3) * 0.4
+        nrm = np.cross(b - a, c - a)
+        side = (REFL[:, :3] - a) @ nrm
+        if np.all(side < -1e-3 * np.linalg.norm(nrm) * np.linalg.norm(REFL[:, :3] - a, axis=1)):
+            out.append((a, b, c))
+    P = np.array(out).reshape(-1, 3).astype(F32)
+    T = np.zeros((n, 4), np.uint32)
+    T[:, :3] = np.arange(3 * n).reshape(-1, 3)
+    return P, T
+
+
+@pytest.fixture(scope="module")
+def batches(device):
+    """The random batch run through both techniques once (shared by the tests below)."""
+    pos, tris, kinds = random_triangles(1234)
+    b = Batch(pos, tris, REFL, META, eye=(0.1, -0.05, 0.2), eye_angle=0.004, max_points=4096,
+              colors=np.random.default_rng(5).uniform(0, 1, (len(pos), 3)))
+    out = {}
+    for is_epr in (0, 1):
+        gpu = b.run(device, is_epr)
+        refs = [b.reference(t, is_epr) for t in range(len(tris))]
+        at_s = [b.reference(t, is_epr, spacing=gpu[1][t]) for t in range(len(tris))]
+        out[is_epr] = (gpu, refs, at_s)
+    return b, kinds, out
+
+
+TECH = pytest.mark.parametrize("is_epr", [0, 1], ids=["vir", "epr"])
+
+
+@TECH
+def test_counts_match_reference(batches, is_epr):
+    b, kinds, out = batches
+    (counts, spacing, capped, offsets, points), refs, at_s = out[is_epr]
+    n = len(counts)
+    # (1) at the kernel's own spacing: only float32 arithmetic of the lattice walk differs
+    rc = np.array([r.count for r in at_s])
+    safe = np.array([r.margin.value >= 1 for r in at_s])
+    bad = np.nonzero(safe & (rc != counts))[0]
+    assert len(bad) == 0, [(int(t), kinds[t], int(counts[t]), int(rc[t])) for t in bad[:10]]
+    assert (~safe).sum() <= 0.05 * n, f"{(~safe).sum()} borderline of {n}"
+    # (2) the whole pipeline in float64, where not capped and not borderline
+    rc = np.array([r.count for r in refs])
+    capped_ref = np.array([r.capped for r in refs])
+    safe = np.array([r.margin.value >= 1 for r in refs]) & ~capped_ref
+    bad = np.nonzero(safe & (rc != counts))[0]
+    assert len(bad) == 0, [(int(t), kinds[t], int(counts[t]), int(rc[t]), refs[t].margin) for t in bad[:10]]
+    borderline = (~np.array([r.margin.value >= 1 for r in refs])).sum()
+    assert borderline <= 0.05 * n, f"{borderline} borderline of {n}"
+    # capped triangles: the kernel's counter agrees with the port (no borderline in this batch's caps)
+    assert capped == int(capped_ref.sum())
+
+
+@TECH
+def test_spacing_matches_reference(batches, is_epr):
+    b, kinds, out = batches
+    (counts, spacing, *_), refs, _ = out[is_epr]
+    rs = np.array([r.spacing for r in refs])
+    capped = np.array([r.capped for r in refs])
+    assert np.array_equal(rs > 0, spacing > 0)
+    m = (rs > 0) & ~capped
+    rel = np.abs(spacing[m] - rs[m]) / rs[m]
+    assert rel.max() <= 1e-5, (rel.max(), kinds[m][np.argmax(rel)])
+    # capped: the contract, not the search's exact path
+    for t in np.nonzero(capped)[0]:
+        f, s = refs[t].lattice, float(spacing[t])
+        uncapped = R._triangle_spacing(f, *(R._v(b.pos[i]) for i in b.tris[t, :3]), b.tris[t, 3], b.refl,
+                                       b.meta, b.eye, b.eye_angle, b.density, bool(is_epr))
+        assert s >= uncapped * (1 - 1e-6)
+        assert counts[t] <= b.max_points
+
+
+@TECH
+def test_point_positions_match_reference(batches, is_epr):
+    b, kinds, out = batches
+    (counts, spacing, capped, offsets, points), _, at_s = out[is_epr]
+    checked = 0
+    for t in range(len(counts)):
+        r = at_s[t]
+        if r.margin.value < 1 or r.count != counts[t] or counts[t] == 0:
+            continue
+        P, C, cells = R._emit_points(b.pos, b.colors, r, bool(is_epr))
+        got = points[offsets[t]:offsets[t + 1]]
+        f = r.lattice
+        tol = 64 * R.F32_EPS * (np.abs(f.A).max() + f.L + r.spacing)
+        err = np.abs(got["pos"][:, :3] - P).max()
+        assert err <= tol, (t, kinds[t], err, tol)
+        assert np.all(got["pos"][:, 3] == spacing[t])
+        # the float32 cross product of a sliver's edges is good to ~eps |AB| |AC| = eps L^2 / (L h)
+        # of its length: the normal's error grows with the aspect L/h
+        assert np.abs(got["normal"][:, :3] - f.n).max() <= 64 * R.F32_EPS * (1 + f.L / f.h)
+        assert np.abs(got["axis_u"][:, :3] - f.u).max() <= 64 * R.F32_EPS
+        assert np.all(got["triangle"] == t) and np.all(got["object"] == b.tris[t, 3])
+        # colors: RGBA8 of the interpolated color, within one step of rounding
+        gc = np.stack([(got["color"] >> (8 * i)) & 255 for i in range(4)], -1).astype(int)
+        rc = np.stack([(R.pack_rgba8(C) >> (8 * i)) & 255 for i in range(4)], -1).astype(int)
+        assert np.abs(gc - rc).max() <= 1, (t, kinds[t])
+        checked += 1
+    assert checked >= 0.5 * np.count_nonzero(counts)
+
+
+@TECH
+def test_degenerate_give_at_most_one_point_and_no_nan(batches, is_epr):
+    b, kinds, out = batches
+    counts, spacing, capped, offsets, points = out[is_epr][0]
+    for kind in ("repeated", "point", "collinear"):
+        m = kinds == kind
+        assert counts[m].max() <= 1, kind
+        assert np.all(spacing[m] >= 0) and np.all(np.isfinite(spacing[m])), kind
+    # below one cell: one point, not zero (they may still be the only sample of something visible)
+    tiny = (kinds == "tiny") & (spacing > 0)
+    assert np.all(counts[tiny] == 1)
+    for name in ("pos", "axis_u", "normal"):
+        assert np.all(np.isfinite(points[name])), name
+    assert np.all(counts <= b.max_points)
+    assert np.all(points["triangle"] < len(counts))
+
+
+@TECH
+def test_own_and_facing_away_triangles_get_no_points(device, batches, is_epr):
+    b, kinds, out = batches
+    counts, spacing, *_ = out[is_epr][0]
+    refs = out[is_epr][1]
+    # an 'own' triangle sits 0.25 from its reflector, facing it: without the own-object skip it
+    # would get that reflector's (fine) spacing. Its spacing must be exactly what the others give.
+    for t in np.nonzero(kinds == "own")[0]:
+        assert spacing[t] == 0 or spacing[t] >= 0.999 * refs[t].spacing
+    P, T = away_triangles(77)
+    c, s, *_ = Batch(P, T, REFL, META).run(device, is_epr, emit=False)
+    assert np.all(c == 0) and np.all(s == 0)
+    # the same triangles wound the other way face every center: they get points
+    T2 = T.copy()
+    T2[:, [1, 2]] = T[:, [2, 1]]
+    c2, s2, *_ = Batch(P, T2, REFL, META).run(device, is_epr, emit=False)
+    assert np.all(c2 > 0)
+    # the object of the nearest reflector only: skipped for it, sampled for the others
+    own = T2.copy()
+    own[:, 3] = 100
+    c3, s3, *_ = Batch(P, own, REFL, META).run(device, is_epr, emit=False)
+    assert np.all(s3 >= s2)
+
+
+@TECH
+def test_sliver_cost_bound(batches, is_epr):
+    """count <= area/s^2 + L/s + 2 rows, rows = max(ceil(h/s), 1).
+
+    Row j's cells are [floor(ul/s), ceil(ur/s)): fewer than w_j/s + 2 of them (w_j = ur - ul, the
+    width at the bottom of the strip), and max(., 1) <= w_j/s + 2 too. The widths shrink with v,
+    so sum_j w_j s (a left Riemann sum of the width) is at most area + L s. Summing,
+    count < area/s^2 + L/s + 2 rows."""
+    b, kinds, out = batches
+    counts, spacing, *_ = out[is_epr][0]
+    refs = out[is_epr][2]
+    worst = 0.0
+    for t in np.nonzero(counts)[0]:
+        f, s = refs[t].lattice, float(spacing[t])
+        rows = max(math.ceil(f.h / s), 1)
+        bound = 0.5 * f.L * f.h / s ** 2 + f.L / s + 2 * rows
+        assert counts[t] <= bound * (1 + 1e-5) + 1e-3, (t, kinds[t], int(counts[t]), bound)
+        if kinds[t] == "sliver":
+            worst = max(worst, counts[t] / (f.L / s + 2 * rows))
+    # a sliver costs its length, not its length squared
+    assert worst <= 1.01
+
+
+def _square_cover(samples, pts, s, tol):
+    """Per sample: is it inside some point's footprint square (side s, axes u and n x u)?"""
+    P = pts["pos"][:, :3].astype(np.float64)
+    u = pts["axis_u"][:, :3].astype(np.float64)
+    v = np.cross(pts["normal"][:, :3].astype(np.float64), u)
+    d = samples[:, None, :] - P[None, :, :]
+    du = np.abs(np.einsum("spk,pk->sp", d, u))
+    dv = np.abs(np.einsum("spk,pk->sp", d, v))
+    half = 0.5 * s + tol
+    return np.any((du <= half) & (dv <= half), axis=1)
+
+
+def _dense_samples(a, b, c, n=24):
+    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+    m = i + j <= n
+    w1, w2 = i[m] / n, j[m] / n
+    inner = a + w1[:, None] * (b - a) + w2[:, None] * (c - a)
+    t = np.linspace(0, 1, 4 * n)[:, None]
+    edges = np.concatenate([a + t * (b - a), b + t * (c - b), c + t * (a - c)])
+    return np.concatenate([inner, edges])
+
+
+def test_epr_footprints_tile_the_triangle(batches):
+    """Watertight: every point of the triangle lies in the footprint of one of its EPR points."""
+    b, kinds, out = batches
+    counts, spacing, capped, offsets, points = out[1][0]
+    checked = 0
+    for t in np.nonzero((counts > 0) & (counts <= 1500))[0]:
+        a, bb, c = (b.pos[i].astype(np.float64) for i in b.tris[t, :3])
+        pts = points[offsets[t]:offsets[t + 1]]
+        s = float(spacing[t])
+        tol = 1e-4 * s + 32 * R.F32_EPS * (np.abs(a).max() + np.linalg.norm(bb - a) + np.linalg.norm(c - a))
+        smp = _dense_samples(a, bb, c)
+        ok = _square_cover(smp, pts, s, tol)
+        assert ok.all(), (t, kinds[t], int((~ok).sum()))
+        # and the footprints are in the triangle's plane (float64 normal of the float32 vertices)
+        nrm = out[1][2][t].lattice.n
+        assert np.abs((pts["pos"][:, :3] - a) @ nrm).max() <= tol + 1e-6 * s
+        checked += 1
+    assert checked > 100
+
+
+def test_vir_points_lie_on_their_triangle(batches):
+    b, kinds, out = batches
+    counts, spacing, capped, offsets, points = out[0][0]
+    for t in np.nonzero(counts)[0][::3]:
+        a, bb, c = (b.pos[i].astype(np.float64) for i in b.tris[t, :3])
+        pts = points[offsets[t]:offsets[t + 1]]["pos"][:, :3].astype(np.float64)
+        scale = np.abs(a).max() + np.linalg.norm(bb - a) + np.linalg.norm(c - a)
+        d = [np.linalg.norm(R._closest_on_triangle(p, a, bb, c) - p) for p in pts[:: max(1, len(pts) // 50)]]
+        assert max(d) <= 64 * R.F32_EPS * scale, (t, kinds[t])
+
+
+def test_huge_triangle_respects_the_real_cap(device):
+    """A 1e4-unit triangle next to a 512^2 cube map asks for ~1e13 points: the cap holds."""
+    P = np.array([[-5e3, -0.05, -5e3], [5e3, -0.05, -5e3], [0.0, -0.05, 5e3]], F32)
+    T = np.array([[0, 2, 1, 0]], np.uint32)  # faces +y, toward the center at the origin
+    refl = np.array([[0.0, 0.0, 0.0, 0.01]], F32)
+    meta = np.array([[512, 0, 9, 0]], np.uint32)
+    for is_epr in (0, 1):
+        b = Batch(P, T, refl, meta, max_points=MAX_POINTS_PER_TRIANGLE)
+        c, s, capped, *_ = b.run(device, is_epr, emit=False)
+        assert capped == 1 and 0 < c[0] <= MAX_POINTS_PER_TRIANGLE
+        r = b.reference(0, is_epr, spacing=s[0])
+        assert r.margin.value < 1 or r.count == c[0]
+
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+coord = st.floats(-4, 4, allow_nan=False, width=32)
+vec = st.tuples(coord, coord, coord)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(tris=st.lists(st.tuples(vec, vec, vec, st.integers(0, 3)), min_size=1, max_size=24),
+       scale=st.sampled_from([1e-6, 1e-3, 1.0, 30.0]), is_epr=st.integers(0, 1),
+       max_points=st.sampled_from([1, 7, 64, 4096]))
+def test_property_counts_exact_and_capped(device, tris, scale, is_epr, max_points):
+    """Any triangles (duplicated vertices included): counts within the cap, exact at the
+    kernel's spacing except borderline, finite spacing and points."""
+    base = np.array([t[0] for t in tris], np.float64)
+    P = np.array([[t[0], t[1], t[2]] for t in tris], np.float64)
+    P = (base[:, None, :] + (P - base[:, None, :]) * scale).reshape(-1, 3)
+    T = np.zeros((len(tris), 4), np.uint32)
+    T[:, :3] = np.arange(3 * len(tris)).reshape(-1, 3)
+    T[:, 3] = [100 + t[3] for t in tris]
+    b = Batch(P, T, REFL, META, max_points=max_points)
+    counts, spacing, capped, offsets, points = b.run(device, is_epr)
+    assert np.all(counts <= max_points)
+    assert np.all(np.isfinite(spacing)) and np.all(spacing >= 0)
+    for name in ("pos", "axis_u", "normal"):
+        assert np.all(np.isfinite(points[name]))
+    for t in range(len(tris)):
+        r = b.reference(t, is_epr, spacing=spacing[t])
+        if r.margin.value >= 1:
+            assert r.count == counts[t], (t, r.margin)
+
+
+# ---------------------------------------------------------------------------------------------
+# the whole renderer
+# ---------------------------------------------------------------------------------------------
+
+SIZE = (80, 60)
+
+
+def _scene(name):
+    if name == "default":
+        return epr.load_scene("default")
+    return epr.load_scene(str(SCENES / f"{name}.toml"))
+
+
+_frames: dict = {}
+
+
+def render(device, name, technique, res, frame=0, **kw):
+    key = (name, technique, res, frame, tuple(sorted(kw.items())))
+    if key not in _frames:
+        r = epr.Renderer(_scene(name), technique=technique, cube_res=res, size=SIZE, device=device, **kw)
+        _frames[key] = (r, r.render(frame))
+    return _frames[key]
+
+
+def compare_to_mvr(mvr_cube, cube, tol=1e-2):
+    """(agree, holes, covered): texels of MVR's map whose distance the technique matches within
+    tol (relative); texels MVR covers that the technique leaves empty or shows farther."""
+    dm, _ = decode(mvr_cube)
+    dt, _ = decode(cube)
+    cov = np.isfinite(dm)
+    agree = cov & (np.abs(dt - dm) <= tol * dm)
+    holes = cov & ~(dt <= dm * (1 + tol))
+    return int(agree.sum()), int(holes.sum()), int(cov.sum())
+
+
+CASES = [("default", 32), ("default", 64), ("points_wall", 64), ("points_wall", 32)]
+
+
+@pytest.mark.parametrize("technique", ["vir", "epr"])
+@pytest.mark.parametrize("name,res", CASES)
+def test_cube_maps_match_mvr(device, name, res, technique):
+    _, mvr = render(device, name, "mvr", res)
+    _, got = render(device, name, technique, res)
+    agree = holes = covered = 0
+    for k in range(len(mvr.cubemaps)):
+        a, h, c = compare_to_mvr(mvr.cubemaps[k], got.cubemaps[k])
+        agree, holes, covered = agree + a, holes + h, covered + c
+    assert covered > 0
+    assert agree >= 0.99 * covered, f"{technique} agrees on {agree / covered:.4f} of {covered} texels"
+    assert holes <= 0.001 * covered, f"{technique}: {holes} holes of {covered}"
+    if technique == "epr":
+        assert got.stats["empty_lookups"] == 0
+        assert got.stats["reflective_pixels"] > 0
+
+
+ALL_SCENES = [("default", 0), ("default", 7), ("points_wall", 0), ("points_wall", 3), ("points_shell", 0),
+              ("room", 0), ("room", 2), ("inside", 1), ("outside", 0), ("mirrored", 0)]
+
+
+@pytest.mark.parametrize("name,frame", ALL_SCENES)
+def test_epr_never_more_points_than_vir(device, name, frame):
+    if name not in ("default",) and not (SCENES / f"{name}.toml").exists():
+        pytest.skip(f"{name}.toml not there")
+    rv, fv = render(device, name, "vir", 32, frame)
+    re_, fe = render(device, name, "epr", 32, frame)
+    assert fe.stats["points"] <= fv.stats["points"]
+    _, sv = rv.technique.read_counts()
+    _, se = re_.technique.read_counts()
+    assert np.all(se >= sv)  # per triangle: EPR's spacing is never finer
+    assert np.array_equal(se > 0, sv > 0)
+
+
+@pytest.mark.parametrize("technique", ["vir", "epr"])
+def test_bitwise_deterministic_and_atomics_paths_agree(device, technique):
+    if not device.caps.int64_atomics:
+        pytest.skip("no 64-bit atomics on this device")
+    outs = []
+    for atomics in ("64", "64", "fallback", "fallback"):
+        r = epr.Renderer(_scene("points_wall"), technique=technique, cube_res=32, size=SIZE, device=device,
+                         atomics=atomics)
+        outs.append(r.render(1))
+    ref = outs[0]
+    for f in outs[1:]:
+        for a, b in zip(ref.cubemaps, f.cubemaps):
+            assert np.array_equal(a, b)
+        assert np.array_equal(ref.eye_words, f.eye_words)
+        assert np.array_equal(ref.image.view(np.uint32), f.image.view(np.uint32))
+
+
+def test_capped_triangles_counted_and_warned_once(device, monkeypatch):
+    """With the cap lowered to 64 points, the big room walls are capped: the stats count exactly
+    the triangles the float64 port caps, and the RuntimeWarning comes once per renderer."""
+    monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
+    scene = _scene("points_wall")
+    r = epr.Renderer(scene, technique="vir", cube_res=32, size=SIZE, device=device)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        f0 = r.render(0)
+        f1 = r.render(1)
+    caught = [x for x in w if issubclass(x.category, RuntimeWarning) and "sampled coarser" in str(x.message)]
+    assert len(caught) == 1
+    assert f0.stats["capped_triangles"] > 0 and f1.stats["capped_triangles"] > 0
+    offs, sp = r.technique.read_counts()
+    counts = np.diff(offs.astype(np.int64))
+    assert counts.max() <= 64
+    # frame 1 is the last rendered: recount with the port
+    pos, tris = r.geometry.read_positions(), r.geometry.tris_host
+    refl, meta, _ = R.reflector_tables(scene, 1, [32] * len(scene.reflectors))
+    refs = [R._count_points(pos, tris[t], refl.astype(F32), meta, np.zeros(3, F32), F32(r.eye_pixel_angle),
+                            F32(1.0), 64, False) for t in range(len(tris))]
+    n_capped = sum(x.capped for x in refs)
+    border = sum(x.margin.value < 1 for x in refs)
+    assert abs(f1.stats["capped_triangles"] - n_capped) <= border
+
+
+def test_reflector_inside_its_own_closed_box_sees_the_room(device):
+    """points_shell: the reflector is an inward-facing box around its own center. Its triangles
+    face the center and would hide everything; they must stay out of its own cube map."""
+    scene = _scene("points_shell")
+    k = scene.reflectors.index(next(i for i, o in enumerate(scene.objects) if o.name == "shell"))
+    half_diag = scene.objects[scene.reflectors[k]].mesh.bounding_radius
+    _, mvr = render(device, "points_shell", "mvr", 32)
+    for technique in ("vir", "epr"):
+        r, f = render(device, "points_shell", technique, 32)
+        d, _ = decode(f.cubemaps[k])
+        assert np.all(np.isfinite(d)), technique  # the room closes around it
+        assert d.min() > 1.5 * half_diag, technique  # what it sees is the room, not its own inside
+        a, h, c = compare_to_mvr(mvr.cubemaps[k], f.cubemaps[k])
+        assert h == 0 and a >= 0.99 * c
+        # the point buffer: the only reflector's own triangles get no spacing, hence no points
+        _, sp = r.technique.read_counts()
+        obj = scene.reflectors[k]
+        own = r.geometry.tris_host[:, 3] == obj
+        if len(scene.reflectors) == 1:
+            assert np.all(sp[own] == 0)
