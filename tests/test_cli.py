@@ -113,7 +113,9 @@ def test_sequence_writes_one_file_per_frame(capsys, tmp_path, scene):
     rc, so, se = run(capsys, "render", scene, *FAST, "--frames", "3", "--stats", stats, "--quiet")
     assert rc == 0, se
     assert so == ""  # --quiet: no summary; stderr is not a tty, so no progress bar either
-    assert sorted(os.listdir(tmp_path / "out")) == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
+    assert sorted(os.listdir(tmp_path / "out")) == [".epr", "frame_0000.png", "frame_0001.png", "frame_0002.png"]
+    # each frame's stats sidecar, which --resume checks
+    assert sorted(os.listdir(tmp_path / "out" / ".epr")) == [f"frame_000{i}.png.json" for i in range(3)]
     doc = json.loads(stats.read_text())
     assert [f["frame"] for f in doc["frames"]] == [0, 1, 2]
     assert no_temp_files(tmp_path)
@@ -122,7 +124,7 @@ def test_sequence_writes_one_file_per_frame(capsys, tmp_path, scene):
 def test_frame_range_and_pattern(capsys, tmp_path, scene):
     rc, _, se = run(capsys, "render", scene, *FAST, "--frames", "5:7", "--out", tmp_path / "r" / "x%03d.jpg", "-q")
     assert rc == 0, se
-    assert sorted(os.listdir(tmp_path / "r")) == ["x005.jpg", "x006.jpg"]
+    assert sorted(os.listdir(tmp_path / "r")) == [".epr", "x005.jpg", "x006.jpg"]
 
 
 def test_dump_cubemaps_one_image_per_reflector(capsys, tmp_path, scene):

@@ -155,6 +155,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="work-group size of every kernel launch (default: the driver's choice)")
     r.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: no point spacing finer than the cube map's texels (default: on)")
+    r.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
+                   help="render on a Dask cluster: a local one of N worker processes, or the "
+                        "scheduler at ADDRESS (needs the extra: pip install -e '.[cluster]')")
+    r.add_argument("--chunk-size", type=_int_option("chunk-size"), default=None, metavar="N",
+                   help="frames per cluster task (default: a quarter of the frames per worker)")
+    r.add_argument("--resume", action="store_true",
+                   help="skip frames whose image and stats are already complete")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no summary")
     r.set_defaults(func=cmd_render)
 
@@ -179,27 +186,19 @@ class RenderPlan:
     """Everything `epr render` will do, checked before any of it is done."""
 
     scene: object
-    renderer: object
+    renderer: object            # None when rendering on a cluster (workers make their own)
     frames: range
     out_paths: list
     out_pattern: str
     stats_path: str | None
     cube_dir: str | None
+    job: object                 # the FrameJob every frame is rendered from
+    device: object              # the Device (here, or what the workers will look for)
 
 
 def _option_error(e: InputError) -> InputError:
     opt = _OPTION_OF.get(e.source)
     return InputError(opt, e.problem) if opt else e
-
-
-def _safe_name(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._") or "reflector"
-
-
-def cube_paths(cube_dir: str, frame: int, scene) -> list[str]:
-    """The cross image of each reflector at `frame`: DIR/cube_<frame>_<slot>_<name>.png."""
-    return [os.path.join(cube_dir, f"cube_{frame:04d}_{k}_{_safe_name(scene.objects[i].name)}.png")
-            for k, i in enumerate(scene.reflectors)]
 
 
 def plan_render(args) -> RenderPlan:
@@ -237,13 +236,20 @@ def plan_render(args) -> RenderPlan:
     from .device import default_device
     from .renderer import Renderer
     from .scene import load_scene
+    from .frames import FrameJob
     scene = load_scene(args.scene)
+    if args.cluster is not None:
+        from .cluster import parse_cluster
+        parse_cluster(args.cluster)
     device = default_device(args.device)
     try:
+        # on a cluster the workers build their own; building one here checks the config early
         renderer = Renderer(scene, device=device, size=size, config=config)
     except InputError as e:
         raise _option_error(e) from None
-    return RenderPlan(scene, renderer, frames, out_paths, out, args.stats, args.dump_cubemaps)
+    job = FrameJob(scene=str(scene.source), config=config, size=(renderer.width, renderer.height),
+                   device=args.device, out_pattern=out, cube_dir=args.dump_cubemaps)
+    return RenderPlan(scene, renderer, frames, out_paths, out, args.stats, args.dump_cubemaps, job, device)
 
 
 def _progress(frames, quiet: bool):
@@ -254,26 +260,34 @@ def _progress(frames, quiet: bool):
                 disable=quiet or not sys.stderr.isatty())
 
 
-def run_render(plan: RenderPlan, quiet: bool = False) -> list[dict]:
-    from . import output
-    r = plan.renderer
-    want_cubes = plan.cube_dir is not None
+def run_render(plan: RenderPlan, quiet: bool = False, resume: bool = False) -> list[dict]:
+    """Render the plan's frames in this process (skipping complete ones with `resume`)."""
+    from .frames import frame_done, render_frame
     per_frame = []
-    for frame, path in zip(_progress(plan.frames, quiet), plan.out_paths):
-        f = r.render(frame, read_cubemaps=want_cubes)
-        output.write_image(path, f.image)
-        st = dict(f.stats)
-        st["output"] = path
-        if want_cubes:
-            written = []
-            for cpath, words in zip(cube_paths(plan.cube_dir, frame, plan.scene), f.cubemaps):
-                if words.shape[-1] == 0:  # no cube map this frame (adaptive: off screen)
-                    continue
-                output.write_cubemap_cross(cpath, words)
-                written.append(cpath)
-            st["cubemap_files"] = written
-        per_frame.append(st)
+    for frame in _progress(plan.frames, quiet):
+        st = frame_done(plan.job, frame) if resume else None
+        per_frame.append(st if st is not None else render_frame(plan.renderer, plan.job, frame))
     return per_frame
+
+
+def run_cluster(plan: RenderPlan, spec: str, quiet: bool, resume: bool, chunk_size) -> list[dict]:
+    """Render the plan's frames on a Dask cluster; the same files as in-process."""
+    from .cluster import open_client, render_on_cluster
+    uses_gpu = plan.device.caps.kind == "gpu"
+    client, cluster = open_client(spec, uses_gpu)
+    bar = None
+    try:
+        from tqdm import tqdm
+        bar = tqdm(total=len(plan.frames), file=sys.stderr, unit="frame", desc="rendering", leave=False,
+                   disable=quiet or not sys.stderr.isatty())
+        return render_on_cluster(plan.job, plan.frames, client, resume=resume, chunk_size=chunk_size,
+                                 uses_gpu=uses_gpu, progress=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def stats_document(plan: RenderPlan, per_frame: list[dict]) -> dict:
@@ -299,7 +313,11 @@ def summary_line(plan: RenderPlan, per_frame: list[dict]) -> str:
 def cmd_render(args) -> int:
     from . import output
     plan = plan_render(args)
-    per_frame = run_render(plan, quiet=args.quiet)
+    if args.cluster is None:
+        per_frame = run_render(plan, quiet=args.quiet, resume=args.resume)
+    else:
+        per_frame = run_cluster(plan, args.cluster, quiet=args.quiet, resume=args.resume,
+                                chunk_size=args.chunk_size)
     if plan.stats_path is not None:
         output.write_json(plan.stats_path, stats_document(plan, per_frame))
     if not args.quiet:

@@ -1,0 +1,84 @@
+"""Rendering sequences: one frame to its files, the same way in-process and on a cluster.
+
+A frame's image is written atomically (temporary name, then rename) and then its stats as a
+sidecar `DIR/.epr/<image name>.json`, also atomically; a frame is complete when both exist and
+agree, which is what `--resume` checks. Workers of a cluster call the same `render_frame`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from dataclasses import dataclass
+
+from . import output
+
+
+@dataclass(frozen=True)
+class FrameJob:
+    """Everything needed to render frames of one sequence (picklable, for cluster workers)."""
+
+    scene: str                  # the scene file (resolved path)
+    config: object              # RenderConfig
+    size: tuple | None          # (W, H) or None: the scene's camera resolution
+    device: str | None          # device spec (None: PYOPENCL_CTX, else GPU, else PoCL)
+    out_pattern: str            # output image path, with a %04d field for sequences
+    cube_dir: str | None = None  # also write cube-map cross images here
+
+    def image_path(self, frame: int) -> str:
+        return output.frame_path(self.out_pattern, frame)
+
+
+def sidecar_path(image_path: str) -> str:
+    d, name = os.path.split(os.fspath(image_path))
+    return os.path.join(d, ".epr", name + ".json")
+
+
+def frame_done(job: FrameJob, frame: int) -> dict | None:
+    """The stats of `frame` if its image and stats sidecar both exist and agree, else None."""
+    path = job.image_path(frame)
+    side = sidecar_path(path)
+    if not (os.path.isfile(path) and os.path.isfile(side)):
+        return None
+    try:
+        with open(side, encoding="utf-8") as f:
+            st = json.load(f)
+    except (OSError, ValueError):
+        return None
+    if not isinstance(st, dict) or st.get("frame") != frame or st.get("output") != path:
+        return None
+    if os.path.getsize(path) != st.get("output_bytes"):
+        return None
+    return st
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._") or "reflector"
+
+
+def cube_paths(cube_dir: str, frame: int, scene) -> list[str]:
+    """The cross image of each reflector at `frame`: DIR/cube_<frame>_<slot>_<name>.png."""
+    return [os.path.join(cube_dir, f"cube_{frame:04d}_{k}_{_safe_name(scene.objects[i].name)}.png")
+            for k, i in enumerate(scene.reflectors)]
+
+
+def render_frame(renderer, job: FrameJob, frame: int) -> dict:
+    """Render `frame`, write its image (and cube crosses), then its stats sidecar; its stats."""
+    want_cubes = job.cube_dir is not None
+    f = renderer.render(frame, read_cubemaps=want_cubes)
+    path = job.image_path(frame)
+    output.write_image(path, f.image)
+    st = dict(f.stats)
+    st["output"] = path
+    if want_cubes:
+        written = []
+        for cpath, words in zip(cube_paths(job.cube_dir, frame, renderer.scene), f.cubemaps):
+            if words.shape[-1] == 0:  # no cube map this frame (adaptive: off screen)
+                continue
+            output.write_cubemap_cross(cpath, words)
+            written.append(cpath)
+        st["cubemap_files"] = written
+    st["output_bytes"] = os.path.getsize(path)
+    output.write_json(sidecar_path(path), st)
+    return st
