@@ -78,3 +78,14 @@ kernel void composite(composite_params p,
     }
     image[pix] = (float4)(out, 1.0f);
 }
+
+/* Pixels of the eye pass per object: which reflectors the eye actually sees this frame. */
+kernel void object_pixels(global const ulong *eye, global const uint4 *tris, global uint *pixels, uint n_pixels)
+{
+    uint i = get_global_id(0);
+    if (i >= n_pixels)
+        return;
+    ulong w = eye[i];
+    if (w != EPR_EMPTY_WORD)
+        atomic_inc(pixels + tris[(uint)(w & 0xffffffffUL)].w);
+}

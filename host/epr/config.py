@@ -17,6 +17,7 @@ class RenderConfig:
     adaptive: bool = False         # per-reflector resolution from its size in the eye's view
     min_cube_res: int = 16         # adaptive clamp, texels a side
     max_cube_res: int = 512        # adaptive clamp (the paper's maximum)
+    occlusion_cull: bool = True    # adaptive: no cube map for a reflector the eye pass does not show
     density_scale: float = 1.0     # EPR: >1 samples finer than the eye needs, <1 coarser
     texel_clamp: bool = True       # EPR: no point spacing finer than the cube map's largest texel
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes

@@ -35,6 +35,7 @@ class EyeStage:
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
         self._tables_k = 0
         self.tint = self.cube = None
+        self._pixels = None
         self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
         self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
 
@@ -57,23 +58,47 @@ class EyeStage:
         cl.enqueue_copy(q, self.tint, tint)
         cl.enqueue_copy(q, self.cube, cube)
 
-    def render(self, camera, basis, near, layout, atlas, background) -> dict:
-        """Eye pass then composite; `atlas` is the frame's cube-map target (already finished)."""
+    def eye_pass(self, camera, basis, near) -> float:
+        """Rasterize the eye's view (distance | triangle id); returns device ms. It needs no
+        cube map, so it runs first and tells which reflectors the eye sees."""
         g = self.geometry
-        q = self.device.queue
         right, up, forward = basis
-        rx, ry, rw, (tan_x, tan_y) = eye_rows(right, up, forward, camera.fov, self.width, self.height)
+        rx, ry, rw, self._tan = eye_rows(right, up, forward, camera.fov, self.width, self.height)
+        self._basis = basis
         t = self.target
-        clear_ev = t.clear()
+        ev = t.clear()
         v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=(0, 0, 0),
                          width=self.width, height=self.height, near=near, skip_object=NO_OBJECT,
                          n_triangles=g.n_triangles, out_offset=0, n_texels=t.n_texels)
-        ev = []
         ls = self.config.work_group
         if g.n_triangles:
             for kern in self._raster:
                 ev.append(self.device.launch(kern, g.n_triangles, v, g.pos, g.tris, t.draw_buffer, local_size=ls))
         ev += t.finish()
+        return event_ms(ev)
+
+    def visible_pixels(self, objects) -> tuple[np.ndarray, float]:
+        """Pixels of the eye pass showing each of `objects` (reflector object indices); ms."""
+        n_obj = max(len(self.geometry.scene.objects), 1)
+        if self._pixels is None:
+            self._pixels = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n_obj)
+        q = self.device.queue
+        ev = [cl.enqueue_fill_buffer(q, self._pixels, np.uint32(0), 0, 4 * n_obj)]
+        k = self.device.kernel("composite.cl", "object_pixels", self.target.options(1))
+        ev.append(self.device.launch(k, self.width * self.height, self.target.words, self.geometry.tris,
+                                     self._pixels, np.uint32(self.width * self.height),
+                                     local_size=self.config.work_group))
+        counts = np.empty(n_obj, np.uint32)
+        cl.enqueue_copy(q, counts, self._pixels)
+        return counts[np.asarray(objects, np.int64)], event_ms(ev)
+
+    def composite(self, layout, atlas, background) -> dict:
+        """Shade every pixel of the last eye pass; `atlas` holds the frame's finished cube maps."""
+        g = self.geometry
+        q = self.device.queue
+        right, up, forward = self._basis
+        tan_x, tan_y = self._tan
+        t = self.target
         self._tables(layout)
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
         p = structs.make(structs.COMPOSITE_PARAMS, right=right * tan_x, up=up * tan_y, forward=forward,
@@ -82,11 +107,11 @@ class EyeStage:
         atlas_words = atlas.words if atlas.words is not None else self._dummy()
         cev = self.device.launch(self._composite, (self.width, self.height), p, t.words, g.pos, g.nrm, g.color,
                                  g.tris, self.object_reflector, self.tint, self.cube, atlas_words, self.image,
-                                 self.counters, local_size=ls)
+                                 self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
-        return {"eye_ms": event_ms(clear_ev + ev), "composite_ms": event_ms([cev]),
-                "reflective_pixels": int(counters[0]), "empty_lookups": int(counters[1])}
+        return {"composite_ms": event_ms([cev]), "reflective_pixels": int(counters[0]),
+                "empty_lookups": int(counters[1])}
 
     def _dummy(self):
         if not hasattr(self, "_dummy_buf"):

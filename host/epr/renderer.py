@@ -127,7 +127,14 @@ class Renderer:
         centers = models[refl, :3, 3] if refl else np.zeros((0, 3))
         radii = np.array([scene.objects[i].mesh.bounding_radius *
                           np.abs(np.linalg.svd(models[i, :3, :3], compute_uv=False)).max() for i in refl])
+        # the eye pass needs no cube map: run it first, so reflectors the eye does not see
+        # (off screen or hidden behind others) get no cube map in adaptive mode
+        eye_ms = self.eye.eye_pass(scene.camera, basis, self.near)
         res = self.cube_resolutions(centers - eye_pos, radii, basis)
+        visibility_ms = 0.0
+        if self.config.adaptive and self.config.occlusion_cull and refl:
+            seen, visibility_ms = self.eye.visible_pixels(refl)
+            res = np.where(seen > 0, res, 0)
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
         self.atlas.ensure(layout.n_texels)
         clear_ms = _ms(self.atlas.clear())
@@ -135,7 +142,7 @@ class Renderer:
                            eye_pixel_angle=self.eye_pixel_angle, near=self.near)
         tstats = self.technique.render(state, self.atlas)
         resolve_ms = _ms(self.atlas.finish())
-        estats = self.eye.render(scene.camera, basis, self.near, layout, self.atlas, scene.background)
+        estats = self.eye.composite(layout, self.atlas, scene.background)
         image = self.eye.read_image()
         cubes = []
         if read_cubemaps:
@@ -144,7 +151,7 @@ class Renderer:
                 cubes.append(self.atlas.read(int(layout.offsets[k]), 6 * r * r).reshape(6, r, r) if r else EMPTY_CUBE)
         stage_ms = {"shade_ms": shade_ms, "clear_ms": clear_ms + resolve_ms}
         stage_ms.update({k: v for k, v in tstats.items() if k.endswith("_ms")})
-        stage_ms.update({"eye_ms": estats["eye_ms"], "composite_ms": estats["composite_ms"]})
+        stage_ms.update({"eye_ms": eye_ms + visibility_ms, "composite_ms": estats["composite_ms"]})
         cube_ms = stage_ms["clear_ms"] + sum(v for k, v in tstats.items() if k.endswith("_ms"))
         stats = {
             "frame": int(frame), "technique": self.config.technique, "device": self.device.caps.name,
