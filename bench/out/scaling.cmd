@@ -1,0 +1,1 @@
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 177.90114998817444, "date": "2026-12-14T18:56:09+00:00"}

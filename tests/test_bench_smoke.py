@@ -1,0 +1,53 @@
+"""Smoke runs of every benchmark (tiny scene, two frames): none of them rots.
+
+Each goes through `epr.bench_cli.main` exactly as `epr bench NAME --smoke` does, writes its
+JSON/CSV (and PNG) into a temporary directory, and must verify and exit 0.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from epr import bench_cli
+
+
+@pytest.mark.parametrize("name", ["table", "kernels", "tradeoff", "scaling"])
+def test_bench_smoke(name, tmp_path, capsys):
+    rc = bench_cli.main([name, "--smoke", "--out-dir", str(tmp_path)])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    assert "|" in out.out  # a Markdown table on stdout
+    doc = json.loads((tmp_path / f"{name}.json").read_text())
+    assert doc["bench"] == name and doc["env"]["device"]
+    assert (tmp_path / f"{name}.csv").stat().st_size > 0
+    if name in ("tradeoff", "scaling"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 0
+
+
+def test_table_columns(tmp_path, capsys):
+    assert bench_cli.main(["table", "--smoke", "--reflectors", "1", "--out-dir", str(tmp_path)]) == 0
+    row = json.loads((tmp_path / "table.json").read_text())["rows"][0]
+    for key in ("triangles", "epr_points", "epr_pointgen_ms", "epr_total_ms", "epr_x_mvr", "vir_points",
+                "vir_total_ms", "mvr_total_ms", "epr_flip", "vir_psnr", "epr_holes", "verification"):
+        assert key in row
+
+
+def test_unknown_bench_and_bad_option(capsys):
+    assert bench_cli.main(["nope"]) == 2
+    assert bench_cli.main(["table", "--reflectors", "x"]) == 2
+    assert "--reflectors" in capsys.readouterr().err
+
+
+def test_verification_refuses_wrong_result(monkeypatch, tmp_path, capsys):
+    from epr import bench_common
+    monkeypatch.setattr(bench_common, "AGREE_MIN", 1.01)  # nothing can agree this well
+    assert bench_cli.main(["table", "--smoke", "--reflectors", "1", "--out-dir", str(tmp_path)]) == 1
+    assert "refusing to time" in capsys.readouterr().err
+    assert not (tmp_path / "table.json").exists()
+
+
+def test_pareto():
+    from epr.bench_sweeps import pareto
+    assert sorted(pareto([(1, 5), (2, 3), (3, 4), (4, 1)])) == [0, 1, 3]
