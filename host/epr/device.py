@@ -237,6 +237,16 @@ def event_ms(events) -> float:
     return total * 1e-6
 
 
+def span_ms(first, last) -> float:
+    """Device milliseconds from the end of `first` (a marker) to the end of `last`, on an
+    in-order queue: the time of everything enqueued between them."""
+    try:
+        last.wait()
+        return max(0, last.profile.end - first.profile.end) * 1e-6
+    except cl.Error as e:
+        raise DeviceError(f"an OpenCL command failed on the device: {_status(e)}") from None
+
+
 def as_f32(a, shape_tail, what: str) -> np.ndarray:
     """Validate an API array argument: finite, float-convertible, shape (..., *shape_tail)."""
     arr = np.asarray(a)

@@ -13,7 +13,7 @@ import pyopencl as cl
 from pyopencl.scan import ExclusiveScanKernel
 
 from . import structs
-from .device import event_ms
+from .device import event_ms, span_ms
 from .errors import InputError
 from .techniques import Technique, register
 
@@ -112,13 +112,15 @@ class PointTechnique(Technique):
                              self.spacing, self.counters, local_size=ls))
         # exclusive scan over n+1 entries: the last one is the total
         counts = _array(q, self.counts, g.n_triangles + 1)
+        # the scan is several kernels and reports no events: time it between two markers
+        before = cl.enqueue_marker(q)
         self.scan(counts, queue=q)
-        ev.extend(counts.events)
+        after = cl.enqueue_marker(q)
         total = np.empty(1, np.uint32)
         cl.enqueue_copy(q, total, self.counts, src_offset=4 * g.n_triangles)
         capped = np.empty(2, np.uint32)
         cl.enqueue_copy(q, capped, self.counters)
-        gen_ms = event_ms(ev)
+        gen_ms = event_ms(ev) + span_ms(before, after)
         n_points = int(total[0])
         stats["capped_triangles"] = int(capped[0])
         if capped[0] and not self.warned_cap:
