@@ -352,7 +352,14 @@ kernel void splat_points(points_params p, global const point_t *points, global c
             continue;
         float3 ck = refl[k].xyz;
         float3 q = P - ck;
+#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
+        /* the plane's offset from a vertex, not from the point: points are frame-relative (to
+         * the eye) in float32, so a lattice point carries ~ulp(|P|) of rounding, which for
+         * geometry near a center far from the eye is a large fraction of the distance */
+        float nq = dot(n, ta - ck);
+#else
         float nq = dot(n, q);
+#endif
         if (nq >= 0.0f) /* faces away from this cube's center */
             continue;
         int res = (int)m.x;

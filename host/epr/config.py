@@ -35,6 +35,9 @@ class RenderConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
+        for name in ("adaptive", "texel_clamp", "cull_backfaces"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:
             raise InputError("--min-cube-res", f"{self.min_cube_res} exceeds --max-cube-res {self.max_cube_res}")
         if self.work_group is not None and (not isinstance(self.work_group, int) or isinstance(self.work_group, bool)

@@ -35,6 +35,13 @@ def encode(distance, rgba) -> np.ndarray:
     if c.dtype == np.uint8 and c.shape[-1:] == (4,):
         c = c.astype(np.uint32)
         c = c[..., 0] | (c[..., 1] << 8) | (c[..., 2] << 16) | (c[..., 3] << 24)
+    elif not np.issubdtype(c.dtype, np.integer) or (c.size and (c.min() < 0 or c.max() > 0xFFFFFFFF)):
+        raise InputError("rgba", "expected uint32 RGBA8 words (integers in [0, 2^32)) or a (..., 4) uint8 "
+                                 f"array, got dtype {c.dtype}")
+    try:
+        np.broadcast_shapes(d.shape, c.shape)
+    except ValueError:
+        raise InputError("rgba", f"shape {c.shape} does not broadcast with the distances' shape {d.shape}") from None
     c = c.astype(np.uint64)
     return (d.view(np.uint32).astype(np.uint64) << np.uint64(32)) | c
 
@@ -55,7 +62,7 @@ def decode(cubemap) -> tuple[np.ndarray, np.ndarray]:
 
 def cubemap_directions(res: int) -> np.ndarray:
     """(6, res, res, 3) float64 unit directions through the texel centers."""
-    if not isinstance(res, (int, np.integer)) or res < 1:
+    if not isinstance(res, (int, np.integer)) or isinstance(res, bool) or res < 1:
         raise InputError("res", f"expected a positive integer resolution, got {res!r}")
     c = (np.arange(res) + 0.5) / res * 2.0 - 1.0
     tc, sc = np.meshgrid(c, c, indexing="ij")

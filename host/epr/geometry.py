@@ -64,12 +64,20 @@ class SceneGeometry:
         self.nrm = cl.Buffer(ctx, MF.READ_WRITE, size)
         self.color = cl.Buffer(ctx, MF.READ_WRITE, size)
         self._kernel = device.kernel("shade.cl", "transform_shade", options)
-        # scene extent, for near planes and bounds that must scale with the scene
-        radius = 0.0
+        # scene extent, for near planes and bounds that must scale with the scene: the radius of
+        # a sphere about the center of the objects' bounding spheres' box, so it does not grow
+        # with the scene's distance from the world origin (a translated scene renders the same)
+        centers, radii = [], []
         for o in objs:
             m = o.model_matrix()
             scale = np.abs(np.linalg.svd(m[:3, :3], compute_uv=False)).max()
-            radius = max(radius, np.linalg.norm(m[:3, 3]) + scale * o.mesh.bounding_radius)
+            centers.append(m[:3, 3])
+            radii.append(scale * o.mesh.bounding_radius)
+        radius = 0.0
+        if objs:
+            centers, radii = np.array(centers), np.array(radii)
+            mid = ((centers - radii[:, None]).min(axis=0) + (centers + radii[:, None]).max(axis=0)) / 2.0
+            radius = float((np.linalg.norm(centers - mid, axis=1) + radii).max())
         self.scene_radius = max(radius, 1e-30)
 
     def transform(self, frame: int, origin) -> float:

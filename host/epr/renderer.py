@@ -65,7 +65,12 @@ class Renderer:
             self.device = default_device(device)
         self.scene = scene
         cam = scene.camera
-        width, height = size if size is not None else cam.resolution
+        wh = size if size is not None else cam.resolution
+        if isinstance(wh, (str, bytes)) or not hasattr(wh, "__len__") or len(wh) != 2:
+            raise InputError("size", f"expected positive integers (width, height), got {size!r}")
+        width, height = wh
+        if isinstance(width, bool) or isinstance(height, bool):
+            raise InputError("size", f"expected positive integers (width, height), got {size!r}")
         if not (isinstance(width, (int, np.integer)) and isinstance(height, (int, np.integer)) and width >= 1 and height >= 1):
             raise InputError("size", f"expected positive integers (width, height), got {size!r}")
         self.width, self.height = int(width), int(height)
@@ -114,7 +119,7 @@ class Renderer:
 
     def render(self, frame: int = 0, read_cubemaps: bool = True) -> Frame:
         scene = self.scene
-        if not isinstance(frame, (int, np.integer)) or frame < 0:
+        if not isinstance(frame, (int, np.integer)) or isinstance(frame, bool) or frame < 0:
             raise InputError("frame", f"expected a non-negative integer frame index, got {frame!r}")
         t0 = time.perf_counter()
         eye_pos, target = scene.eye(frame)
