@@ -126,3 +126,16 @@ def test_load_scene_bad_argument(arg, words):
 def test_load_scene_bad_override():
     raises(lambda: epr.load_scene("default", camera={"fov": "wide"}), "camera.fov")
     raises(lambda: epr.load_scene("default", bogus={"x": 1}), "bogus")
+
+
+def test_buffers_larger_than_the_device_allocation_are_refused(device, scene):
+    """A cube-map atlas or eye buffer that cannot be one allocation is refused up front, with
+    the option to lower; nothing is half-rendered."""
+    import dataclasses
+    small = dataclasses.replace(device, caps=dataclasses.replace(device.caps, max_alloc_bytes=1 << 20))
+    r = epr.Renderer(scene, cube_res=128, size=(32, 24), device=small)  # 2 maps x 6 x 128^2 x 8 B = 1.5 MiB
+    raises(lambda: r.render(0), "--cube-res", "largest allocation")
+    ra = epr.Renderer(scene, cube_res=16, adaptive=True, min_cube_res=256, max_cube_res=256, size=(32, 24),
+                      device=small)
+    raises(lambda: ra.render(0), "--max-cube-res")
+    raises(lambda: epr.Renderer(scene, cube_res=8, size=(512, 512), device=small), "--size", "largest allocation")

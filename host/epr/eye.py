@@ -26,7 +26,7 @@ class EyeStage:
         self.config = config
         self.geometry = geometry
         self.width, self.height = int(width), int(height)
-        self.target = TexelTarget(device, config, "the eye buffer")
+        self.target = TexelTarget(device, config, "the eye buffer", "--size")
         self.target.ensure(self.width * self.height)
         ctx = device.ctx
         n_obj = max(len(geometry.scene.objects), 1)

@@ -79,7 +79,8 @@ class Renderer:
         self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
                                       local_size=self.config.work_group)
         self.technique = TECHNIQUES[self.config.technique](dev, self.config, self.geometry)
-        self.atlas = TexelTarget(dev, self.config, "the cube maps")
+        self.atlas = TexelTarget(dev, self.config, "the cube maps",
+                                 "--max-cube-res" if self.config.adaptive else "--cube-res")
         self.eye = EyeStage(dev, self.config, self.geometry, self.width, self.height)
         self.near = self.config.near * self.geometry.scene_radius
         tan_y = np.tan(np.radians(cam.fov) / 2.0)

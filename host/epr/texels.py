@@ -16,10 +16,11 @@ ALL_ONES32 = np.uint32(0xFFFFFFFF)
 
 
 class TexelTarget:
-    def __init__(self, device, config, what: str):
+    def __init__(self, device, config, what: str, option: str):
         self.device = device
         self.config = config
         self.what = what
+        self.option = option  # what the user lowers when the target does not fit
         self.use64 = config.use_atomics64(device.caps.int64_atomics)
         self.passes = (1,) if self.use64 else (1, 2)
         self.capacity = 0
@@ -38,10 +39,10 @@ class TexelTarget:
         cap = max(int(n_texels), 1)
         max_alloc = self.device.caps.max_alloc_bytes
         if cap * 8 > max_alloc:
-            from .errors import DeviceError
-            raise DeviceError(f"{self.what} needs {cap * 8 / 2**20:.0f} MiB in one buffer, more than the "
-                              f"device's max allocation of {max_alloc / 2**20:.0f} MiB on {self.device.caps.name}; "
-                              "lower the cube-map resolution or the image size")
+            from .errors import InputError
+            raise InputError(self.option, f"{self.what} would need {cap * 8 / 2**20:.0f} MiB in one buffer, more "
+                             f"than the largest allocation of {self.device.caps.name} "
+                             f"({max_alloc / 2**20:.0f} MiB); lower {self.option}")
         self.words = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * 8)
         if not self.use64:
             self.planes = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * 8)
