@@ -13,7 +13,7 @@ import pytest
 from epr import bench_cli
 
 
-@pytest.mark.parametrize("name", ["table", "kernels", "tradeoff", "scaling"])
+@pytest.mark.parametrize("name", ["table", "kernels", "tradeoff", "scaling", "ablation"])
 def test_bench_smoke(name, tmp_path, capsys):
     rc = bench_cli.main([name, "--smoke", "--out-dir", str(tmp_path)])
     out = capsys.readouterr()
@@ -51,3 +51,20 @@ def test_verification_refuses_wrong_result(monkeypatch, tmp_path, capsys):
 def test_pareto():
     from epr.bench_sweeps import pareto
     assert sorted(pareto([(1, 5), (2, 3), (3, 4), (4, 1)])) == [0, 1, 3]
+
+
+def test_soak_smoke(tmp_path, capsys):
+    """bench/soak.py end to end on a few frames (limits loosened: seconds of frames on a shared
+    machine say nothing about drift; the full 1000-frame figures are in RESULTS.md)."""
+    import importlib.util
+    import pathlib
+    path = pathlib.Path(__file__).resolve().parents[1] / "bench" / "soak.py"
+    spec = importlib.util.spec_from_file_location("soak", path)
+    soak = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(soak)
+    out = tmp_path / "soak.json"
+    rc = soak.main(["--frames", "12", "--warmup", "4", "--size", "48x36", "--cube-res", "16", "--json", str(out),
+                    "--max-rss-growth", "1.0", "--max-drift", "10"])
+    assert rc == 0, capsys.readouterr().err
+    doc = json.loads(out.read_text())
+    assert doc["frames"] == 12 and doc["pass"] and doc["rss_start_mib"] > 0

@@ -4,6 +4,7 @@
     epr bench kernels    every kernel timed alone, named cases, vs the device's measured ceilings
     epr bench tradeoff   time against error (FLIP, PSNR, SSIM) over the knobs, Pareto fronts
     epr bench scaling    time as triangles, reflectors and cube-map resolution grow; log-log slopes
+    epr bench ablation   each optimization of the point techniques on and off, in one run
 
 Every bench takes --smoke (tiny, seconds), --out-dir, --device; `epr bench NAME --help` lists the
 rest. Each verifies its techniques on the first frame and exits 1 without timing a wrong result.
@@ -15,6 +16,8 @@ import sys
 
 BENCHES = {"table": "bench_table", "kernels": "bench_kernels", "tradeoff": "bench_sweeps:tradeoff",
            "scaling": "bench_sweeps:scaling"}
+BENCHES["ablation"] = "bench_ablation"  # each point-technique option on/off in one run
+BENCHES["peer"] = "bench_peer"  # epr vs the OpenGL peer (bench/peers/opengl.py; needs the `peer` extra)
 
 
 def _runner(name):

@@ -20,6 +20,8 @@ class RenderConfig:
     occlusion_cull: bool = True    # adaptive: no cube map for a reflector the eye pass does not show
     density_scale: float = 1.0     # EPR: >1 samples finer than the eye needs, <1 coarser
     texel_clamp: bool = True       # EPR: no point spacing finer than the cube map's largest texel
+    early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
+    vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
@@ -35,7 +37,7 @@ class RenderConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
-        for name in ("adaptive", "texel_clamp", "cull_backfaces"):
+        for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:
@@ -56,7 +58,8 @@ class RenderConfig:
         """-D options of every kernel build under this config on a device."""
         use64 = self.use_atomics64(int64_atomics)
         opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}",
-                f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}"]
+                f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}", f"-DEPR_EARLY_Z={int(self.early_z)}",
+                f"-DEPR_VIR_EDGE_TEST={int(self.vir_edge_test)}"]
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")
         return tuple(opts)
