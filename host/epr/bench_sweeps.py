@@ -7,6 +7,12 @@ fixed cube maps) by FLIP, PSNR and SSIM; a table and a time-vs-error plot with P
 scaling: device time per technique as triangles (0.25x to 2x the size knob), reflectors (1 to 20)
 and the cube-map resolution (64 to 512, fixed) grow; a plot and the log-log slope of each.
 All configurations of one scene are rendered interleaved frame by frame; medians; warm-up excluded.
+
+tradeoff rows: "× vs MVR" is MVR's time at the same cube-map setting over the row's, same run.
+With --cluster local[:N]|ADDRESS the settings become Dask tasks (bench_dask.py): one task renders
+one cube-map setting for every technique (and EPR's density variants of it) plus the reference, on
+one worker and one device, so every ratio and every error stays a same-device, same-run figure;
+the rows say which worker (host:pid) and device produced them. Without it: in-process, no Dask.
 """
 
 from __future__ import annotations
@@ -57,25 +63,16 @@ def tradeoff_parser():
     p.add_argument("--cube-res", default="64,128,256,512", help="max (adaptive) / fixed resolutions swept")
     p.add_argument("--density-scale", default="0.5,1,2,4", help="EPR density_scale values swept")
     p.add_argument("--ref-res", type=int, default=1024, help="reference: MVR with fixed cube maps this size")
+    p.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
+                   help="run the sweep's settings as Dask tasks: on a local cluster of N worker processes, or "
+                        "on the scheduler at ADDRESS (needs the extra: pip install -e '.[cluster]'); each task "
+                        "renders one cube-map setting for every technique, so each row's ratio and error come "
+                        "from one worker and one device")
     return p
 
 
-def run_tradeoff(argv) -> int:
-    args = tradeoff_parser().parse_args(argv)
-    if args.smoke:
-        args.frames, args.warmup, args.size, args.resolution = 2, 0, 0.01, "64x36"
-        args.cube_res, args.density_scale, args.ref_res, args.reflectors = "16,32", "1,2", 64, 2
-    bc.check_counts(args)
-    res = bc.resolution(args.resolution)
-    cres = bc.int_list(args.cube_res, "--cube-res")
-    dens = bc.float_list(args.density_scale, "--density-scale")
-    from .device import default_device
-    dev = default_device(args.device)
-    env = bc.environment(dev)
-    bc.stderr(f"tradeoff: {env['device']}")
-    scene = bc.breakfast(args.reflectors, args.size, res, args.warmup + args.frames)
-    if not args.no_verify:
-        bc.verify(scene, dev, res, log=bc.stderr)
+def tradeoff_configs(cres, dens) -> dict:
+    """{(technique, setting label): renderer knobs}, in table order."""
     configs = {}
     for t in bc.TECHS:
         for c in cres:
@@ -87,16 +84,48 @@ def run_tradeoff(argv) -> int:
                                                                            density_scale=d)
         configs[("epr", f"fixed {max(cres)}, density {d:g}")] = dict(adaptive=False, cube_res=max(cres),
                                                                      density_scale=d)
+    return configs
+
+
+def base_setting(label: str) -> str:
+    """The cube-map setting a row is compared with MVR at: 'fixed 512, density 2' -> 'fixed 512'."""
+    return label.split(", density")[0]
+
+
+def tradeoff_groups(configs: dict) -> dict:
+    """{base setting: [config keys]}: what one cluster task renders, MVR's row (the ratio's
+    denominator) always among them."""
+    groups: dict = {}
+    for key in configs:
+        groups.setdefault(base_setting(key[1]), []).append(key)
+    for label, keys in groups.items():
+        assert ("mvr", label) in keys, label
+    return groups
+
+
+def worker_id() -> str:
+    import os
+    import socket
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def reference_images(scene, dev, res, frames, ref_res) -> dict:
+    """The reference's final frames (MVR, fixed ref_res^2 cube maps), by frame index."""
+    ref_r = bc.renderer(scene, "mvr", dev, res, adaptive=False, cube_res=ref_res)
+    return {fi: ref_r.render(fi, read_cubemaps=False).image for fi in frames}
+
+
+def measure_tradeoff(scene, dev, res, configs: dict, frames, warmup, refs: dict) -> list[dict]:
+    """Render `configs` interleaved frame by frame on `dev`; one row per configuration with its
+    median device time, its speed-up over MVR at the same cube-map setting (same run, same device)
+    and its error against `refs` (the reference frames, rendered on the same device)."""
     rs = {k: bc.renderer(scene, k[0], dev, res, **kn) for k, kn in configs.items()}
-    frames = bc.frame_indices(scene.animation.frames, args.warmup, args.frames)
-    ref_r = bc.renderer(scene, "mvr", dev, res, adaptive=False, cube_res=args.ref_res)
-    refs = {fi: ref_r.render(fi, read_cubemaps=False).image for fi in frames[args.warmup:]}
-    del ref_r
 
     def quality(k, fi, f):
         ref = refs[fi]
         return {"flip": bc.flip_mean(ref, f.image), "psnr": bc.psnr(ref, f.image), "ssim": bc.ssim(ref, f.image)}
-    per = _interleaved(rs, frames, args.warmup, quality)
+    per = _interleaved(rs, frames, warmup, quality)
+    who = worker_id()
     rows = []
     for (t, label), recs in per.items():
         rows.append({"technique": t, "setting": label, **{k: v for k, v in configs[(t, label)].items()},
@@ -105,20 +134,60 @@ def run_tradeoff(argv) -> int:
                      "flip": float(np.mean([r["flip"] for r in recs])),
                      "psnr": float(np.mean([r["psnr"] for r in recs])),
                      "ssim": float(np.mean([r["ssim"] for r in recs])),
-                     "empty_lookups": int(sum(r["empty_lookups"] for r in recs))})
+                     "empty_lookups": int(sum(r["empty_lookups"] for r in recs)),
+                     "worker": who, "device": dev.caps.name})
+    mvr = {r["setting"]: r["total_ms"] for r in rows if r["technique"] == "mvr"}
+    for r in rows:
+        base = mvr.get(base_setting(r["setting"]))
+        r["x_mvr"] = base / r["total_ms"] if base is not None and r["total_ms"] > 0 else float("nan")
+    return rows
+
+
+def smoke_tradeoff(args):
+    args.frames, args.warmup, args.size, args.resolution = 2, 0, 0.01, "64x36"
+    args.cube_res, args.density_scale, args.ref_res, args.reflectors = "16,32", "1,2", 64, 2
+
+
+def run_tradeoff(argv) -> int:
+    args = tradeoff_parser().parse_args(argv)
+    if args.smoke:
+        smoke_tradeoff(args)
+    bc.check_counts(args)
+    res = bc.resolution(args.resolution)
+    cres = bc.int_list(args.cube_res, "--cube-res")
+    dens = bc.float_list(args.density_scale, "--density-scale")
+    configs = tradeoff_configs(cres, dens)
+    if args.cluster is not None:
+        from .bench_dask import run_tradeoff_on_cluster  # Dask is imported only here
+        rows, env = run_tradeoff_on_cluster(args, res, configs, tradeoff_groups(configs))
+    else:
+        from .device import default_device
+        dev = default_device(args.device)
+        env = bc.environment(dev)
+        bc.stderr(f"tradeoff: {env['device']}")
+        scene = bc.breakfast(args.reflectors, args.size, res, args.warmup + args.frames)
+        if not args.no_verify:
+            bc.verify(scene, dev, res, log=bc.stderr)
+        frames = bc.frame_indices(scene.animation.frames, args.warmup, args.frames)
+        refs = reference_images(scene, dev, res, frames[args.warmup:], args.ref_res)
+        rows = measure_tradeoff(scene, dev, res, configs, frames, args.warmup, refs)
     for t in bc.TECHS:
         idx = [i for i, r in enumerate(rows) if r["technique"] == t]
         front = pareto([(rows[i]["total_ms"], rows[i]["flip"]) for i in idx])
         for j, i in enumerate(idx):
             rows[i]["pareto"] = j in front
-    header = ["technique", "setting", "total ms", "points", "FLIP mean", "PSNR dB", "SSIM", "eye empty lookups",
-              "Pareto"]
-    md = bc.markdown_table(header, [[r["technique"], r["setting"], r["total_ms"], int(r["points"]),
-                                     f"{r['flip']:.4f}", f"{r['psnr']:.1f}", f"{r['ssim']:.4f}",
-                                     r["empty_lookups"], "★" if r["pareto"] else ""] for r in rows])
-    print(f"Speed–accuracy trade on {env['device_name']} (breakfast room, size {args.size}, {args.reflectors} "
-          f"reflectors, eye {res[0]}x{res[1]}; error vs MVR with fixed {args.ref_res}^2 cube maps; median ms "
-          f"of {args.frames} frames after {args.warmup} warm-up, errors averaged over them)\n")
+    header = ["technique", "setting", "total ms", "× vs MVR", "points", "FLIP mean", "PSNR dB", "SSIM",
+              "eye empty lookups", "Pareto", "worker", "device"]
+    md = bc.markdown_table(header, [[r["technique"], r["setting"], r["total_ms"], f"{r['x_mvr']:.2f}×",
+                                     int(r["points"]), f"{r['flip']:.4f}", f"{r['psnr']:.1f}", f"{r['ssim']:.4f}",
+                                     r["empty_lookups"], "★" if r["pareto"] else "", r["worker"], r["device"]]
+                                    for r in rows])
+    where = (f"on a Dask cluster ({args.cluster}: {env['n_workers']} workers; each setting's techniques and its "
+             f"reference in one task on one worker)" if args.cluster is not None else "in-process")
+    print(f"Speed–accuracy trade on {env['device_name']} {where} (breakfast room, size {args.size}, "
+          f"{args.reflectors} reflectors, eye {res[0]}x{res[1]}; error vs MVR with fixed {args.ref_res}^2 cube maps; "
+          f"median ms of {args.frames} frames after {args.warmup} warm-up, errors averaged over them; × vs MVR: "
+          f"MVR's time at the same cube-map setting over the row's, same run and device)\n")
     print(md)
     doc = {"bench": "tradeoff", "env": env, "args": vars(args), "rows": rows}
     paths = bc.write_outputs(args.out_dir, "tradeoff", doc, rows)
@@ -160,7 +229,7 @@ def plot_tradeoff(rows, path, title) -> str:
 # --------------------------------------------------------------------------------------------
 
 def scaling_parser():
-    p = argparse.ArgumentParser(prog="epr bench scaling", description=__doc__.split("\n")[5])
+    p = argparse.ArgumentParser(prog="epr bench scaling", description=__doc__.split("\n")[6])
     bc.add_common(p, frames=3, warmup=1, size=0.05, res="320x180")
     p.add_argument("--reflectors", type=int, default=5, help="reflectors on the triangle and resolution axes")
     p.add_argument("--size-factors", default="0.25,0.5,1,2", help="triangle axis: multiples of --size")
