@@ -344,7 +344,6 @@ kernel void splat_points(points_params p, global const point_t *points, global c
     float3 u = pt.axis_u.xyz, v = cross(n, u);
     /* cells are inflated by a relative hair so neighbors overlap instead of cracking */
     float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
-    float3 hu = half_s * u, hv = half_s * v;
 #endif
     for (uint k = 0; k < p.n_reflectors; ++k) {
         uint4 m = meta[k];
@@ -366,17 +365,60 @@ kernel void splat_points(points_params p, global const point_t *points, global c
         float inv = 2.0f / (float)res;
 #if EPR_TECHNIQUE_EPR
         /* The footprint is the cell square clipped to the triangle: a texel is covered when its
-         * center ray passes inside both (4 square planes + 3 triangle planes, all inclusive),
-         * and its distance is where that ray meets the plane, t = nq / dot(n, d). */
-        float3 corner[4] = {q - hu - hv, q + hu - hv, q + hu + hv, q - hu + hv};
-        /* the faces it can reach: one when the cell's bounding sphere lies inside the cone of
-         * its center's face (distance to each side plane ma = |sc|, |tc|), else all six */
+         * center ray passes inside both, and its distance is where that ray meets the plane,
+         * t = nq / dot(n, d). */
         float sc, tcc, ma;
         int f0 = cube_face(q, &sc, &tcc, &ma);
-        int one = fmin(ma - fabs(sc), ma - fabs(tcc)) > 2.2f * half_s;
+        float lq = length(q);
+        /* cells overlap by a hair of their size and of the rounding of their distance */
+        float hs = half_s + 1e-6f * lq;
+        float rho = 1.41421356f * hs;
+        /* the faces it can reach: one when the cell's bounding sphere lies inside the cone of
+         * its center's face (distance to each side plane ma = |sc|, |tc|), else all six */
+        int one = fmin(ma - fabs(sc), ma - fabs(tcc)) > 1.5f * rho;
+        if (one) {
+            /* every point within rho of q has face coordinates within rho (1 + |x0|) / (ma - rho)
+             * of q's own (x0, y0): test the texel centers in that box */
+            float x0 = sc / ma, y0 = tcc / ma;
+            float k2 = 0.5f * (float)res * rho / (ma - rho);
+            float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
+            float wx = k2 * (1.0f + fabs(x0)), wy = k2 * (1.0f + fabs(y0));
+            int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
+            int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
+            int have_planes = 0;
+            float3 e3[3];
+            uint base = m.y + (uint)f0 * (uint)(res * res);
+            for (int y = j0; y <= j1; ++y) {
+                float ty = ((float)y + 0.5f) * inv - 1.0f;
+                for (int x = i0; x <= i1; ++x) {
+                    float tx = ((float)x + 0.5f) * inv - 1.0f;
+                    float3 d = face_direction(f0, tx, ty);
+                    float nd = dot(n, d);
+                    if (nd >= 0.0f)
+                        continue;
+                    float tt = nq / nd;
+                    float3 rel = tt * d - q;
+                    if (fabs(dot(rel, u)) > hs || fabs(dot(rel, v)) > hs)
+                        continue;
+                    if (!have_planes) {
+                        triangle_planes(ta - ck, tb - ck, tc - ck, e3);
+                        have_planes = 1;
+                    }
+                    if (dot(d, e3[0]) > 0.0f || dot(d, e3[1]) > 0.0f || dot(d, e3[2]) > 0.0f)
+                        continue;
+                    splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), tt * length(d), pt.color);
+                    ++written;
+                }
+            }
+            continue;
+        }
+        /* across face seams: clip the cell's corners to each face, and test each texel center
+         * against the 4 square planes and 3 triangle planes through the cube center */
+        float3 hu = hs * u, hv = hs * v;
+        float3 corner[4] = {q - hu - hv, q + hu - hv, q + hu + hv, q - hu + hv};
         int have_planes = 0;
         float3 e[7];
-        for (int f = one ? f0 : 0; f < (one ? f0 + 1 : 6); ++f) {
+        for (int f = 0; f < 6; ++f) {
             float3 fc[4];
             for (int j = 0; j < 4; ++j)
                 fc[j] = face_coords(f, corner[j]);
