@@ -1,51 +1,124 @@
 """Regenerate bench/RESULTS.md: run every bench at its recorded full setting, then write the report.
 
-    python bench/run_all.py            # all benches (~10 min on the 2-core CPU machine)
+    python bench/run_all.py            # everything (~25 min on the 2-core CPU machine)
     python bench/run_all.py --smoke    # seconds; writes bench/out-smoke/RESULTS.md instead
     python bench/run_all.py --only table,kernels   # rerun some; the others are read from bench/out
+
+The report is assembled from each bench's outputs in bench/out (its Markdown table, command, date,
+exit status, plots) and the hand-written method notes in bench/notes/<name>.md and
+bench/notes/optimizations.md, so regenerating never loses a section. Run it on an otherwise idle
+machine: the figures are only as quiet as the machine.
 """
 import argparse
 import datetime
 import json
 import os
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-FULL = {  # the settings RESULTS.md records (sized for <= 15 min of wall time on 2 CPU cores)
-    "table": ["--size", "0.1", "--resolution", "512x288", "--frames", "6", "--warmup", "1"],
-    "kernels": ["--scale", "1", "--size", "0.05", "--iters", "5", "--warmup", "1"],
-    "tradeoff": ["--size", "0.05", "--reflectors", "5", "--resolution", "320x180", "--frames", "3", "--warmup", "1"],
-    "scaling": ["--size", "0.05", "--resolution", "320x180", "--frames", "3", "--warmup", "1"],
+ROOT = os.path.dirname(HERE)
+
+# name -> (title, epr bench arguments at the recorded full setting); run in this order
+BENCHES = {
+    "table": ("Table 1 (the paper's, on the breakfast room)",
+              ["table", "--size", "0.1", "--resolution", "512x288", "--frames", "6", "--warmup", "1"]),
+    "ablation": ("What each optimization buys (options on and off in one run)",
+                 ["ablation", "--size", "0.1", "--resolution", "512x288", "--frames", "4", "--warmup", "1"]),
+    "kernels": ("Kernel microbenchmarks",
+                ["kernels", "--scale", "1", "--size", "0.05", "--iters", "5", "--warmup", "1"]),
+    "tradeoff": ("Speed–accuracy trade",
+                 ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180", "--frames", "3",
+                  "--warmup", "1"]),
+    "scaling": ("Scaling", ["scaling", "--size", "0.05", "--resolution", "320x180", "--frames", "3", "--warmup", "1"]),
+    "peer": ("OpenGL peer", ["peer", "--size", "0.1", "--reflectors", "20", "--res", "256", "--frames", "4"]),
+    "tradeoff_cluster": ("The speed–accuracy sweep on a Dask cluster",
+                         ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180",
+                          "--frames", "3", "--warmup", "1", "--cluster", "local:2"]),
 }
+SOAK = ["--frames", "1000", "--size", "160x120", "--cube-res", "64"]
+FPS_RENDER = ["render", "-t", "epr", "--frames", "48", "--size", "320x240", "--cube-res", "64", "--quiet"]
 
 
-def main():
-    p = argparse.ArgumentParser()
-    p.add_argument("--smoke", action="store_true")
-    p.add_argument("--only", default=None)
-    a = p.parse_args()
-    out = os.path.join(HERE, "out-smoke" if a.smoke else "out")
-    os.makedirs(out, exist_ok=True)
-    names = a.only.split(",") if a.only else list(FULL)
-    for n in names:
-        args = ["--smoke"] if a.smoke else FULL[n]
-        cmd = [sys.executable, "-m", "epr.bench_cli", n, *args, "--out-dir", out]
-        t0 = time.time()
-        print("running: epr bench", n, " ".join(args), file=sys.stderr, flush=True)
+def now():
+    return datetime.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+def record(out, name, command, rc, seconds, stdout, stderr):
+    with open(os.path.join(out, f"{name}.md"), "w") as f:
+        f.write(stdout)
+    with open(os.path.join(out, f"{name}.log"), "w") as f:
+        f.write(stderr)
+    with open(os.path.join(out, f"{name}.cmd"), "w") as f:
+        json.dump({"command": command, "rc": rc, "seconds": seconds, "date": now()}, f)
+
+
+def run_bench(out, name, smoke):
+    args = BENCHES[name][1]
+    if smoke:
+        args = [args[0], "--smoke"] + (["--cluster", "local:2"] if "--cluster" in args else [])
+    bench_out = os.path.join(out, "cluster") if name == "tradeoff_cluster" else out
+    os.makedirs(bench_out, exist_ok=True)
+    cmd = [sys.executable, "-m", "epr.bench_cli", *args, "--out-dir", bench_out]
+    shown = "epr bench " + " ".join([*args, "--out-dir", os.path.relpath(bench_out, ROOT)])
+    print("running:", shown, file=sys.stderr, flush=True)
+    t0 = time.time()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    record(out, name, shown, r.returncode, time.time() - t0, r.stdout, r.stderr)
+    if r.returncode:
+        print(r.stderr[-2000:], file=sys.stderr)
+
+
+def run_soak(out, smoke):
+    rows, logs, t0 = [], [], time.time()
+    args = ["--frames", "12", "--warmup", "4", "--size", "48x36", "--cube-res", "16"] if smoke else SOAK
+    rc = 0
+    for tech in ("mvr", "vir", "epr"):
+        path = os.path.join(out, f"soak_{tech}.json")
+        cmd = [sys.executable, os.path.join(HERE, "soak.py"), "--technique", tech, *args, "--json", path]
+        print("running: python bench/soak.py --technique", tech, " ".join(args), file=sys.stderr, flush=True)
         r = subprocess.run(cmd, capture_output=True, text=True)
-        with open(os.path.join(out, f"{n}.md"), "w") as f:
-            f.write(r.stdout)
-        with open(os.path.join(out, f"{n}.log"), "w") as f:
-            f.write(r.stderr)
-        with open(os.path.join(out, f"{n}.cmd"), "w") as f:
-            json.dump({"command": "epr bench " + " ".join([n, *args, "--out-dir", os.path.relpath(out, os.path.dirname(HERE))]),
-                       "rc": r.returncode, "seconds": time.time() - t0,
-                       "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds")}, f)
-        if r.returncode:
-            print(r.stderr[-2000:], file=sys.stderr)
-    write_report(out, os.path.join(out if a.smoke else HERE, "RESULTS.md"))
+        rc |= r.returncode
+        logs.append(r.stdout + r.stderr)
+        if os.path.exists(path):
+            with open(path) as f:
+                d = json.load(f)
+            rows.append(f"| {tech} | {d['rss_start_mib']:.1f} / {d['rss_end_mib']:.1f} / {d['rss_max_mib']:.1f} | "
+                        f"{100 * d['rss_growth']:+.2f}% | {d['device_ms_median_first10']:.2f} → "
+                        f"{d['device_ms_median_last10']:.2f} | {100 * d['device_ms_drift']:+.1f}% | "
+                        f"{d['device_ms_median']:.2f} / {d['device_ms_p95']:.2f} | {'pass' if d['pass'] else 'FAIL'} |")
+    md = ["| technique | RSS start / end / max MiB | RSS growth after warm-up | device ms, median first 10% → "
+          "last 10% | drift | device ms median / p95 | limits |", "|---|---|---|---|---|---|---|", *rows]
+    record(out, "soak", "python bench/soak.py --technique mvr|vir|epr " + " ".join(args), rc, time.time() - t0,
+           "\n".join(md) + "\n", "\n".join(logs))
+
+
+def run_cluster_fps(out, smoke):
+    """Wall time of one sequence in-process and on a local 2-worker cluster, interleaved."""
+    epr_cmd = [os.path.join(os.path.dirname(sys.executable), "epr")]
+    frames = "4" if smoke else "48"
+    base = [*FPS_RENDER]
+    base[base.index("--frames") + 1] = frames
+    modes = {"in-process": [], "--cluster local:2": ["--cluster", "local:2"]}
+    times = {m: [] for m in modes}
+    t0 = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        for rep in range(1 if smoke else 3):
+            for m, extra in modes.items():
+                outp = os.path.join(tmp, f"{rep}_{len(extra)}", "f_%04d.png")
+                s = time.perf_counter()
+                r = subprocess.run(epr_cmd + base + extra + ["--out", outp], capture_output=True, text=True)
+                times[m].append(time.perf_counter() - s if r.returncode == 0 else float("nan"))
+    n = int(frames)
+    md = ["| mode | wall s per run | median s | frames/s |", "|---|---|---|---|"]
+    for m, ts in times.items():
+        med = statistics.median(ts)
+        md.append(f"| {m} | {', '.join(f'{t:.2f}' for t in ts)} | {med:.2f} | {n / med:.1f} |")
+    record(out, "cluster_fps", "epr " + " ".join(base) + " --out DIR/f_%04d.png [--cluster local:2]", 0,
+           time.time() - t0, "\n".join(md) + "\n", "")
 
 
 def _load(out, n, ext):
@@ -56,6 +129,18 @@ def _load(out, n, ext):
         return json.load(f) if ext in ("json", "cmd") else f.read()
 
 
+def _note(name):
+    path = os.path.join(HERE, "notes", f"{name}.md")
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [f.read().strip(), ""]
+
+
+def mark(ok):
+    return "**met**" if ok else "**not met**"
+
+
 def targets(out):
     lines = []
     t = _load(out, "table", "json")
@@ -63,10 +148,10 @@ def targets(out):
         rows = {r["reflectors"]: r for r in t["rows"]}
         r = rows.get(max(rows))
         n = r["reflectors"]
-        def mark(ok):
-            return "**met**" if ok else "**not met**"
-        lines.append(f"- EPR ≥ 3× faster than MVR at {n} reflectors: {r['epr_x_mvr']:.2f}× — {mark(r['epr_x_mvr'] >= 3)}")
-        lines.append(f"- EPR ≥ 2× faster than VIR at {n} reflectors: {r['epr_x_vir']:.2f}× — {mark(r['epr_x_vir'] >= 2)}")
+        lines.append(f"- EPR ≥ 3× faster than MVR at {n} reflectors: {r['epr_x_mvr']:.2f}× — {mark(r['epr_x_mvr'] >= 3)}"
+                     f" (gap {3 / r['epr_x_mvr']:.2f}×)")
+        lines.append(f"- EPR ≥ 2× faster than VIR at {n} reflectors: {r['epr_x_vir']:.2f}× — {mark(r['epr_x_vir'] >= 2)}"
+                     f" (gap {2 / r['epr_x_vir']:.2f}×)")
         lines.append(f"- FLIP mean < 0.05 (EPR vs MVR, median over frames): {r['epr_flip']:.4f} (worst frame "
                      f"{r['epr_flip_max']:.4f}) — {mark(r['epr_flip'] < 0.05)}")
         lines.append(f"- no eye-visible holes (EPR empty lookups over all timed frames): "
@@ -76,59 +161,93 @@ def targets(out):
                      f"= {ratio:.2f} — {mark(ratio <= 1 / 3)}")
     k = _load(out, "kernels", "json")
     if k:
-        sp = [ln for ln in k["lines"] if ln["kernel"] == "splat_points" and ln["frac_atomic"]]
-        for ln in sp:
-            if ln["case"] == "breakfast":
+        for ln in k["lines"]:
+            if ln["kernel"] == "splat_points" and ln["frac_atomic"] and ln["case"] == "breakfast":
                 lines.append(f"- splat kernel ≥ half the atomic ceiling ({ln['technique'].upper()}, breakfast case): "
-                             f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s — "
-                             f"{'**met**' if ln['frac_atomic'] >= 0.5 else '**not met**'}")
-    lines.append("- EPR ≥ 5× faster than the OpenGL peer: **not measured** (item 5, bench/peers/, not built yet)")
+                             f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s"
+                             f" — {mark(ln['frac_atomic'] >= 0.5)}")
+    s = _load(out, "scaling", "json")
+    if s and "slopes" in s:
+        e, m = s["slopes"].get("reflectors/epr"), s["slopes"].get("reflectors/mvr")
+        if e is not None and m is not None:
+            lines.append(f"- EPR's time grows with reflectors at ≤ 1/3 of MVR's rate (log-log slope): EPR "
+                         f"{e:.2f} vs MVR {m:.2f} — {mark(e <= m / 3)}")
+    p = _load(out, "peer", "json")
+    if p and p.get("rows"):
+        row = p["rows"][0]
+        for setting in ("adaptive", "fixed"):
+            x = row.get(f"epr_{setting}_x_peer_gl")
+            if x is not None:
+                lines.append(f"- EPR ≥ 5× faster than the OpenGL peer on the same CPU ({setting} cube maps, "
+                             f"{row['reflectors']} reflectors, cube-map device ms vs GL timer queries): {x:.2f}× — "
+                             f"{mark(x >= 5)}")
     return "\n".join(lines)
+
+
+def section(out, name, title, path):
+    c = _load(out, name, "cmd")
+    md = _load(out, name, "md")
+    parts = [f"## {title}", ""]
+    if not c:
+        return parts + ["(not run)", ""] + _note(name)
+    parts += [f"Command: `{c['command']}` — {c['date']}, {c['seconds']:.0f} s wall, exit {c['rc']}.", ""]
+    if c["rc"]:
+        log = _load(out, name, "log") or ""
+        parts += ["It failed:", "", "```", log.strip()[-1500:], "```", ""]
+    parts += [md.strip() if md else "", ""]
+    stem = "cluster/tradeoff" if name == "tradeoff_cluster" else name
+    png = os.path.join(out, f"{stem}.png")
+    if os.path.exists(png):
+        parts += [f"![{name}]({os.path.relpath(png, os.path.dirname(path))})", ""]
+    return parts + _note(name)
 
 
 def write_report(out, path):
     parts = ["# epr benchmark results", "",
-             "Regenerate with `python bench/run_all.py` (all benches at the settings below; "
-             "`--only NAME,...` reruns some). Raw JSON/CSV/logs in `bench/out/`. Device time is the sum of "
-             "the OpenCL profiling events of a frame's kernels (`total_ms`); medians over the timed frames, "
-             "warm-up excluded, techniques interleaved frame by frame. Full runs are sized to finish within "
-             "about 15 minutes of wall time together on this 2-core CPU machine, so the scenes are scaled down "
-             "from the paper's (size knob 1.0 = 1.5M diffuse triangles + 45K per reflector).", ""]
+             "Regenerate with `python bench/run_all.py` (every bench at the settings below; `--only NAME,...` "
+             "reruns some). Raw JSON/CSV/logs in `bench/out/`; method notes in `bench/notes/`. Device time is the "
+             "sum of the OpenCL profiling events of a frame's kernels (`total_ms`); medians over the timed frames, "
+             "warm-up excluded, techniques interleaved frame by frame in one process on one device, so ratios are "
+             "same-run. Full runs are sized to finish in about 25 minutes together on this 2-core CPU machine, so "
+             "the scenes are scaled down from the paper's (size knob 1.0 = 1.5M diffuse triangles + 45K per "
+             "reflector).", ""]
     env = None
-    for n in FULL:
+    for n in BENCHES:
         d = _load(out, n, "json")
-        if d:
+        if d and "env" in d:
             env = d["env"]
             break
     if env:
-        parts += [f"Device: {env['device']}; host {env['host']} ({env['cpu_count']} CPUs), Python {env['python']}.", ""]
+        parts += [f"Device: {env['device']}; host {env['host']} ({env['cpu_count']} CPUs), Python {env['python']}.",
+                  ""]
     parts += ["## Where the targets stand", "", targets(out), ""]
-    titles = {"table": "Table 1 (the paper's, on the breakfast room)", "kernels": "Kernel microbenchmarks",
-              "tradeoff": "Speed–accuracy trade", "scaling": "Scaling"}
-    for n in FULL:
-        c = _load(out, n, "cmd")
-        md = _load(out, n, "md")
-        parts += [f"## {titles[n]}", ""]
-        if not c:
-            parts += ["(not run)", ""]
-            continue
-        parts += [f"Command: `{c['command']}` — {c['date']}, {c['seconds']:.0f} s wall, exit {c['rc']}.", ""]
-        if c["rc"]:
-            log = _load(out, n, "log") or ""
-            parts += ["It failed:", "", "```", log.strip()[-1500:], "```", ""]
-        parts += [md.strip() if md else "", ""]
-        png = os.path.join(out, f"{n}.png")
-        if os.path.exists(png):
-            parts += [f"![{n}]({os.path.relpath(png, os.path.dirname(path))})", ""]
-    parts += ["## OpenGL peer", "",
-              "Not built yet (issue item 5): `bench/peers/` would render the same cube maps with moderngl on a "
-              "headless EGL context (Debian packages libegl1, libegl-mesa0, libgl1-mesa-dri), six passes per cube "
-              "map with object frustum and back-face culling, timed in the same run and compared texel by texel "
-              "with epr's MVR. DESIGN.md's earlier measurement on Mesa llvmpipe: 262 ms per 256² cube map of "
-              "1.5M triangles, 88 ms with culling.", ""]
+    parts += _note("optimizations")
+    for n, (title, _) in BENCHES.items():
+        parts += section(out, n, title, path)
+    parts += section(out, "soak", "Soak: 1000 frames of the default scene", path)
+    parts += section(out, "cluster_fps", "Rendering on a cluster: frames per second", path)
     with open(path, "w") as f:
         f.write("\n".join(parts))
     print(f"wrote {path}", file=sys.stderr)
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--smoke", action="store_true")
+    p.add_argument("--only", default=None, help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps'])}")
+    p.add_argument("--report-only", action="store_true", help="rewrite RESULTS.md from bench/out without running")
+    a = p.parse_args()
+    out = os.path.join(HERE, "out-smoke" if a.smoke else "out")
+    os.makedirs(out, exist_ok=True)
+    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps"]
+    for n in ([] if a.report_only else names):
+        if n == "soak":
+            run_soak(out, a.smoke)
+        elif n == "cluster_fps":
+            run_cluster_fps(out, a.smoke)
+        else:
+            run_bench(out, n, a.smoke)
+    write_report(out, os.path.join(out if a.smoke else HERE, "RESULTS.md"))
 
 
 if __name__ == "__main__":
