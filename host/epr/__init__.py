@@ -12,7 +12,7 @@ from .config import RenderConfig
 from .cubemap import cubemap_directions, decode, encode
 from .errors import DeviceError, EprError, InputError
 from .renderer import Frame, Renderer
-from . import points as _points  # registers VIR and EPR
+from . import points as _points  # noqa: F401  (registers VIR and EPR)
 from .scene import load_scene
 
 __all__ = ["load_scene", "Renderer", "Frame", "RenderConfig", "decode", "encode", "cubemap_directions",

@@ -12,7 +12,6 @@ import os
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
 import pyopencl as cl
 
 from .errors import DeviceError, InputError
@@ -245,16 +244,3 @@ def span_ms(first, last) -> float:
         return max(0, last.profile.end - first.profile.end) * 1e-6
     except cl.Error as e:
         raise DeviceError(f"an OpenCL command failed on the device: {_status(e)}") from None
-
-
-def as_f32(a, shape_tail, what: str) -> np.ndarray:
-    """Validate an API array argument: finite, float-convertible, shape (..., *shape_tail)."""
-    arr = np.asarray(a)
-    if arr.dtype.kind not in "fiu":
-        raise InputError(what, f"expected a numeric array of shape (N, {', '.join(map(str, shape_tail))}), got dtype {arr.dtype}")
-    if arr.ndim != 1 + len(shape_tail) or tuple(arr.shape[1:]) != tuple(shape_tail):
-        raise InputError(what, f"expected shape (N, {', '.join(map(str, shape_tail))}), got {arr.shape}")
-    arr = np.ascontiguousarray(arr, dtype=np.float32)
-    if not np.isfinite(arr).all():
-        raise InputError(what, "contains NaN or infinite values")
-    return arr
