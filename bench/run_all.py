@@ -102,21 +102,25 @@ def run_cluster_fps(out, smoke):
     frames = "4" if smoke else "48"
     base = [*FPS_RENDER]
     base[base.index("--frames") + 1] = frames
-    modes = {"in-process": [], "--cluster local:2": ["--cluster", "local:2"]}
-    times = {m: [] for m in modes}
+    one = [*base]
+    one[one.index("--frames") + 1] = "1"
+    # (label, frames, command args): the 1-frame runs give each mode's fixed cost
+    modes = [("in-process", int(frames), base), ("--cluster local:2", int(frames), base + ["--cluster", "local:2"]),
+             ("in-process, 1 frame", 1, one), ("--cluster local:2, 1 frame", 1, one + ["--cluster", "local:2"])]
+    times = {m[0]: [] for m in modes}
     t0 = time.time()
     with tempfile.TemporaryDirectory() as tmp:
-        for rep in range(1 if smoke else 3):
-            for m, extra in modes.items():
-                outp = os.path.join(tmp, f"{rep}_{len(extra)}", "f_%04d.png")
+        for rep in range(1 if smoke else 3):  # interleaved, so machine drift hits every mode alike
+            for i, (label, _, args) in enumerate(modes):
+                outp = os.path.join(tmp, f"{rep}_{i}", "f_%04d.png")
                 s = time.perf_counter()
-                r = subprocess.run(epr_cmd + base + extra + ["--out", outp], capture_output=True, text=True)
-                times[m].append(time.perf_counter() - s if r.returncode == 0 else float("nan"))
-    n = int(frames)
-    md = ["| mode | wall s per run | median s | frames/s |", "|---|---|---|---|"]
-    for m, ts in times.items():
+                r = subprocess.run(epr_cmd + args + ["--out", outp], capture_output=True, text=True)
+                times[label].append(time.perf_counter() - s if r.returncode == 0 else float("nan"))
+    md = ["| mode | frames | wall s per run | median s | frames/s |", "|---|---|---|---|---|"]
+    for label, n, _ in modes:
+        ts = times[label]
         med = statistics.median(ts)
-        md.append(f"| {m} | {', '.join(f'{t:.2f}' for t in ts)} | {med:.2f} | {n / med:.1f} |")
+        md.append(f"| {label} | {n} | {', '.join(f'{t:.2f}' for t in ts)} | {med:.2f} | {n / med:.1f} |")
     record(out, "cluster_fps", "epr " + " ".join(base) + " --out DIR/f_%04d.png [--cluster local:2]", 0,
            time.time() - t0, "\n".join(md) + "\n", "")
 

@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 177.90114998817444, "date": "2026-12-14T18:56:09+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 117.34951114654541, "date": "2026-12-14T19:32:42+00:00"}
