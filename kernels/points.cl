@@ -377,12 +377,16 @@ kernel void splat_points(points_params p, global const point_t *points, global c
          * its center's face (distance to each side plane ma = |sc|, |tc|), else all six */
         int one = fmin(ma - fabs(sc), ma - fabs(tcc)) > 1.5f * rho;
         if (one) {
-            /* every point within rho of q has face coordinates within rho (1 + |x0|) / (ma - rho)
-             * of q's own (x0, y0): test the texel centers in that box */
+            /* a cell point q + a hu + b hv (|a|, |b| <= 1) has face coordinate
+             * x = x0 + (a du + b dv) / (ma + a hu_m + b hv_m) with du = hu_s - x0 hu_m (and so on),
+             * so |x - x0| <= (|du| + |dv|) / (ma - |hu_m| - |hv_m|): test the texel centers in
+             * that box (the projected cell's own extent, not its bounding sphere's) */
             float x0 = sc / ma, y0 = tcc / ma;
-            float k2 = 0.5f * (float)res * rho / (ma - rho);
+            float3 fu = face_coords(f0, hs * u), fv = face_coords(f0, hs * v);
+            float den = 0.5f * (float)res / (ma - fabs(fu.z) - fabs(fv.z));
             float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
-            float wx = k2 * (1.0f + fabs(x0)), wy = k2 * (1.0f + fabs(y0));
+            float wx = (fabs(fu.x - x0 * fu.z) + fabs(fv.x - x0 * fv.z)) * den;
+            float wy = (fabs(fu.y - y0 * fu.z) + fabs(fv.y - y0 * fv.z)) * den;
             int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
             int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
             int have_planes = 0;
