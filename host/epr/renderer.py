@@ -13,7 +13,7 @@ import numpy as np
 
 from . import structs
 from .config import RenderConfig
-from .device import Device, default_device, open_device
+from .device import Device, default_device, event_ms, open_device
 from .errors import InputError
 from .eye import EyeStage
 from .geometry import SceneGeometry
@@ -143,11 +143,11 @@ class Renderer:
             res = np.where(seen > 0, res, 0)
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
         self.atlas.ensure(layout.n_texels)
-        clear_ms = _ms(self.atlas.clear())
+        clear_ms = event_ms(self.atlas.clear())
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
                            eye_pixel_angle=self.eye_pixel_angle, near=self.near)
         tstats = self.technique.render(state, self.atlas)
-        resolve_ms = _ms(self.atlas.finish())
+        resolve_ms = event_ms(self.atlas.finish())
         estats = self.eye.composite(layout, self.atlas, scene.background)
         image = self.eye.read_image()
         cubes = []
@@ -170,11 +170,6 @@ class Renderer:
         }
         return Frame(index=int(frame), image=image, cubemaps=cubes, cube_centers=centers, stats=stats,
                      eye_words=self.eye.read_words() if read_cubemaps else None)
-
-
-def _ms(events) -> float:
-    from .device import event_ms
-    return event_ms(events)
 
 
 _checked: set = set()
