@@ -1,1 +1,1 @@
-{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 147.1067500114441, "date": "2026-12-14T19:30:45+00:00"}
+{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 136.7386929988861, "date": "2026-12-14T20:08:13+00:00"}
