@@ -26,6 +26,8 @@ ROOT = os.path.dirname(HERE)
 BENCHES = {
     "table": ("Table 1 (the paper's, on the breakfast room)",
               ["table", "--size", "0.1", "--resolution", "512x288", "--frames", "6", "--warmup", "1"]),
+    "table_hires": ("Table 1 at a 1024×576 eye (the shipped breakfast camera's resolution)",
+                    ["table", "--size", "0.1", "--resolution", "1024x576", "--frames", "4", "--warmup", "1"]),
     "ablation": ("What each optimization buys (options on and off in one run)",
                  ["ablation", "--size", "0.1", "--resolution", "512x288", "--frames", "4", "--warmup", "1"]),
     "kernels": ("Kernel microbenchmarks",
@@ -39,6 +41,8 @@ BENCHES = {
                          ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180",
                           "--frames", "3", "--warmup", "1", "--cluster", "local:2"]),
 }
+# benches that rerun another bench's code at other settings write into their own folder
+SUBDIR = {"tradeoff_cluster": "cluster", "table_hires": "hires"}
 SOAK = ["--frames", "1000", "--size", "160x120", "--cube-res", "64"]
 FPS_RENDER = ["render", "-t", "epr", "--frames", "48", "--size", "320x240", "--cube-res", "64", "--quiet"]
 
@@ -60,7 +64,7 @@ def run_bench(out, name, smoke):
     args = BENCHES[name][1]
     if smoke:
         args = [args[0], "--smoke"] + (["--cluster", "local:2"] if "--cluster" in args else [])
-    bench_out = os.path.join(out, "cluster") if name == "tradeoff_cluster" else out
+    bench_out = os.path.join(out, SUBDIR[name]) if name in SUBDIR else out
     os.makedirs(bench_out, exist_ok=True)
     cmd = [sys.executable, "-m", "epr.bench_cli", *args, "--out-dir", bench_out]
     shown = "epr bench " + " ".join([*args, "--out-dir", os.path.relpath(bench_out, ROOT)])
@@ -147,22 +151,33 @@ def mark(ok):
 
 def targets(out):
     lines = []
-    t = _load(out, "table", "json")
+    for folder, eye in ((out, "512×288 eye"), (os.path.join(out, "hires"), "1024×576 eye")):
+        lines += _table_targets(_load(folder, "table", "json"), eye)
+    return "\n".join(lines + _other_targets(out))
+
+
+def _table_targets(t, eye):
+    lines = []
     if t:
         rows = {r["reflectors"]: r for r in t["rows"]}
         r = rows.get(max(rows))
         n = r["reflectors"]
-        lines.append(f"- EPR ≥ 3× faster than MVR at {n} reflectors: {r['epr_x_mvr']:.2f}× — {mark(r['epr_x_mvr'] >= 3)}"
-                     f" (gap {3 / r['epr_x_mvr']:.2f}×)")
-        lines.append(f"- EPR ≥ 2× faster than VIR at {n} reflectors: {r['epr_x_vir']:.2f}× — {mark(r['epr_x_vir'] >= 2)}"
-                     f" (gap {2 / r['epr_x_vir']:.2f}×)")
-        lines.append(f"- FLIP mean < 0.05 (EPR vs MVR, median over frames): {r['epr_flip']:.4f} (worst frame "
+        lines.append(f"- ({eye}) EPR ≥ 3× faster than MVR at {n} reflectors: {r['epr_x_mvr']:.2f}× — "
+                     f"{mark(r['epr_x_mvr'] >= 3)}" + ("" if r['epr_x_mvr'] >= 3 else f" (gap {3 / r['epr_x_mvr']:.2f}×)"))
+        lines.append(f"- ({eye}) EPR ≥ 2× faster than VIR at {n} reflectors: {r['epr_x_vir']:.2f}× — "
+                     f"{mark(r['epr_x_vir'] >= 2)}" + ("" if r['epr_x_vir'] >= 2 else f" (gap {2 / r['epr_x_vir']:.2f}×)"))
+        lines.append(f"- ({eye}) FLIP mean < 0.05 (EPR vs MVR, median over frames): {r['epr_flip']:.4f} (worst frame "
                      f"{r['epr_flip_max']:.4f}) — {mark(r['epr_flip'] < 0.05)}")
-        lines.append(f"- no eye-visible holes (EPR empty lookups over all timed frames): "
+        lines.append(f"- ({eye}) no eye-visible holes (EPR empty lookups over all timed frames): "
                      f"{r['epr_empty_lookups_total']} — {mark(r['epr_empty_lookups_total'] == 0)}")
         ratio = r["epr_points"] / max(r["vir_points"], 1)
-        lines.append(f"- EPR points ≤ 1/3 of VIR's at {n} reflectors: {r['epr_points']:,.0f} vs {r['vir_points']:,.0f} "
+        lines.append(f"- ({eye}) EPR points ≤ 1/3 of VIR's at {n} reflectors: {r['epr_points']:,.0f} vs {r['vir_points']:,.0f} "
                      f"= {ratio:.2f} — {mark(ratio <= 1 / 3)}")
+    return lines
+
+
+def _other_targets(out):
+    lines = []
     k = _load(out, "kernels", "json")
     if k:
         for ln in k["lines"]:
@@ -185,7 +200,7 @@ def targets(out):
                 lines.append(f"- EPR ≥ 5× faster than the OpenGL peer on the same CPU ({setting} cube maps, "
                              f"{row['reflectors']} reflectors, cube-map device ms vs GL timer queries): {x:.2f}× — "
                              f"{mark(x >= 5)}")
-    return "\n".join(lines)
+    return lines
 
 
 def section(out, name, title, path):
@@ -199,7 +214,7 @@ def section(out, name, title, path):
         log = _load(out, name, "log") or ""
         parts += ["It failed:", "", "```", log.strip()[-1500:], "```", ""]
     parts += [md.strip() if md else "", ""]
-    stem = "cluster/tradeoff" if name == "tradeoff_cluster" else name
+    stem = f"{SUBDIR[name]}/{BENCHES[name][1][0]}" if name in SUBDIR else name
     png = os.path.join(out, f"{stem}.png")
     if os.path.exists(png):
         parts += [f"![{name}]({os.path.relpath(png, os.path.dirname(path))})", ""]

@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 512x288 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 40.18777632713318, "date": "2026-12-14T20:05:00+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 512x288 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 44.27390122413635, "date": "2026-12-14T20:20:54+00:00"}
