@@ -280,8 +280,17 @@ def environment(device) -> dict:
     return {"device": caps.describe(), "device_name": caps.name, "host": platform.node(),
             "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
             "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-            "command": "epr bench " + " ".join(sys.argv[1:]) if os.path.basename(sys.argv[0]) == "epr"
-            else " ".join([os.path.basename(sys.argv[0]), *sys.argv[1:]])}
+            "command": _command_line()}
+
+
+def _command_line() -> str:
+    """How this bench was started, as a user would type it: `epr bench NAME ...`."""
+    prog = os.path.basename(sys.argv[0])
+    if prog == "epr":  # argv: epr bench NAME ...
+        return " ".join(["epr", *sys.argv[1:]])
+    if prog in ("bench_cli.py", "__main__.py"):  # python -m epr.bench_cli NAME ...
+        return " ".join(["epr bench", *sys.argv[1:]])
+    return " ".join([prog, *sys.argv[1:]])
 
 
 def markdown_table(header: list[str], rows: list[list]) -> str:

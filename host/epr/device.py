@@ -166,6 +166,23 @@ class Device:
         return k
 
 
+class Uploads:
+    """Small per-frame tables copied to the device, each kept in a buffer reused while it fits."""
+
+    def __init__(self, device: "Device"):
+        self.device = device
+        self._bufs: dict = {}
+
+    def __call__(self, name: str, host) -> cl.Buffer:
+        import numpy as np
+        host = np.ascontiguousarray(host)
+        buf = self._bufs.get(name)
+        if buf is None or buf.size < host.nbytes:
+            buf = self._bufs[name] = cl.Buffer(self.device.ctx, cl.mem_flags.READ_ONLY, max(host.nbytes, 16))
+        cl.enqueue_copy(self.device.queue, buf, host)
+        return buf
+
+
 def _round_up(n: int, m: int) -> int:
     return max(m, (n + m - 1) // m * m)
 

@@ -12,7 +12,7 @@ import numpy as np
 import pyopencl as cl
 
 from . import structs
-from .device import event_ms
+from .device import Uploads, event_ms
 from .texels import TexelTarget
 from .views import eye_rows
 
@@ -29,34 +29,25 @@ class EyeStage:
         self.target = TexelTarget(device, config, "the eye buffer", "--size")
         self.target.ensure(self.width * self.height)
         ctx = device.ctx
-        n_obj = max(len(geometry.scene.objects), 1)
-        self.object_reflector = cl.Buffer(ctx, MF.READ_ONLY, 4 * n_obj)
+        self._upload = Uploads(device)
         self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 16 * self.width * self.height)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
-        self._tables_k = 0
-        self.tint = self.cube = None
         self._pixels = None
         self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
         self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
 
     def _tables(self, layout):
-        k = max(len(layout.objects), 1)
-        if k > self._tables_k:
-            self.tint = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16 * k)
-            self.cube = cl.Buffer(self.device.ctx, MF.READ_ONLY, 8 * k)
-            self._tables_k = k
+        """Per object its reflector slot (-1: none); per slot its tint and cube map (offset, res)."""
+        n = len(layout.objects)
         obj_ref = np.full(max(len(self.geometry.scene.objects), 1), -1, np.int32)
-        obj_ref[layout.objects] = np.arange(len(layout.objects), dtype=np.int32)
-        tint = np.zeros((k, 4), np.float32)
-        cube = np.zeros((k, 2), np.uint32)
-        if len(layout.objects):
-            tint[: len(layout.objects), :3] = self.geometry.albedo_host[layout.objects, :3]
-            cube[: len(layout.objects), 0] = layout.offsets
-            cube[: len(layout.objects), 1] = layout.res
-        q = self.device.queue
-        cl.enqueue_copy(q, self.object_reflector, obj_ref)
-        cl.enqueue_copy(q, self.tint, tint)
-        cl.enqueue_copy(q, self.cube, cube)
+        obj_ref[layout.objects] = np.arange(n, dtype=np.int32)
+        tint = np.zeros((max(n, 1), 4), np.float32)
+        cube = np.zeros((max(n, 1), 2), np.uint32)
+        if n:
+            tint[:n, :3] = self.geometry.albedo_host[layout.objects, :3]
+            cube[:n, 0] = layout.offsets
+            cube[:n, 1] = layout.res
+        return self._upload("object_reflector", obj_ref), self._upload("tint", tint), self._upload("cube", cube)
 
     def eye_pass(self, camera, basis, near) -> float:
         """Rasterize the eye's view (distance | triangle id); returns device ms. It needs no
@@ -99,14 +90,14 @@ class EyeStage:
         right, up, forward = self._basis
         tan_x, tan_y = self._tan
         t = self.target
-        self._tables(layout)
+        object_reflector, tint, cube = self._tables(layout)
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
         p = structs.make(structs.COMPOSITE_PARAMS, right=right * tan_x, up=up * tan_y, forward=forward,
                          background=background, width=self.width, height=self.height,
                          n_reflectors=len(layout.objects))
         atlas_words = atlas.words if atlas.words is not None else self._dummy()
         cev = self.device.launch(self._composite, (self.width, self.height), p, t.words, g.pos, g.nrm, g.color,
-                                 g.tris, self.object_reflector, self.tint, self.cube, atlas_words, self.image,
+                                 g.tris, object_reflector, tint, cube, atlas_words, self.image,
                                  self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)

@@ -13,7 +13,7 @@ import pyopencl as cl
 from pyopencl.scan import ExclusiveScanKernel
 
 from . import structs
-from .device import event_ms, span_ms
+from .device import Uploads, event_ms, span_ms
 from .errors import InputError
 from .techniques import Technique, register
 
@@ -55,8 +55,8 @@ class PointTechnique(Technique):
         self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
         self.spacing = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
-        self.refl = self.meta = None
-        self._k = 0
+        self._upload = Uploads(device)
+        self.refl = self.meta = None  # this frame's reflector tables (see _tables)
         self.points = None
         self.point_capacity = 0
         self.scan = _scan_kernel(ctx)
@@ -65,23 +65,18 @@ class PointTechnique(Technique):
         return (*p_opts, f"-DEPR_TECHNIQUE_EPR={int(self.is_epr)}")
 
     def _tables(self, layout):
-        k = max(len(layout.objects), 1)
-        if k > self._k:
-            self.refl = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16 * k)
-            self.meta = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16 * k)
-            self._k = k
-        refl = np.zeros((k, 4), np.float32)
-        meta = np.zeros((k, 4), np.uint32)
+        """Per reflector slot: center (relative to the frame origin) and radius; res, atlas
+        offset and object."""
         n = len(layout.objects)
+        refl = np.zeros((max(n, 1), 4), np.float32)
+        meta = np.zeros((max(n, 1), 4), np.uint32)
         if n:
             refl[:n, :3] = layout.centers_rel
             refl[:n, 3] = layout.radii
             meta[:n, 0] = layout.res
             meta[:n, 1] = layout.offsets
             meta[:n, 2] = layout.objects
-        q = self.device.queue
-        cl.enqueue_copy(q, self.refl, refl)
-        cl.enqueue_copy(q, self.meta, meta)
+        self.refl, self.meta = self._upload("refl", refl), self._upload("meta", meta)
 
     def point_budget(self) -> int:
         """Points one chunk of the cloud may hold: the memory budget, else a quarter of the
