@@ -172,16 +172,18 @@ inline uint lattice_rows(const lattice_t *f, float s)
     return max((uint)ceil(f->h / s), 1u);
 }
 
-kernel void count_points(points_params p, global const float4 *pos, global const uint4 *tris,
-                         global const float4 *refl, global const uint4 *meta,
-                         global uint *counts,   /* per triangle */
-                         global float *spacing, /* per triangle: s (0: no points) */
+/* Both run over this frame's list of triangles to sample (each object's chosen level of detail);
+ * counts, spacing and offsets are per list entry. */
+kernel void count_points(points_params p, global const uint *tri_list, global const float4 *pos,
+                         global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
+                         global uint *counts,   /* per listed triangle */
+                         global float *spacing, /* per listed triangle: s (0: no points) */
                          global uint *capped)   /* [0]: triangles whose spacing hit the cap */
 {
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
         return;
-    uint4 tri = tris[t];
+    uint4 tri = tris[tri_list[t]];
     lattice_t f;
     float s = 0.0f;
     uint n = 0;
@@ -223,22 +225,23 @@ inline float2 clamp_to_triangle(float2 q, float L, float h, float cu)
     return best;
 }
 
-kernel void emit_points(points_params p, global const float4 *pos, global const float4 *color,
-                        global const uint4 *tris, global const uint *offsets, global const float *spacing,
-                        global point_t *points)
+kernel void emit_points(points_params p, global const uint *tri_list, global const float4 *pos,
+                        global const float4 *color, global const uint4 *tris, global const uint *offsets,
+                        global const float *spacing, global point_t *points)
 {
-    /* one chunk of triangles whose points fit the budget: [first_triangle, n_triangles) */
-    uint t = p.first_triangle + get_global_id(0);
-    if (t >= p.n_triangles)
+    /* one chunk of listed triangles whose points fit the budget: [first_triangle, n_triangles) */
+    uint j = p.first_triangle + get_global_id(0);
+    if (j >= p.n_triangles)
         return;
-    float s = spacing[t];
+    float s = spacing[j];
     if (!(s > 0.0f))
         return;
+    uint t = tri_list[j];
     uint4 tri = tris[t];
     lattice_t f;
     lattice_frame(pos, tri, &f);
     float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
-    uint out = offsets[t] - p.first_point;
+    uint out = offsets[j] - p.first_point;
     uint rows = lattice_rows(&f, s);
     for (uint j = 0; j < rows; ++j) {
         int i0;

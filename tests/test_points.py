@@ -82,8 +82,9 @@ class Batch:
         bcount, bsp, bcap = (buf(a, MF.READ_WRITE) for a in (counts, spacing, capped))
         params = structs.make(POINTS_PARAMS, eye=self.eye, eye_angle=self.eye_angle, density_scale=self.density,
                               n_triangles=n, n_reflectors=len(self.meta), max_points=self.max_points)
+        blist = buf(np.arange(max(n, 1), dtype=np.uint32))  # every triangle, in order
         k = device.kernel("points.cl", "count_points", opts)
-        k(q, ((n + 63) // 64 * 64,), None, params, bpos, btri, brefl, bmeta, bcount, bsp, bcap)
+        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, btri, brefl, bmeta, bcount, bsp, bcap)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap)):
             cl.enqueue_copy(q, host, dev)
         offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
@@ -92,7 +93,8 @@ class Batch:
         if total:
             bpts = cl.Buffer(ctx, MF.READ_WRITE, total * POINT.itemsize)
             e = device.kernel("points.cl", "emit_points", opts)
-            e(q, ((n + 63) // 64 * 64,), None, params, bpos, bcol, btri, buf(offsets.astype(np.uint32)), bsp, bpts)
+            e(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, buf(offsets.astype(np.uint32)), bsp,
+              bpts)
             cl.enqueue_copy(q, points, bpts)
         return counts, spacing, int(capped[0]), offsets, points
 
@@ -446,32 +448,58 @@ def render(device, name, technique, res, frame=0, **kw):
     return _frames[key]
 
 
-def compare_to_mvr(mvr_cube, cube, tol=1e-2):
+def compare_to_mvr(mvr_cube, cube, tol=1e-2, empty_only=False):
     """(agree, holes, covered): texels of MVR's map whose distance the technique matches within
-    tol (relative); texels MVR covers that the technique leaves empty or shows farther."""
+    tol (relative); texels MVR covers that the technique leaves empty or shows farther (empty
+    only, with empty_only)."""
     dm, _ = decode(mvr_cube)
     dt, _ = decode(cube)
     cov = np.isfinite(dm)
     agree = cov & (np.abs(dt - dm) <= tol * dm)
-    holes = cov & ~(dt <= dm * (1 + tol))
+    holes = cov & (~np.isfinite(dt) if empty_only else ~(dt <= dm * (1 + tol)))
     return int(agree.sum()), int(holes.sum()), int(cov.sum())
 
 
 CASES = [("default", 32), ("default", 64), ("points_wall", 64), ("points_wall", 32)]
 
 
+def compare_frames(mvr, got, empty_only=False):
+    agree = holes = covered = 0
+    for k in range(len(mvr.cubemaps)):
+        a, h, c = compare_to_mvr(mvr.cubemaps[k], got.cubemaps[k], empty_only=empty_only)
+        agree, holes, covered = agree + a, holes + h, covered + c
+    assert covered > 0
+    return agree, holes, covered
+
+
 @pytest.mark.parametrize("technique", ["vir", "epr"])
 @pytest.mark.parametrize("name,res", CASES)
 def test_cube_maps_match_mvr(device, name, res, technique):
+    """On the full meshes (LOD off: it changes the geometry on purpose, see the next test) the
+    point techniques show what MVR shows."""
     _, mvr = render(device, name, "mvr", res)
-    _, got = render(device, name, technique, res)
-    agree = holes = covered = 0
-    for k in range(len(mvr.cubemaps)):
-        a, h, c = compare_to_mvr(mvr.cubemaps[k], got.cubemaps[k])
-        agree, holes, covered = agree + a, holes + h, covered + c
-    assert covered > 0
+    _, got = render(device, name, technique, res, lod=False)
+    agree, holes, covered = compare_frames(mvr, got)
     assert agree >= 0.99 * covered, f"{technique} agrees on {agree / covered:.4f} of {covered} texels"
     assert holes <= 0.001 * covered, f"{technique}: {holes} holes of {covered}"
+    if technique == "epr":
+        assert got.stats["empty_lookups"] == 0
+        assert got.stats["reflective_pixels"] > 0
+
+
+@pytest.mark.parametrize("technique", ["vir", "epr"])
+@pytest.mark.parametrize("name,res", CASES)
+def test_cube_maps_with_lod_match_mvr(device, name, res, technique):
+    """With levels of detail (the default) silhouettes may move by the chosen levels' error, at
+    most lod_tolerance (1) smallest texels: a texel whose center ray passes that close to an edge
+    may show the surface behind. Nothing MVR covers is left empty (the levels are closed), and
+    distances agree elsewhere."""
+    _, mvr = render(device, name, "mvr", res)
+    _, got = render(device, name, technique, res)
+    agree, _, covered = compare_frames(mvr, got)
+    _, empty, _ = compare_frames(mvr, got, empty_only=True)
+    assert agree >= 0.98 * covered, f"{technique} agrees on {agree / covered:.4f} of {covered} texels"
+    assert empty <= 0.001 * covered, f"{technique}: {empty} empty texels of {covered}"
     if technique == "epr":
         assert got.stats["empty_lookups"] == 0
         assert got.stats["reflective_pixels"] > 0

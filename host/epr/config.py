@@ -20,6 +20,8 @@ class RenderConfig:
     occlusion_cull: bool = True    # adaptive: no cube map for a reflector the eye pass does not show
     density_scale: float = 1.0     # EPR: >1 samples finer than the eye needs, <1 coarser
     texel_clamp: bool = True       # EPR: no point spacing finer than the cube map's largest texel
+    lod: bool = True               # point techniques: sample each object's coarsest level of detail the cube maps allow
+    lod_tolerance: float = 1.0     # LOD: largest geometric error, in smallest texels at the object's distance
     early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
     vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
@@ -37,7 +39,7 @@ class RenderConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
-        for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull"):
+        for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull", "lod"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:
@@ -47,6 +49,9 @@ class RenderConfig:
             raise InputError("work_group", f"must be None or an integer in [1, 1024], got {self.work_group!r}")
         if self.memory_budget is not None and (not isinstance(self.memory_budget, int) or self.memory_budget < 1):
             raise InputError("--memory-budget", f"must be a positive number of bytes, got {self.memory_budget!r}")
+        if not (isinstance(self.lod_tolerance, (int, float)) and not isinstance(self.lod_tolerance, bool)
+                and 0 <= self.lod_tolerance <= 1e3):
+            raise InputError("--lod-tolerance", f"must be a number in [0, 1000], got {self.lod_tolerance!r}")
         if not (isinstance(self.density_scale, (int, float)) and 0 < self.density_scale <= 1e3):
             raise InputError("--density-scale", f"must be a number in (0, 1000], got {self.density_scale!r}")
         return self

@@ -13,6 +13,7 @@ import pyopencl as cl
 
 from . import structs
 from .device import event_ms
+from .lod import LodTable, mesh_levels
 
 MF = cl.mem_flags
 
@@ -26,30 +27,49 @@ def _f4(a) -> np.ndarray:
 class SceneGeometry:
     """Device copies of a scene's meshes and the per-frame transformed vertices."""
 
-    def __init__(self, device, scene, options, local_size=None):
+    def __init__(self, device, scene, options, local_size=None, lod=False):
+        """lod: also upload every mesh's coarser levels (see lod.py), after all the full meshes,
+        for the point techniques to sample; `n_triangles` counts the full meshes only."""
         self.device = device
         self.local_size = local_size
         self.scene = scene
         ctx = device.ctx
         objs = scene.objects
-        nv = [len(o.mesh.vertices) for o in objs]
-        self.vertex_base = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)
-        self.n_vertices = int(self.vertex_base[-1])
+        # (object, vertices, normals, faces) of every full mesh, then of every coarser level
+        parts = [(i, o.mesh.vertices, o.mesh.normals, o.mesh.faces) for i, o in enumerate(objs)]
+        levels = [mesh_levels(o.mesh) if lod else [] for o in objs]
+        parts += [(i, lv.vertices, lv.normals, lv.faces) for i, lvs in enumerate(levels) for lv in lvs]
+        nv = [len(v) for _, v, _, _ in parts]
+        vbase = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)
+        self.vertex_base = vbase[:len(objs) + 1]
+        self.n_vertices = int(vbase[-1])
         tris = []
-        for i, o in enumerate(objs):
-            t = np.empty((len(o.mesh.faces), 4), np.uint32)
-            faces = o.mesh.faces
-            if np.linalg.det(o.model_matrix()[:3, :3]) < 0:
+        for k, (i, _, _, faces) in enumerate(parts):
+            t = np.empty((len(faces), 4), np.uint32)
+            if np.linalg.det(objs[i].model_matrix()[:3, :3]) < 0:
                 faces = faces[:, ::-1]  # a mirroring transform flips the winding; keep fronts CCW
-            t[:, :3] = faces + self.vertex_base[i]
+            t[:, :3] = faces + vbase[k]
             t[:, 3] = i
             tris.append(t)
         self.tris_host = np.concatenate(tris) if tris else np.zeros((0, 4), np.uint32)
-        self.n_triangles = len(self.tris_host)
-        self.triangle_base = np.concatenate([[0], np.cumsum([len(o.mesh.faces) for o in objs])]).astype(np.int64)
-        local_pos = _f4(np.concatenate([o.mesh.vertices for o in objs]))
-        local_nrm = _f4(np.concatenate([o.mesh.normals for o in objs]))
-        vobj = np.repeat(np.arange(len(objs), dtype=np.uint32), nv)
+        tbase = np.concatenate([[0], np.cumsum([len(f) for _, _, _, f in parts])]).astype(np.int64)
+        self.triangle_base = tbase[:len(objs) + 1]
+        self.n_triangles = int(self.triangle_base[-1])
+        self.lod = None
+        if lod:
+            starts = [[int(tbase[i])] for i in range(len(objs))]
+            counts = [[len(o.mesh.faces)] for o in objs]
+            errors = [[0.0] for _ in objs]
+            for k, (i, _, _, faces) in enumerate(parts[len(objs):], start=len(objs)):
+                starts[i].append(int(tbase[k]))
+                counts[i].append(len(faces))
+            for i, lvs in enumerate(levels):
+                errors[i] += [lv.error for lv in lvs]
+            self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]))
+        self.models = np.zeros((0, 4, 4))  # this frame's model matrices (world), set by transform
+        local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)
+        local_nrm = _f4(np.concatenate([n for _, _, n, _ in parts])) if parts else np.zeros((0, 4), np.float32)
+        vobj = np.repeat(np.array([i for i, _, _, _ in parts], np.uint32), nv)
         self.albedo_host = _f4(np.array([o.color for o in objs], np.float64).reshape(-1, 3))
         self.local_pos = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=local_pos)
         self.local_nrm = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=local_nrm)
@@ -87,6 +107,7 @@ class SceneGeometry:
         if n_obj == 0 or self.n_vertices == 0:
             return 0.0
         models = np.array(scene.model_matrices(frame), np.float64).reshape(n_obj, 4, 4)
+        self.models = models
         rel = models.copy()
         rel[:, :3, 3] -= np.asarray(origin, np.float64)
         normal_m = np.linalg.inv(models[:, :3, :3]).transpose(0, 2, 1)

@@ -60,6 +60,23 @@ class PointTechnique(Technique):
         self.points = None
         self.point_capacity = 0
         self.scan = _scan_kernel(ctx)
+        self.n_sampled = 0          # this frame's triangles to sample (positions in tri_list)
+        self.tri_list = None        # their device triangle indices
+        self._tri_key = None        # the levels the uploaded list holds
+
+    def _triangle_list(self):
+        """This frame's triangles to sample: every full mesh, or each object's chosen level."""
+        g = self.geometry
+        if g.lod is None:
+            key, make = None, lambda: np.arange(g.n_triangles, dtype=np.uint32)
+        else:
+            chosen = g.lod.choose(g.models, self.layout, self.config.lod_tolerance)
+            key, make = chosen.tobytes(), lambda: g.lod.triangles(chosen)
+        if self.tri_list is None or key != self._tri_key:
+            ids = make()
+            self.n_sampled = len(ids)
+            self.tri_list = self._upload("tri_list", ids if len(ids) else np.zeros(1, np.uint32))
+            self._tri_key = key
 
     def _options(self, p_opts):
         return (*p_opts, f"-DEPR_TECHNIQUE_EPR={int(self.is_epr)}")
@@ -95,24 +112,29 @@ class PointTechnique(Technique):
         if g.n_triangles == 0 or len(layout.active) == 0:
             return stats
         self._tables(layout)
+        self.layout = layout
+        self._triangle_list()
+        n_tri = self.n_sampled
+        stats["triangles_sampled"] = n_tri
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
-                              density_scale=self.config.density_scale, n_triangles=g.n_triangles,
+                              density_scale=self.config.density_scale, n_triangles=n_tri,
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
                               n_texels=target.n_texels)
         base = self._options(target.options(1))
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
-              cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (g.n_triangles + 1))]
+              cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (n_tri + 1))]
         count = dev.kernel("points.cl", "count_points", base)
-        ev.append(dev.launch(count, g.n_triangles, params, g.pos, g.tris, self.refl, self.meta, self.counts,
-                             self.spacing, self.counters, local_size=ls))
+        if n_tri:
+            ev.append(dev.launch(count, n_tri, params, self.tri_list, g.pos, g.tris, self.refl, self.meta,
+                                 self.counts, self.spacing, self.counters, local_size=ls))
         # exclusive scan over n+1 entries: the last one is the total
-        counts = _array(q, self.counts, g.n_triangles + 1)
+        counts = _array(q, self.counts, n_tri + 1)
         # the scan is several kernels and reports no events: time it between two markers
         before = cl.enqueue_marker(q)
         self.scan(counts, queue=q)
         after = cl.enqueue_marker(q)
         total = np.empty(1, np.uint32)
-        cl.enqueue_copy(q, total, self.counts, src_offset=4 * g.n_triangles)
+        cl.enqueue_copy(q, total, self.counts, src_offset=4 * n_tri)
         capped = np.empty(2, np.uint32)
         cl.enqueue_copy(q, capped, self.counters)
         gen_ms = event_ms(ev) + span_ms(before, after)
@@ -137,8 +159,8 @@ class PointTechnique(Technique):
             # the same cloud, a budget's worth at a time: atom_min makes the order irrelevant
             params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
             params["n_points"] = p1 - p0
-            gen_ms += event_ms([dev.launch(emit, t1 - t0, params, g.pos, g.color, g.tris, self.counts,
-                                           self.spacing, self.points, local_size=ls)])
+            gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
+                                           self.counts, self.spacing, self.points, local_size=ls)])
             sev = [dev.launch(splat, p1 - p0, params, self.points, g.pos, g.tris, self.refl, self.meta,
                               target.draw_buffer, self.counters, local_size=ls) for splat in splats]
             splat_ms += event_ms(sev)
@@ -151,17 +173,17 @@ class PointTechnique(Technique):
 
     def _chunks(self, n_points):
         """[(first triangle, end triangle, first point, end point)] within the point budget."""
-        g = self.geometry
+        n = self.n_sampled
         budget = self.point_budget()
         if n_points <= budget:
-            return [(0, g.n_triangles, 0, n_points)]
-        offsets = np.empty(g.n_triangles + 1, np.uint32)
+            return [(0, n, 0, n_points)]
+        offsets = np.empty(n + 1, np.uint32)
         cl.enqueue_copy(self.device.queue, offsets, self.counts)
         offsets = offsets.astype(np.int64)
         chunks, t0 = [], 0
-        while t0 < g.n_triangles:
+        while t0 < n:
             t1 = int(np.searchsorted(offsets, offsets[t0] + budget, side="right")) - 1
-            t1 = min(t1, g.n_triangles)
+            t1 = min(t1, n)
             if t1 <= t0:
                 need = int(offsets[t0 + 1] - offsets[t0]) * POINT.itemsize
                 raise InputError("--memory-budget", f"{budget * POINT.itemsize} bytes cannot hold the {need} bytes "
@@ -185,7 +207,8 @@ class PointTechnique(Technique):
         return out
 
     def read_counts(self) -> tuple[np.ndarray, np.ndarray]:
-        n = self.geometry.n_triangles
+        """Offsets and spacings of this frame's sampled triangles, in tri_list order."""
+        n = self.n_sampled
         offs = np.empty(n + 1, np.uint32)
         sp = np.empty(n, np.float32)
         cl.enqueue_copy(self.device.queue, offs, self.counts)

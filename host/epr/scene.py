@@ -51,6 +51,15 @@ def face_normals(vertices, faces, unit=True):
     return _unit(fn) if unit else fn
 
 
+def vertex_normals(vertices, faces):
+    """Unit vertex normals: the area-weighted sum of the normals of the faces around each."""
+    fn = face_normals(vertices, faces, unit=False)
+    vn = np.empty_like(vertices)
+    for c in range(3):
+        vn[:, c] = sum(np.bincount(faces[:, k], weights=fn[:, c], minlength=len(vertices)) for k in range(3))
+    return _unit(vn)
+
+
 class Mesh:
     """Triangle mesh in local coordinates, centered on its bounding box.
 
@@ -65,13 +74,9 @@ class Mesh:
         lo, hi = v.min(axis=0), v.max(axis=0)
         self.center_offset = (lo + hi) / 2.0
         v = v - self.center_offset
+        self.smooth = bool(smooth)
         if smooth:
-            fn = face_normals(v, f, unit=False)
-            vn = np.empty_like(v)
-            for c in range(3):  # area-weighted sum of the faces around each vertex
-                vn[:, c] = sum(np.bincount(f[:, k], weights=fn[:, c], minlength=len(v))
-                               for k in range(3))
-            self.vertices, self.faces, self.normals = v, f, _unit(vn)
+            self.vertices, self.faces, self.normals = v, f, vertex_normals(v, f)
         else:
             self.vertices = v[f.reshape(-1)]
             self.faces = np.arange(3 * len(f), dtype=np.int32).reshape(-1, 3)

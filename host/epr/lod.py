@@ -1,0 +1,155 @@
+"""Levels of detail for the point techniques: fewer triangles where a cube map cannot tell.
+
+A reflection in a 16² cube map shows an object a metre away at a few centimetres a texel, yet
+the object may be tessellated to millimetres: every triangle still costs a point (and a point
+costs a splat per cube map), so the point techniques become bound by the triangle count, not by
+the resolution they need. Each smooth mesh with enough faces gets coarser versions made by
+quadric edge-collapse decimation (`fast_simplification`), each about a quarter of the faces of
+the one before, with a measured geometric error. Every frame each object samples the coarsest
+level whose error is within `lod_tolerance` of the smallest texel it can land in, over every
+cube map it can reach (texel size grows with the distance from the cube map's center). The
+eye's own pass and MVR always draw the full meshes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LOD_MIN_FACES = 256  # meshes with fewer faces keep only their full level
+LOD_RATIO = 4        # each level has about a quarter of the faces of the one before
+LOD_COARSEST = 32    # no level with fewer faces than this
+# A cube map's smallest texel, at a face corner, subtends a third of the face-center texel's
+# angle 2/res (the gnomonic projection's squeeze, as in VIR's spacing).
+SMALLEST_TEXEL = 2.0 / 3.0
+NEAREST = 3  # nearest vertices of the other mesh whose faces each vertex is measured against
+
+
+@dataclass(frozen=True)
+class Level:
+    vertices: np.ndarray  # (V, 3) float64, the mesh's local frame
+    faces: np.ndarray     # (F, 3) int32
+    normals: np.ndarray   # (V, 3) float64 unit vertex normals
+    error: float          # local units: the largest distance from a vertex of either mesh to the other's surface
+
+
+def mesh_levels(mesh) -> list[Level]:
+    """The coarser levels of `mesh` (finest first; empty if it gets none), made once per mesh."""
+    cached = getattr(mesh, "_lod_levels", None)
+    if cached is None:
+        cached = mesh._lod_levels = _build(mesh)
+    return cached
+
+
+def _build(mesh) -> list[Level]:
+    import fast_simplification
+
+    from .scene import vertex_normals
+
+    v, f = mesh.vertices, np.asarray(mesh.faces, np.int64)
+    if not getattr(mesh, "smooth", True) or len(f) < LOD_MIN_FACES:
+        return []
+    levels, target = [], len(f) // LOD_RATIO
+    while target >= LOD_COARSEST:
+        pts, faces, collapses = fast_simplification.simplify(v, f, target_count=target, return_collapses=True)
+        if len(faces) == 0 or len(faces) * 3 > len(levels[-1].faces if levels else f) * 2:
+            break  # it no longer simplifies: stop before making near-copies
+        # which vertex of the level each original vertex collapsed into (same numbering as `faces`)
+        _, _, mapping = fast_simplification.replay_simplification(v, f, collapses)
+        faces = np.asarray(faces, np.int32)
+        err = hausdorff_at_vertices(v, f, pts, faces, np.asarray(mapping, np.int64))
+        levels.append(Level(np.asarray(pts, np.float64), faces, vertex_normals(pts, faces), err))
+        target //= LOD_RATIO
+    return levels
+
+
+def _incident(faces, n_vertices):
+    """CSR of vertex -> incident faces: faces incident to vertex i are face_of[start[i]:start[i+1]]."""
+    flat = np.asarray(faces).ravel()
+    order = np.argsort(flat, kind="stable")
+    start = np.searchsorted(flat[order], np.arange(n_vertices + 1))
+    return start, order // 3
+
+
+def _min_distance(points, keys, start, face_of, tri_vertices):
+    """Per point i: the distance to the nearest face incident to any vertex in row keys[i]
+    (inf if none); a subset of the surface, so never below the true point-to-surface distance."""
+    from trimesh.triangles import closest_point
+
+    n, k = keys.shape
+    keys = keys.ravel()
+    counts = start[keys + 1] - start[keys]
+    total = int(counts.sum())
+    out = np.full(n, np.inf)
+    if total == 0:
+        return out
+    owner = np.repeat(np.repeat(np.arange(n), k), counts)
+    first = np.repeat(start[keys] - (np.cumsum(counts) - counts), counts)
+    faces = face_of[first + np.arange(total)]
+    d = np.linalg.norm(closest_point(tri_vertices[faces], points[owner]) - points[owner], axis=1)
+    np.minimum.at(out, owner, d)
+    return out
+
+
+def hausdorff_at_vertices(v0, f0, v1, f1, mapping) -> float:
+    """Geometric error of a decimated mesh (v1, f1) of (v0, f0), where original vertex i
+    collapsed into v1[mapping[i]]: the largest distance from a vertex of either mesh to the
+    other's surface. Each distance is taken to the faces around a few vertices of the other
+    mesh (the one it collapsed into and the nearest ones), i.e. to part of the surface, so it
+    is an upper bound at that vertex; exact where the nearest face is among them."""
+    from scipy.spatial import cKDTree
+
+    keep = mapping >= 0
+    p0 = v0[keep]
+    s1, face1 = _incident(f1, len(v1))
+    _, near1 = cKDTree(v1).query(p0, k=min(NEAREST, len(v1)))
+    keys = np.column_stack([mapping[keep], near1.reshape(len(p0), -1)])
+    fwd = _min_distance(p0, keys, s1, face1, v1[f1])
+    s0, face0 = _incident(f0, len(v0))
+    _, near0 = cKDTree(v0).query(v1, k=min(NEAREST, len(v0)))
+    back = _min_distance(v1, near0.reshape(len(v1), -1), s0, face0, v0[f0])
+    used = np.zeros(len(v1), bool)
+    used[np.unique(f1)] = True
+    err = max(float(fwd.max()) if len(fwd) else 0.0, float(back[used].max()) if used.any() else 0.0)
+    return err if np.isfinite(err) else float("inf")
+
+
+@dataclass
+class LodTable:
+    """Where every object's levels live in the device's triangle array, finest (the full mesh) first."""
+
+    starts: list      # per object: first triangle of each level
+    counts: list      # per object: triangles of each level
+    errors: list      # per object: geometric error of each level, local units (0 for the full mesh)
+    local_radius: np.ndarray  # (N,) bounding radius about the local origin, local units
+
+    def choose(self, models, layout, tolerance: float) -> np.ndarray:
+        """Per object, this frame: the coarsest level whose error, at the object's scale, is at
+        most `tolerance` smallest texels at its nearest approach to every cube map it can reach
+        (not its own)."""
+        n = len(self.errors)
+        chosen = np.zeros(n, np.int64)
+        active = layout.active
+        if n == 0 or len(active) == 0 or tolerance <= 0:
+            return chosen
+        scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
+        centers = models[:, :3, 3]
+        radii = self.local_radius * scale
+        ck = layout.centers[active]
+        dist = np.linalg.norm(centers[:, None, :] - ck[None], axis=2) - radii[:, None]
+        texel = np.maximum(dist, 0.0) * (SMALLEST_TEXEL / layout.res[active][None, :].astype(np.float64))
+        texel[np.arange(n)[:, None] == layout.objects[active][None, :]] = np.inf  # not in its own map
+        allowed = tolerance * texel.min(axis=1)
+        for i, errs in enumerate(self.errors):
+            ok = np.nonzero(np.asarray(errs) * scale[i] <= allowed[i])[0]
+            chosen[i] = ok.max() if len(ok) else 0
+        return chosen
+
+    def triangles(self, chosen) -> np.ndarray:
+        """Device triangle indices of the chosen levels, object by object."""
+        starts = np.array([s[c] for s, c in zip(self.starts, chosen)], np.int64)
+        counts = np.array([k[c] for k, c in zip(self.counts, chosen)], np.int64)
+        total = int(counts.sum())
+        first = np.repeat(starts - (np.cumsum(counts) - counts), counts)
+        return (first + np.arange(total)).astype(np.uint32)
