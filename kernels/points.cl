@@ -49,29 +49,6 @@
  * face: the gnomonic projection shrinks most (by 1/3) at the face corners. */
 #define VIR_TEXEL_FACTOR (0.47140452f) /* sqrt(2)/3: s <= d * sqrt(2) * (1/(3 res)) */
 
-/* Closest point of triangle abc to p (Voronoi-region walk over vertices, edges, face). */
-inline float3 closest_on_triangle(float3 p, float3 a, float3 b, float3 c)
-{
-    float3 ab = b - a, ac = c - a, ap = p - a;
-    float d1 = dot(ab, ap), d2 = dot(ac, ap);
-    if (d1 <= 0.0f && d2 <= 0.0f) return a;
-    float3 bp = p - b;
-    float d3 = dot(ab, bp), d4 = dot(ac, bp);
-    if (d3 >= 0.0f && d4 <= d3) return b;
-    float vc = d1 * d4 - d3 * d2;
-    if (vc <= 0.0f && d1 >= 0.0f && d3 <= 0.0f) return a + ab * (d1 / (d1 - d3));
-    float3 cp = p - c;
-    float d5 = dot(ab, cp), d6 = dot(ac, cp);
-    if (d6 >= 0.0f && d5 <= d6) return c;
-    float vb = d5 * d2 - d1 * d6;
-    if (vb <= 0.0f && d2 >= 0.0f && d6 <= 0.0f) return a + ac * (d2 / (d2 - d6));
-    float va = d3 * d6 - d5 * d4;
-    if (va <= 0.0f && (d4 - d3) >= 0.0f && (d5 - d6) >= 0.0f)
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-    float den = 1.0f / (va + vb + vc);
-    return a + ab * (vb * den) + ac * (vc * den);
-}
-
 /* A triangle's lattice frame: A->B is the longest edge (so C projects inside it), u along it,
  * v in the plane toward C; C = A + cu u + h v. */
 typedef struct {

@@ -27,12 +27,12 @@ MESHES = [("sphere", {"radius": 1.0, "subdivisions": 4}),
 
 
 @pytest.mark.parametrize("name,params", MESHES)
-def test_level_errors_bound_the_true_distance(name, params):
+def test_level_errors_bound_the_true_distance(device, name, params):
     """Every level's error is at least the largest distance, measured by trimesh's closest-point
     query, from a vertex of either mesh to the other's surface (it claims an upper bound); each
     level has at most about a quarter of the faces of the one before."""
     m = _mesh(name, **params)
-    levels = lod.mesh_levels(m)
+    levels = lod.mesh_levels(m, device)
     assert levels, "a mesh this fine gets coarser levels"
     full = trimesh.Trimesh(m.vertices, m.faces, process=False)
     prev = len(m.faces)
@@ -43,15 +43,16 @@ def test_level_errors_bound_the_true_distance(name, params):
         d_fwd = trimesh.proximity.closest_point(coarse, m.vertices)[1].max()
         d_back = trimesh.proximity.closest_point(full, lv.vertices[np.unique(lv.faces)])[1].max()
         exact = max(d_fwd, d_back)
-        assert lv.error >= exact * (1 - 1e-9) - 1e-12, (lv.error, exact)
+        # measured in float32 on the device: allow its rounding (the mesh spans ~1 unit)
+        assert lv.error >= exact * (1 - 1e-5) - 1e-6, (lv.error, exact)
         assert np.isfinite(lv.error)
         assert np.allclose(np.linalg.norm(lv.normals[np.unique(lv.faces)], axis=1), 1.0)
 
 
-def test_small_and_faceted_meshes_keep_their_full_level():
-    assert lod.mesh_levels(_mesh("sphere", radius=1.0, subdivisions=1)) == []  # 80 faces
+def test_small_and_faceted_meshes_keep_their_full_level(device):
+    assert lod.mesh_levels(_mesh("sphere", radius=1.0, subdivisions=1), device) == []  # 80 faces
     v, f = generate_mesh("box", {"extents": [1, 1, 1], "segments": 8})
-    assert lod.mesh_levels(Mesh(v, f, smooth=False)) == []
+    assert lod.mesh_levels(Mesh(v, f, smooth=False), device) == []
 
 
 def test_choose_follows_its_definition():

@@ -154,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="work-group size of every kernel launch (default: the driver's choice)")
     r.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: no point spacing finer than the cube map's texels (default: on)")
+    r.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,
+                   help="VIR/EPR: sample each object's coarsest level of detail the cube maps allow "
+                        "(default: on; the eye's view always shows the full meshes)")
+    r.add_argument("--lod-tolerance", type=_float_option, default=1.0, metavar="T",
+                   help="largest geometric error of a level, in the smallest texels it can land in "
+                        "(default: 1; 0: always the full meshes)")
     r.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
                    help="render on a Dask cluster: a local one of N worker processes, or the "
                         "scheduler at ADDRESS (needs the extra: pip install -e '.[cluster]')")
@@ -213,7 +219,8 @@ def plan_render(args) -> RenderPlan:
                               min_cube_res=args.min_cube_res, max_cube_res=args.max_cube_res,
                               density_scale=args.density_scale, atomics=args.atomics,
                               memory_budget=args.memory_budget, work_group=args.work_group,
-                              texel_clamp=args.texel_clamp).validated()
+                              texel_clamp=args.texel_clamp, lod=args.lod,
+                              lod_tolerance=args.lod_tolerance).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

@@ -37,7 +37,7 @@ class SceneGeometry:
         objs = scene.objects
         # (object, vertices, normals, faces) of every full mesh, then of every coarser level
         parts = [(i, o.mesh.vertices, o.mesh.normals, o.mesh.faces) for i, o in enumerate(objs)]
-        levels = [mesh_levels(o.mesh) if lod else [] for o in objs]
+        levels = [mesh_levels(o.mesh, device) if lod else [] for o in objs]
         parts += [(i, lv.vertices, lv.normals, lv.faces) for i, lvs in enumerate(levels) for lv in lvs]
         nv = [len(v) for _, v, _, _ in parts]
         vbase = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)

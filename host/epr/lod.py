@@ -34,15 +34,16 @@ class Level:
     error: float          # local units: the largest distance from a vertex of either mesh to the other's surface
 
 
-def mesh_levels(mesh) -> list[Level]:
-    """The coarser levels of `mesh` (finest first; empty if it gets none), made once per mesh."""
+def mesh_levels(mesh, device) -> list[Level]:
+    """The coarser levels of `mesh` (finest first; empty if it gets none), made once per mesh
+    (their errors measured on `device`)."""
     cached = getattr(mesh, "_lod_levels", None)
     if cached is None:
-        cached = mesh._lod_levels = _build(mesh)
+        cached = mesh._lod_levels = _build(mesh, device)
     return cached
 
 
-def _build(mesh) -> list[Level]:
+def _build(mesh, device) -> list[Level]:
     import fast_simplification
 
     from .scene import vertex_normals
@@ -51,16 +52,23 @@ def _build(mesh) -> list[Level]:
     if not getattr(mesh, "smooth", True) or len(f) < LOD_MIN_FACES:
         return []
     levels, target = [], len(f) // LOD_RATIO
+    src_v, src_f = v, f                       # each level is decimated from the one before (cheaper)
+    to_src = np.arange(len(v), dtype=np.int64)  # original vertex -> vertex of src
     while target >= LOD_COARSEST:
-        pts, faces, collapses = fast_simplification.simplify(v, f, target_count=target, return_collapses=True)
-        if len(faces) == 0 or len(faces) * 3 > len(levels[-1].faces if levels else f) * 2:
+        pts, faces, collapses = fast_simplification.simplify(src_v, src_f, target_count=target,
+                                                             return_collapses=True)
+        if len(faces) == 0 or len(faces) * 3 > len(src_f) * 2:
             break  # it no longer simplifies: stop before making near-copies
-        # which vertex of the level each original vertex collapsed into (same numbering as `faces`)
-        _, _, mapping = fast_simplification.replay_simplification(v, f, collapses)
-        faces = np.asarray(faces, np.int32)
-        err = hausdorff_at_vertices(v, f, pts, faces, np.asarray(mapping, np.int64))
-        levels.append(Level(np.asarray(pts, np.float64), faces, vertex_normals(pts, faces), err))
-        target //= LOD_RATIO
+        # which vertex of the level each vertex of src collapsed into (the numbering of `faces`)
+        _, _, step = fast_simplification.replay_simplification(src_v, src_f, collapses)
+        step = np.asarray(step, np.int64)
+        to_src = np.where(to_src >= 0, step[np.maximum(to_src, 0)], -1)
+        faces = np.asarray(faces, np.int64)
+        # the error is always measured against the original mesh, not the level before
+        err = hausdorff_at_vertices(device, v, f, pts, faces, to_src)
+        levels.append(Level(np.asarray(pts, np.float64), faces.astype(np.int32), vertex_normals(pts, faces), err))
+        src_v, src_f = np.asarray(pts, np.float64), faces
+        target = len(faces) // LOD_RATIO
     return levels
 
 
@@ -72,46 +80,53 @@ def _incident(faces, n_vertices):
     return start, order // 3
 
 
-def _min_distance(points, keys, start, face_of, tri_vertices):
-    """Per point i: the distance to the nearest face incident to any vertex in row keys[i]
-    (inf if none); a subset of the surface, so never below the true point-to-surface distance."""
-    from trimesh.triangles import closest_point
+def _surface_distance(device, points, keys, verts, faces) -> np.ndarray:
+    """Per point i: the distance to the nearest face of (verts, faces) around any vertex in row
+    keys[i] (inf if none), computed by lod.cl's kernel in float32."""
+    import pyopencl as cl
 
-    n, k = keys.shape
-    keys = keys.ravel()
-    counts = start[keys + 1] - start[keys]
-    total = int(counts.sum())
-    out = np.full(n, np.inf)
-    if total == 0:
+    mf = cl.mem_flags
+    start, face_of = _incident(faces, len(verts))
+
+    def buf(a, dtype):
+        a = np.ascontiguousarray(a, dtype)
+        return cl.Buffer(device.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a if a.size else np.zeros(1, dtype))
+
+    def f4(a):
+        out = np.zeros((len(a), 4), np.float32)
+        out[:, :3] = a
         return out
-    owner = np.repeat(np.repeat(np.arange(n), k), counts)
-    first = np.repeat(start[keys] - (np.cumsum(counts) - counts), counts)
-    faces = face_of[first + np.arange(total)]
-    d = np.linalg.norm(closest_point(tri_vertices[faces], points[owner]) - points[owner], axis=1)
-    np.minimum.at(out, owner, d)
-    return out
+
+    f = np.zeros((len(faces), 4), np.uint32)
+    f[:, :3] = faces
+    n, k = keys.shape
+    out = np.empty(n, np.float32)
+    dist = cl.Buffer(device.ctx, mf.WRITE_ONLY, max(4 * n, 4))
+    kern = device.kernel("lod.cl", "vertex_surface_distance")
+    device.launch(kern, n, np.uint32(n), np.uint32(k), buf(f4(points), np.float32), buf(keys, np.uint32),
+                  buf(start, np.uint32), buf(face_of, np.uint32), buf(f, np.uint32), buf(f4(verts), np.float32),
+                  dist)
+    cl.enqueue_copy(device.queue, out, dist)
+    return out.astype(np.float64)
 
 
-def hausdorff_at_vertices(v0, f0, v1, f1, mapping) -> float:
+def hausdorff_at_vertices(device, v0, f0, v1, f1, mapping) -> float:
     """Geometric error of a decimated mesh (v1, f1) of (v0, f0), where original vertex i
     collapsed into v1[mapping[i]]: the largest distance from a vertex of either mesh to the
     other's surface. Each distance is taken to the faces around a few vertices of the other
     mesh (the one it collapsed into and the nearest ones), i.e. to part of the surface, so it
-    is an upper bound at that vertex; exact where the nearest face is among them."""
+    is an upper bound at that vertex (to float32 rounding); exact where the nearest face is
+    among them."""
     from scipy.spatial import cKDTree
 
     keep = mapping >= 0
     p0 = v0[keep]
-    s1, face1 = _incident(f1, len(v1))
     _, near1 = cKDTree(v1).query(p0, k=min(NEAREST, len(v1)))
-    keys = np.column_stack([mapping[keep], near1.reshape(len(p0), -1)])
-    fwd = _min_distance(p0, keys, s1, face1, v1[f1])
-    s0, face0 = _incident(f0, len(v0))
-    _, near0 = cKDTree(v0).query(v1, k=min(NEAREST, len(v0)))
-    back = _min_distance(v1, near0.reshape(len(v1), -1), s0, face0, v0[f0])
-    used = np.zeros(len(v1), bool)
-    used[np.unique(f1)] = True
-    err = max(float(fwd.max()) if len(fwd) else 0.0, float(back[used].max()) if used.any() else 0.0)
+    fwd = _surface_distance(device, p0, np.column_stack([mapping[keep], near1.reshape(len(p0), -1)]), v1, f1)
+    used = np.unique(f1)
+    _, near0 = cKDTree(v0).query(v1[used], k=min(NEAREST, len(v0)))
+    back = _surface_distance(device, v1[used], near0.reshape(len(used), -1), v0, f0)
+    err = max(float(fwd.max()) if len(fwd) else 0.0, float(back.max()) if len(back) else 0.0)
     return err if np.isfinite(err) else float("inf")
 
 
