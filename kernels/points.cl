@@ -347,51 +347,61 @@ kernel void splat_points(points_params p, global const point_t *points, global c
         /* The footprint is the cell square clipped to the triangle: a texel is covered when its
          * center ray passes inside both, and its distance is where that ray meets the plane,
          * t = nq / dot(n, d). */
-        float sc, tcc, ma;
-        int f0 = cube_face(q, &sc, &tcc, &ma);
+        float ma = fmax(fabs(q.x), fmax(fabs(q.y), fabs(q.z))); /* the major axis' coordinate */
         float lq = length(q);
         /* cells overlap by a hair of their size and of the rounding of their distance */
         float hs = half_s + 1e-6f * lq;
         float rho = 1.41421356f * hs;
-        /* the faces it can reach: one when the cell's bounding sphere lies inside the cone of
-         * its center's face (distance to each side plane ma = |sc|, |tc|), else all six */
-        int one = fmin(ma - fabs(sc), ma - fabs(tcc)) > 1.5f * rho;
-        if (one) {
-            /* a cell point q + a hu + b hv (|a|, |b| <= 1) has face coordinate
-             * x = x0 + (a du + b dv) / (ma + a hu_m + b hv_m) with du = hu_s - x0 hu_m (and so on),
-             * so |x - x0| <= (|du| + |dv|) / (ma - |hu_m| - |hv_m|): test the texel centers in
-             * that box (the projected cell's own extent, not its bounding sphere's) */
-            float x0 = sc / ma, y0 = tcc / ma;
-            float3 fu = face_coords(f0, hs * u), fv = face_coords(f0, hs * v);
-            float den = 0.5f * (float)res / (ma - fabs(fu.z) - fabs(fv.z));
-            float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
-            float wx = (fabs(fu.x - x0 * fu.z) + fabs(fv.x - x0 * fv.z)) * den;
-            float wy = (fabs(fu.y - y0 * fu.z) + fabs(fv.y - y0 * fv.z)) * den;
-            int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
-            int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
-            int have_planes = 0;
-            float3 e3[3];
-            uint base = m.y + (uint)f0 * (uint)(res * res);
-            for (int y = j0; y <= j1; ++y) {
-                float ty = ((float)y + 0.5f) * inv - 1.0f;
-                for (int x = i0; x <= i1; ++x) {
-                    float tx = ((float)x + 0.5f) * inv - 1.0f;
-                    float3 d = face_direction(f0, tx, ty);
-                    float nd = dot(n, d);
-                    if (nd >= 0.0f)
-                        continue;
-                    float tt = nq / nd;
-                    float3 rel = tt * d - q;
-                    if (fabs(dot(rel, u)) > hs || fabs(dot(rel, v)) > hs)
-                        continue;
-                    if (!have_planes) {
-                        triangle_planes(ta - ck, tb - ck, tc - ck, e3);
-                        have_planes = 1;
+        /* The faces it can reach: face b (axis b, the sign of q_b) only if some point of the
+         * cell's bounding sphere has |p_b| >= |p_a| for the major axis a, i.e. |q_a| - |q_b| <=
+         * sqrt(2) rho (1.5 rho here, a margin for rounding): the major face, and near a seam
+         * or corner its one or two neighbors. Each is done with a box of its texel centers
+         * (below), which needs the whole cell in front of that face's plane: cells too large
+         * for their distance (ma <= 4 rho) take the general path after this. */
+        if (ma > 4.0f * rho) {
+            float3 fu_w = hs * u, fv_w = hs * v;
+            for (int axis = 0; axis < 3; ++axis) {
+                float qa = axis == 0 ? q.x : (axis == 1 ? q.y : q.z);
+                if (fabs(qa) < ma - 1.5f * rho)
+                    continue;
+                int f = 2 * axis + (qa < 0.0f);
+                float3 fq = face_coords(f, q); /* (sc, tc, ma) in face f's frame; fq.z >= ma - 1.5 rho */
+                /* a cell point q + a hu + b hv (|a|, |b| <= 1) has face coordinate
+                 * x = x0 + (a du + b dv) / (ma + a hu_m + b hv_m) with du = hu_s - x0 hu_m (and so
+                 * on), so |x - x0| <= (|du| + |dv|) / (ma - |hu_m| - |hv_m|): test the texel
+                 * centers in that box (x0 may lie beyond the face for a neighbor: clamped) */
+                float x0 = fq.x / fq.z, y0 = fq.y / fq.z;
+                float3 fu = face_coords(f, fu_w), fv = face_coords(f, fv_w);
+                float den = 0.5f * (float)res / (fq.z - fabs(fu.z) - fabs(fv.z));
+                float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
+                float wx = (fabs(fu.x - x0 * fu.z) + fabs(fv.x - x0 * fv.z)) * den;
+                float wy = (fabs(fu.y - y0 * fu.z) + fabs(fv.y - y0 * fv.z)) * den;
+                int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
+                int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
+                int have_planes = 0;
+                float3 e3[3];
+                uint base = m.y + (uint)f * (uint)(res * res);
+                for (int y = j0; y <= j1; ++y) {
+                    float ty = ((float)y + 0.5f) * inv - 1.0f;
+                    for (int x = i0; x <= i1; ++x) {
+                        float tx = ((float)x + 0.5f) * inv - 1.0f;
+                        float3 d = face_direction(f, tx, ty);
+                        float nd = dot(n, d);
+                        if (nd >= 0.0f)
+                            continue;
+                        float tt = nq / nd;
+                        float3 rel = tt * d - q;
+                        if (fabs(dot(rel, u)) > hs || fabs(dot(rel, v)) > hs)
+                            continue;
+                        if (!have_planes) {
+                            triangle_planes(ta - ck, tb - ck, tc - ck, e3);
+                            have_planes = 1;
+                        }
+                        if (dot(d, e3[0]) > 0.0f || dot(d, e3[1]) > 0.0f || dot(d, e3[2]) > 0.0f)
+                            continue;
+                        splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), tt * length(d), pt.color);
+                        ++written;
                     }
-                    if (dot(d, e3[0]) > 0.0f || dot(d, e3[1]) > 0.0f || dot(d, e3[2]) > 0.0f)
-                        continue;
-                    splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), tt * length(d), pt.color);
-                    ++written;
                 }
             }
             continue;
