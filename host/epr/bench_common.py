@@ -51,13 +51,13 @@ def int_list(text: str, what: str) -> list[int]:
     return out
 
 
-def float_list(text: str, what: str) -> list[float]:
+def float_list(text: str, what: str, allow_zero: bool = False) -> list[float]:
     try:
         out = [float(x) for x in str(text).split(",") if x.strip()]
     except ValueError:
         raise InputError(what, f"expected comma-separated numbers, got {text!r}") from None
-    if not out or any(not v > 0 for v in out):
-        raise InputError(what, f"expected positive numbers, got {text!r}")
+    if not out or any(not (v >= 0 if allow_zero else v > 0) or v == float("inf") for v in out):
+        raise InputError(what, f"expected {'non-negative' if allow_zero else 'positive'} numbers, got {text!r}")
     return out
 
 

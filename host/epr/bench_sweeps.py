@@ -1,8 +1,9 @@
 """`epr bench tradeoff` and `epr bench scaling`: sweeps over the knobs and the scene's size.
 
 tradeoff: per technique, max cube-map resolution (adaptive on) or the fixed resolution (adaptive
-off), and EPR's density_scale; each final frame against a high-quality reference (MVR with 1024^2
-fixed cube maps) by FLIP, PSNR and SSIM; a table and a time-vs-error plot with Pareto fronts.
+off), EPR's density_scale and the point techniques' lod_tolerance; each final frame against a
+high-quality reference (MVR with 1024^2 fixed cube maps) by FLIP, PSNR and SSIM; a table and a
+time-vs-error plot with Pareto fronts.
 
 scaling: device time per technique as triangles (0.25x to 2x the size knob), reflectors (1 to 20)
 and the cube-map resolution (64 to 512, fixed) grow; a plot and the log-log slope of each.
@@ -62,6 +63,8 @@ def tradeoff_parser():
     p.add_argument("--reflectors", type=int, default=5, help="reflectors in the scene (default 5)")
     p.add_argument("--cube-res", default="64,128,256,512", help="max (adaptive) / fixed resolutions swept")
     p.add_argument("--density-scale", default="0.5,1,2,4", help="EPR density_scale values swept")
+    p.add_argument("--lod-tolerance", default="0,0.5,1,2,4",
+                   help="VIR/EPR lod_tolerance values swept (0: the full meshes)")
     p.add_argument("--ref-res", type=int, default=1024, help="reference: MVR with fixed cube maps this size")
     p.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
                    help="run the sweep's settings as Dask tasks: on a local cluster of N worker processes, or "
@@ -71,7 +74,7 @@ def tradeoff_parser():
     return p
 
 
-def tradeoff_configs(cres, dens) -> dict:
+def tradeoff_configs(cres, dens, lods=()) -> dict:
     """{(technique, setting label): renderer knobs}, in table order."""
     configs = {}
     for t in bc.TECHS:
@@ -84,12 +87,16 @@ def tradeoff_configs(cres, dens) -> dict:
                                                                            density_scale=d)
         configs[("epr", f"fixed {max(cres)}, density {d:g}")] = dict(adaptive=False, cube_res=max(cres),
                                                                      density_scale=d)
+    for t in ("vir", "epr"):
+        for tol in lods:
+            configs[(t, f"adaptive max {max(cres)}, lod_tolerance {tol:g}")] = dict(
+                adaptive=True, max_cube_res=max(cres), min_cube_res=min(16, max(cres)), lod_tolerance=tol)
     return configs
 
 
 def base_setting(label: str) -> str:
     """The cube-map setting a row is compared with MVR at: 'fixed 512, density 2' -> 'fixed 512'."""
-    return label.split(", density")[0]
+    return label.split(", ")[0]
 
 
 def tradeoff_groups(configs: dict) -> dict:
@@ -146,6 +153,7 @@ def measure_tradeoff(scene, dev, res, configs: dict, frames, warmup, refs: dict)
 def smoke_tradeoff(args):
     args.frames, args.warmup, args.size, args.resolution = 2, 0, 0.01, "64x36"
     args.cube_res, args.density_scale, args.ref_res, args.reflectors = "16,32", "1,2", 64, 2
+    args.lod_tolerance = "0,1"
 
 
 def run_tradeoff(argv) -> int:
@@ -156,7 +164,8 @@ def run_tradeoff(argv) -> int:
     res = bc.resolution(args.resolution)
     cres = bc.int_list(args.cube_res, "--cube-res")
     dens = bc.float_list(args.density_scale, "--density-scale")
-    configs = tradeoff_configs(cres, dens)
+    lods = bc.float_list(args.lod_tolerance, "--lod-tolerance", allow_zero=True)
+    configs = tradeoff_configs(cres, dens, lods)
     if args.cluster is not None:
         from .bench_dask import run_tradeoff_on_cluster  # Dask is imported only here
         rows, env = run_tradeoff_on_cluster(args, res, configs, tradeoff_groups(configs))
