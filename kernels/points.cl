@@ -149,6 +149,18 @@ inline uint lattice_rows(const lattice_t *f, float s)
     return max((uint)ceil(f->h / s), 1u);
 }
 
+/* A triangle's lattice frame and spacing (0: no points), the cap applied (and counted). */
+inline float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const float4 *refl,
+                             global const uint4 *meta, global uint *capped, lattice_t *f)
+{
+    if (!lattice_frame(pos, tri, f))
+        return 0.0f;
+    float s = triangle_spacing(p, f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, tri.w, refl, meta);
+    if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
+        atomic_inc(capped);
+    return s;
+}
+
 /* Both run over this frame's list of triangles to sample (each object's chosen level of detail);
  * counts, spacing and offsets are per list entry. */
 kernel void count_points(points_params p, global const uint *tri_list, global const float4 *pos,
@@ -162,18 +174,13 @@ kernel void count_points(points_params p, global const uint *tri_list, global co
         return;
     uint4 tri = tris[tri_list[t]];
     lattice_t f;
-    float s = 0.0f;
+    float s = lattice_spacing(&p, pos, tri, refl, meta, capped, &f);
     uint n = 0;
-    if (lattice_frame(pos, tri, &f)) {
-        s = triangle_spacing(&p, &f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, tri.w, refl, meta);
-        if (s > 0.0f) {
-            if (cap_spacing(f.L, f.h, p.max_points, &s))
-                atomic_inc(capped);
-            uint rows = lattice_rows(&f, s);
-            for (uint j = 0; j < rows; ++j) {
-                int i0;
-                n += row_cells(&f, s, j, &i0);
-            }
+    if (s > 0.0f) {
+        uint rows = lattice_rows(&f, s);
+        for (uint j = 0; j < rows; ++j) {
+            int i0;
+            n += row_cells(&f, s, j, &i0);
         }
     }
     counts[t] = n;
@@ -202,6 +209,31 @@ inline float2 clamp_to_triangle(float2 q, float L, float h, float cu)
     return best;
 }
 
+/* The point of cell (i, j) of triangle t's lattice. */
+inline point_t lattice_point(const lattice_t *f, float s, int i, uint j, float3 ca, float3 cb, float3 cc, uint object,
+                             uint t)
+{
+    float2 q = (float2)(((float)i + 0.5f) * s, ((float)j + 0.5f) * s);
+    /* the color (and, for VIR, the position) of the cell's nearest point of the triangle */
+    float2 qc = clamp_to_triangle(q, f->L, f->h, f->cu);
+    float lc = qc.y / f->h, lb = (qc.x - lc * f->cu) / f->L;
+    float3 c = (1.0f - lb - lc) * ca + lb * cb + lc * cc;
+#if EPR_TECHNIQUE_EPR
+    float2 at = q;  /* footprint cell center; the footprint is clipped to the triangle */
+#else
+    float2 at = qc; /* VIR writes the texel under a point of the triangle itself */
+#endif
+    point_t pt;
+    pt.pos = (float4)(f->A + at.x * f->u + at.y * f->v, s);
+    pt.axis_u = (float4)(f->u, 0.0f);
+    pt.normal = (float4)(f->n, 0.0f);
+    pt.color = pack_rgba8(c);
+    pt.object = object;
+    pt.triangle = t;
+    pt.pad0 = 0;
+    return pt;
+}
+
 kernel void emit_points(points_params p, global const uint *tri_list, global const float4 *pos,
                         global const float4 *color, global const uint4 *tris, global const uint *offsets,
                         global const float *spacing, global point_t *points)
@@ -223,27 +255,8 @@ kernel void emit_points(points_params p, global const uint *tri_list, global con
     for (uint j = 0; j < rows; ++j) {
         int i0;
         uint n = row_cells(&f, s, j, &i0);
-        for (uint i = 0; i < n; ++i) {
-            float2 q = (float2)(((float)(i0 + (int)i) + 0.5f) * s, ((float)j + 0.5f) * s);
-            /* the color (and, for VIR, the position) of the cell's nearest point of the triangle */
-            float2 qc = clamp_to_triangle(q, f.L, f.h, f.cu);
-            float lc = qc.y / f.h, lb = (qc.x - lc * f.cu) / f.L;
-            float3 c = (1.0f - lb - lc) * ca + lb * cb + lc * cc;
-#if EPR_TECHNIQUE_EPR
-            float2 at = q;  /* footprint cell center; the footprint is clipped to the triangle */
-#else
-            float2 at = qc; /* VIR writes the texel under a point of the triangle itself */
-#endif
-            point_t pt;
-            pt.pos = (float4)(f.A + at.x * f.u + at.y * f.v, s);
-            pt.axis_u = (float4)(f.u, 0.0f);
-            pt.normal = (float4)(f.n, 0.0f);
-            pt.color = pack_rgba8(c);
-            pt.object = tri.w;
-            pt.triangle = t;
-            pt.pad0 = 0;
-            points[out++] = pt;
-        }
+        for (uint i = 0; i < n; ++i)
+            points[out++] = lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t);
     }
 }
 
@@ -305,14 +318,11 @@ inline void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
     e[0] = cross(a, b); e[1] = cross(b, c); e[2] = cross(c, a);
 }
 
-kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
-                         global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
-                         TEXEL_BUF atlas, global uint *texels_written)
+/* Splat one point into every cube map it can reach; returns the texels it wrote. */
+inline uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
+                        global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
 {
-    uint i = get_global_id(0);
-    if (i >= p.n_points)
-        return;
-    point_t pt = points[i];
+    const points_params p = *pp;
     float3 P = pt.pos.xyz, n = pt.normal.xyz;
     uint written = 0;
 #if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
@@ -472,6 +482,48 @@ kernel void splat_points(points_params p, global const point_t *points, global c
         ++written;
 #endif
     }
+    return written;
+}
+
+kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
+                         global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
+                         TEXEL_BUF atlas, global uint *texels_written)
+{
+    uint i = get_global_id(0);
+    if (i >= p.n_points)
+        return;
+    uint written = splat_point(&p, points[i], pos, tris, refl, meta, atlas);
     if (written)
         atomic_add(texels_written, written);
+}
+
+/* fused: count, emit and splat in one kernel, one work item per listed triangle; the cloud never
+ * goes through memory (the same points as the three-kernel path, so the same cube maps).
+ * counters: [0] capped triangles, [1] points, [2] texels written. */
+kernel void generate_splat(points_params p, global const uint *tri_list, global const float4 *pos,
+                           global const float4 *color, global const uint4 *tris, global const float4 *refl,
+                           global const uint4 *meta, TEXEL_BUF atlas, global uint *counters)
+{
+    uint j0 = get_global_id(0);
+    if (j0 >= p.n_triangles)
+        return;
+    uint t = tri_list[j0];
+    uint4 tri = tris[t];
+    lattice_t f;
+    float s = lattice_spacing(&p, pos, tri, refl, meta, counters, &f);
+    if (!(s > 0.0f))
+        return;
+    float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
+    uint rows = lattice_rows(&f, s), made = 0, written = 0;
+    for (uint j = 0; j < rows; ++j) {
+        int i0;
+        uint n = row_cells(&f, s, j, &i0);
+        for (uint i = 0; i < n; ++i)
+            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t), pos, tris, refl,
+                                   meta, atlas);
+        made += n;
+    }
+    atomic_add(counters + 1, made);
+    if (written)
+        atomic_add(counters + 2, written);
 }

@@ -29,8 +29,41 @@ def pytest_addoption(parser):
                           "(default: PYOPENCL_CTX, else PoCL)")
 
 
+    parser.addoption("--epr-config", action="store", default=None, metavar="KEY=VALUE[,KEY=VALUE]",
+                     help="change RenderConfig defaults for the whole run, e.g. lod=0,early_z=0 (to run "
+                          "the suites with an optimization turned off); a test's explicit knobs still win")
+
+
 def pytest_configure(config):
     config.addinivalue_line("markers", "opencl: needs an OpenCL device (runs once per selected device)")
+    raw = config.getoption("--epr-config")
+    if raw:
+        _override_config_defaults(raw)
+
+
+def _override_config_defaults(raw: str):
+    from dataclasses import fields
+
+    from epr.config import RenderConfig
+
+    types = {f.name: f.type for f in fields(RenderConfig)}
+    over = {}
+    for item in raw.split(","):
+        key, _, val = item.partition("=")
+        key = key.strip()
+        if key not in types:
+            raise pytest.UsageError(f"--epr-config: unknown RenderConfig field {key!r}")
+        kind = str(types[key])
+        over[key] = (val.strip().lower() in ("1", "true", "on")) if "bool" in kind else \
+            (int(val) if kind.startswith("int") else float(val) if "float" in kind else val)
+    init = RenderConfig.__init__
+
+    def patched(self, *args, **kw):
+        for k, v in over.items():
+            kw.setdefault(k, v)
+        init(self, *args, **kw)
+
+    RenderConfig.__init__ = patched
 
 
 def _device_specs(config) -> list[str]:

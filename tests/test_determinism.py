@@ -75,3 +75,18 @@ def test_second_build_is_a_cache_hit(device_spec, room_scene):
     # a config with other -D options does build (the counter counts real builds)
     epr.Renderer(room_scene, "mvr", 32, device=dev, size=SIZE, cull_backfaces=False).render(0)
     assert dev.builds > built
+
+
+@pytest.mark.parametrize("technique", ["vir", "epr"])
+@pytest.mark.parametrize("atomics", ["auto", "fallback"])
+def test_fused_kernel_matches_the_three_kernel_path(device, load_test_scene, technique, atomics):
+    """fused makes the same points and splats them at once: the same bits, the same counts."""
+    scene = epr.load_scene("default")
+    for frame in (0, 3):
+        knobs = dict(technique=technique, cube_res=32, device=device, size=SIZE, atomics=atomics)
+        a = epr.Renderer(scene, **knobs).render(frame)
+        b = epr.Renderer(scene, fused=True, **knobs).render(frame)
+        _assert_same(a, b)
+        for key in ("points", "texels_written", "capped_triangles", "triangles_sampled"):
+            assert a.stats[key] == b.stats[key], key
+        assert a.stats["points"] > 0 and b.stats["pointgen_ms"] == 0.0

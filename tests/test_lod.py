@@ -100,7 +100,8 @@ def test_coarse_cube_maps_sample_fewer_triangles(device, default_scene):
     of them (a finer map allows less error); the eye pass always draws the full meshes."""
     got = {}
     for res in (16, 512):
-        f = epr.Renderer(default_scene, technique="epr", cube_res=res, size=(64, 48), device=device).render(0)
+        f = epr.Renderer(default_scene, technique="epr", cube_res=res, size=(64, 48), device=device,
+                         lod=True, lod_tolerance=1.0).render(0)
         got[res] = f.stats["triangles_sampled"]
         assert f.stats["triangles"] == default_scene.triangle_count
     assert got[16] < got[512] <= default_scene.triangle_count

@@ -495,7 +495,7 @@ def test_cube_maps_with_lod_match_mvr(device, name, res, technique):
     may show the surface behind. Nothing MVR covers is left empty (the levels are closed), and
     distances agree elsewhere."""
     _, mvr = render(device, name, "mvr", res)
-    _, got = render(device, name, technique, res)
+    _, got = render(device, name, technique, res, lod=True, lod_tolerance=1.0)
     agree, _, covered = compare_frames(mvr, got)
     _, empty, _ = compare_frames(mvr, got, empty_only=True)
     assert agree >= 0.98 * covered, f"{technique} agrees on {agree / covered:.4f} of {covered} texels"

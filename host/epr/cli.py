@@ -160,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--lod-tolerance", type=_float_option, default=1.0, metavar="T",
                    help="largest geometric error of a level, in the smallest texels it can land in "
                         "(default: 1; 0: always the full meshes)")
+    r.add_argument("--fused", action=argparse.BooleanOptionalAction, default=False,
+                   help="VIR/EPR: generate and splat points in one kernel, no point cloud in memory "
+                        "(default: off; slower on CPUs, see bench/RESULTS.md)")
     r.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
                    help="render on a Dask cluster: a local one of N worker processes, or the "
                         "scheduler at ADDRESS (needs the extra: pip install -e '.[cluster]')")
@@ -220,7 +223,7 @@ def plan_render(args) -> RenderPlan:
                               density_scale=args.density_scale, atomics=args.atomics,
                               memory_budget=args.memory_budget, work_group=args.work_group,
                               texel_clamp=args.texel_clamp, lod=args.lod,
-                              lod_tolerance=args.lod_tolerance).validated()
+                              lod_tolerance=args.lod_tolerance, fused=args.fused).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

@@ -54,7 +54,7 @@ class PointTechnique(Technique):
         ctx = device.ctx
         self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
         self.spacing = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)
-        self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
+        self.counters = cl.Buffer(ctx, MF.READ_WRITE, 16)
         self._upload = Uploads(device)
         self.refl = self.meta = None  # this frame's reflector tables (see _tables)
         self.points = None
@@ -121,6 +121,8 @@ class PointTechnique(Technique):
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
                               n_texels=target.n_texels)
         base = self._options(target.options(1))
+        if self.config.fused:
+            return self._render_fused(params, target, stats)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
               cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (n_tri + 1))]
         count = dev.kernel("points.cl", "count_points", base)
@@ -140,11 +142,7 @@ class PointTechnique(Technique):
         gen_ms = event_ms(ev) + span_ms(before, after)
         n_points = int(total[0])
         stats["capped_triangles"] = int(capped[0])
-        if capped[0] and not self.warned_cap:
-            import warnings
-            warnings.warn(f"{capped[0]} triangles needed more than {MAX_POINTS_PER_TRIANGLE} points each and were "
-                          "sampled coarser (see stats 'capped_triangles')", RuntimeWarning, stacklevel=3)
-            self.warned_cap = True
+        self._cap_warning(int(capped[0]))
         stats["points"] = n_points
         if n_points == 0:
             stats["pointgen_ms"] = gen_ms
@@ -170,6 +168,32 @@ class PointTechnique(Technique):
                      # in the fallback every texel write happens in both passes: report one frame's
                      texels_written=int(written[0]) // len(target.passes))
         return stats
+
+    def _render_fused(self, params, target, stats):
+        """One kernel per texel pass makes every point and splats it at once: no cloud in memory,
+        so no budget to split it by. Its time is all splat_ms (pointgen_ms stays 0)."""
+        g, dev, q = self.geometry, self.device, self.device.queue
+        written = np.zeros(4, np.uint32)
+        splat_ms = 0.0
+        for p in target.passes:
+            ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 16)]
+            if self.n_sampled:
+                k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
+                ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
+                                     self.meta, target.draw_buffer, self.counters, local_size=self.config.work_group))
+            cl.enqueue_copy(q, written, self.counters)
+            splat_ms += event_ms(ev)
+        self._cap_warning(int(written[0]))
+        stats.update(points=int(written[1]), capped_triangles=int(written[0]), texels_written=int(written[2]),
+                     splat_ms=splat_ms, chunks=1 if written[1] else 0)
+        return stats
+
+    def _cap_warning(self, capped):
+        if capped and not self.warned_cap:
+            import warnings
+            warnings.warn(f"{capped} triangles needed more than {MAX_POINTS_PER_TRIANGLE} points each and were "
+                          "sampled coarser (see stats 'capped_triangles')", RuntimeWarning, stacklevel=4)
+            self.warned_cap = True
 
     def _chunks(self, n_points):
         """[(first triangle, end triangle, first point, end point)] within the point budget."""
