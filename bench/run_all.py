@@ -189,8 +189,13 @@ def _other_targets(out):
     if s and "slopes" in s:
         e, m = s["slopes"].get("reflectors/epr"), s["slopes"].get("reflectors/mvr")
         if e is not None and m is not None:
-            lines.append(f"- EPR's time grows with reflectors at ≤ 1/3 of MVR's rate (log-log slope): EPR "
-                         f"{e:.2f} vs MVR {m:.2f} — {mark(e <= m / 3)}")
+            lines.append(f"- EPR's time grows with reflectors at ≤ 1/3 of MVR's rate, read as relative growth "
+                         f"(log-log slope): EPR {e:.2f} vs MVR {m:.2f} — {mark(e <= m / 3)}"
+                         + ("" if e <= m / 3 else f" (EPR's is {3 * e / m:.2f}× the allowed)"))
+        re_, rm = s.get("rates", {}).get("reflectors/epr"), s.get("rates", {}).get("reflectors/mvr")
+        if re_ is not None and rm is not None:
+            lines.append(f"- the same, read as absolute growth (device ms added per reflector, least-squares "
+                         f"line): EPR {re_:.2f} vs MVR {rm:.2f} ms — {mark(re_ <= rm / 3)}")
     p = _load(out, "peer", "json")
     if p and p.get("rows"):
         row = p["rows"][0]

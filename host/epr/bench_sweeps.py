@@ -290,12 +290,14 @@ def run_scaling(argv) -> int:
         point("reflectors", n, n, args.size, knobs)
     for c in cres:
         point("cube_res", c, args.reflectors, args.size, dict(adaptive=False, cube_res=c))
-    slopes = {}
+    slopes, rates = {}, {}
     for axis in ("triangles", "reflectors", "cube_res"):
         for t in bc.TECHS:
             pts = [(r["x"], r["total_ms"]) for r in rows if r["axis"] == axis and r["technique"] == t]
             if len(pts) >= 2 and all(x > 0 and y > 0 for x, y in pts):
                 slopes[f"{axis}/{t}"] = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0])
+                # and the absolute rate: device ms added per unit of the axis (least-squares line)
+                rates[f"{axis}/{t}"] = float(np.polyfit([p[0] for p in pts], [p[1] for p in pts], 1)[0])
     md = bc.markdown_table(["axis", "x", "triangles", "reflectors", "technique", "total ms", "cube-map ms", "points"],
                            [[r["axis"], r["x"], f"{r['triangles']:,}", r["reflectors"], r["technique"], r["total_ms"],
                              r["cubemap_ms"], int(r["points"])] for r in rows])
@@ -308,7 +310,9 @@ def run_scaling(argv) -> int:
     print(md)
     print("\nFitted growth rate (log-log slope of total ms against the axis):\n")
     print(sl)
-    doc = {"bench": "scaling", "env": env, "args": vars(args), "rows": rows, "slopes": slopes}
+    print(f"\nms added per reflector (least-squares line): " +
+          ", ".join(f"{t.upper()} {rates[f'reflectors/{t}']:.2f}" for t in bc.TECHS if f"reflectors/{t}" in rates))
+    doc = {"bench": "scaling", "env": env, "args": vars(args), "rows": rows, "slopes": slopes, "rates": rates}
     paths = bc.write_outputs(args.out_dir, "scaling", doc, rows)
     png = plot_scaling(rows, slopes, f"{args.out_dir}/scaling.png", env["device_name"])
     bc.stderr(f"wrote {paths['json']}, {paths['csv']} and {png}")
