@@ -130,8 +130,8 @@ def assert_frame_sane(f, r):
 
 def check_points(r, f):
     """The point buffer of the last frame: finite, within the cap, per-triangle counts too."""
-    if r.config.technique == "mvr" or f.stats["points"] == 0:
-        return
+    if r.config.technique == "mvr" or f.stats["points"] == 0 or r.config.fused:
+        return  # (fused: the cloud never exists in memory)
     if f.stats["chunks"] == 1:
         pts = r.technique.read_points(f.stats["points"])
         for name in ("pos", "axis_u", "normal"):
@@ -432,7 +432,7 @@ def test_needles_and_zero_area_triangles(device, tmp_path, technique):
     np.testing.assert_array_equal(f0.cubemaps[0], f1.cubemaps[0])
     np.testing.assert_array_equal(f0.image.view(np.uint32), f1.image.view(np.uint32))
     assert f0.stats["points"] == f1.stats["points"]
-    if technique != "mvr":
+    if technique != "mvr" and not r1.config.fused:
         offs, sp = r1.technique.read_counts()
         counts = np.diff(offs.astype(np.int64))
         assert (counts[1:] == 0).all() and (sp[1:] == 0).all()
@@ -737,6 +737,8 @@ def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, techniqu
             assert f.stats["capped_triangles"] >= 1  # the enormous one at least
         elif technique == "vir":
             assert f.stats["capped_triangles"] >= 1  # VIR ignores density_scale
+        if r.config.fused:
+            continue
         offs, sp = r.technique.read_counts()
         counts = np.diff(offs.astype(np.int64))
         assert counts[4] == 0 and sp[4] == 0  # the zero-area one
@@ -751,13 +753,13 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
     """A budget of ~1/7 of the cloud: the frame is emitted and splatted in chunks whose cube
     maps, eye buffer and image are bitwise those of the one-chunk frame."""
     scene = load_test_scene("outside")
-    rw, whole = render(scene, technique, 16, device, frame=1)
+    rw, whole = render(scene, technique, 16, device, frame=1, fused=False)  # chunks of the cloud in memory
     assert whole.stats["chunks"] == 1
     offs, _ = rw.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     budget = max(whole.stats["points"] // 7, biggest) * epr.points.POINT.itemsize
     assert budget < whole.stats["points"] * epr.points.POINT.itemsize // 2
-    r, parts = render(scene, technique, 16, device, frame=1, memory_budget=budget)
+    r, parts = render(scene, technique, 16, device, frame=1, memory_budget=budget, fused=False)
     offs, _ = r.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     assert biggest * epr.points.POINT.itemsize <= budget, "test setup: every triangle must fit"
@@ -772,8 +774,8 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
 @pytest.mark.parametrize("technique", ["vir", "epr"])
 def test_memory_budget_below_one_triangle_is_refused(device, load_test_scene, technique):
     scene = load_test_scene("outside")
-    r = epr.Renderer(scene, technique, 16, device=device, size=SIZE,
-                     memory_budget=epr.points.POINT.itemsize)  # one point
+    r = epr.Renderer(scene, technique, 16, device=device, size=SIZE, fused=False,
+                     memory_budget=epr.points.POINT.itemsize)  # one point (fused keeps no cloud to budget)
     with pytest.raises(epr.InputError, match="--memory-budget") as e:
         r.render(0)
     assert "raise it to at least" in str(e.value)

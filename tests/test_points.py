@@ -100,7 +100,8 @@ class Batch:
 
     def reference(self, t, is_epr, spacing=None):
         return R._count_points(self.pos, self.tris[t], self.refl, self.meta, self.eye, self.eye_angle,
-                               self.density, self.max_points, bool(is_epr), spacing=spacing)
+                               self.density, self.max_points, bool(is_epr), spacing=spacing,
+                               texel_clamp=RenderConfig().texel_clamp)  # as run() builds the kernels
 
 
 # The reflectors of the random batches: objects 100..103 (103 disabled this frame: res 0).
@@ -227,7 +228,8 @@ def test_spacing_matches_reference(batches, is_epr):
     for t in np.nonzero(capped)[0]:
         f, s = refs[t].lattice, float(spacing[t])
         uncapped = R._triangle_spacing(f, *(R._v(b.pos[i]) for i in b.tris[t, :3]), b.tris[t, 3], b.refl,
-                                       b.meta, b.eye, b.eye_angle, b.density, bool(is_epr))
+                                       b.meta, b.eye, b.eye_angle, b.density, bool(is_epr),
+                                       texel_clamp=RenderConfig().texel_clamp)
         assert s >= uncapped * (1 - 1e-6)
         assert counts[t] <= b.max_points
 
@@ -516,6 +518,8 @@ def test_epr_never_more_points_than_vir(device, name, frame):
     rv, fv = render(device, name, "vir", 32, frame)
     re_, fe = render(device, name, "epr", 32, frame)
     assert fe.stats["points"] <= fv.stats["points"]
+    if rv.config.fused:
+        return  # the spacings below live in the three-kernel path's buffers
     _, sv = rv.technique.read_counts()
     _, se = re_.technique.read_counts()
     assert np.all(se >= sv)  # per triangle: EPR's spacing is never finer
@@ -544,7 +548,7 @@ def test_capped_triangles_counted_and_warned_once(device, monkeypatch):
     the triangles the float64 port caps, and the RuntimeWarning comes once per renderer."""
     monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
     scene = _scene("points_wall")
-    r = epr.Renderer(scene, technique="vir", cube_res=32, size=SIZE, device=device)
+    r = epr.Renderer(scene, technique="vir", cube_res=32, size=SIZE, device=device, fused=False)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         f0 = r.render(0)
@@ -580,6 +584,8 @@ def test_reflector_inside_its_own_closed_box_sees_the_room(device):
         a, h, c = compare_to_mvr(mvr.cubemaps[k], f.cubemaps[k])
         assert h == 0 and a >= 0.99 * c
         # the point buffer: the only reflector's own triangles get no spacing, hence no points
+        if r.config.fused:
+            continue
         _, sp = r.technique.read_counts()
         obj = scene.reflectors[k]
         own = r.geometry.tris_host[:, 3] == obj

@@ -224,7 +224,13 @@ class PointTechnique(Technique):
         self.points = cl.Buffer(self.device.ctx, MF.READ_WRITE, cap * POINT.itemsize)
         self.point_capacity = cap
 
+    def _need_cloud(self):
+        if self.config.fused:
+            raise InputError("fused", "with fused=True the point cloud is never stored; render with fused=False "
+                                      "to read it")
+
     def read_points(self, n) -> np.ndarray:
+        self._need_cloud()
         out = np.empty(n, POINT)
         if n:
             cl.enqueue_copy(self.device.queue, out, self.points)
@@ -232,6 +238,7 @@ class PointTechnique(Technique):
 
     def read_counts(self) -> tuple[np.ndarray, np.ndarray]:
         """Offsets and spacings of this frame's sampled triangles, in tri_list order."""
+        self._need_cloud()
         n = self.n_sampled
         offs = np.empty(n + 1, np.uint32)
         sp = np.empty(n, np.float32)
