@@ -49,7 +49,7 @@ RENDERER_CASES = [  # (id, kwargs, words the message must contain)
     ("density-str", dict(density_scale="1"), ["--density-scale", "number"]),
     ("atomics-32", dict(atomics="32"), ["atomics", "'32'", "auto, 64, fallback"]),
     ("min>max", dict(adaptive=True, min_cube_res=64, max_cube_res=32), ["--min-cube-res", "exceeds"]),
-    ("work_group-0", dict(work_group=0), ["work_group", "[1, 1024]"]),
+    ("work_group-neg", dict(work_group=-1), ["work_group", "[0, 1024]"]),
     ("work_group-float", dict(work_group=7.0), ["work_group", "integer"]),
     ("budget-0", dict(memory_budget=0), ["--memory-budget", "positive number of bytes"]),
     ("budget-neg", dict(memory_budget=-5), ["--memory-budget", "positive"]),

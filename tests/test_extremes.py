@@ -788,7 +788,7 @@ def test_memory_budget_below_one_triangle_is_refused(device, load_test_scene, te
 @pytest.mark.parametrize("technique", TECHS)
 def test_bitwise_equal_across_work_groups_and_atomics(device, load_test_scene, technique):
     scene = load_test_scene("room")
-    variants = [dict(work_group=None), dict(work_group=1), dict(work_group=7), dict(work_group=64),
+    variants = [dict(work_group=None), dict(work_group=0), dict(work_group=1), dict(work_group=7), dict(work_group=64),
                 dict(atomics="fallback"), dict(atomics="fallback", work_group=7)]
     if device.caps.int64_atomics:
         variants.append(dict(atomics="64", work_group=7))

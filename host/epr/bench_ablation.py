@@ -23,12 +23,14 @@ VARIANTS = [
     ("epr", "lod_tolerance 0.5", {"lod_tolerance": 0.5}, "finer levels: half the geometric error, more triangles"),
     ("epr", "lod_tolerance 2", {"lod_tolerance": 2.0}, "coarser levels: twice the geometric error, fewer triangles"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
+    ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
     ("vir", "default", {}, "all kept options on"),
     ("vir", "lod off", {"lod": False}, "every triangle of the full meshes sampled, however coarse the cube map"),
     ("vir", "vir_edge_test off", {"vir_edge_test": False},
      "as published: a point writes the texel under it whatever the texel's center sees"),
     ("vir", "early_z off", {"early_z": False}, "an atomic for every point"),
     ("vir", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
+    ("vir", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
 ]
 
 

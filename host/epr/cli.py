@@ -151,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="most memory a frame's point cloud may use, e.g. 512M or 2G; larger clouds "
                         "are made and splatted in chunks (default: a quarter of the device's memory)")
     r.add_argument("--work-group", type=_int_option("work-group"), default=None, metavar="N",
-                   help="work-group size of every kernel launch (default: the driver's choice)")
+                   help="work-group size of every kernel launch (default: 64 on CPU devices, the "
+                        "driver's choice elsewhere; 0: the driver's choice)")
     r.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: no point spacing finer than the cube map's texels (default: on)")
     r.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,

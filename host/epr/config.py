@@ -28,7 +28,7 @@ class RenderConfig:
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
-    work_group: int | None = None  # work-group size of every kernel launch (None: the driver's choice)
+    work_group: int | None = None  # work-group size of every launch; None: per device (64 on CPUs), 0: the driver's
     memory_budget: int | None = None  # bytes a frame's point cloud may use (None: from the device)
 
     def validated(self) -> "RenderConfig":
@@ -47,8 +47,8 @@ class RenderConfig:
         if self.min_cube_res > self.max_cube_res:
             raise InputError("--min-cube-res", f"{self.min_cube_res} exceeds --max-cube-res {self.max_cube_res}")
         if self.work_group is not None and (not isinstance(self.work_group, int) or isinstance(self.work_group, bool)
-                                            or not 1 <= self.work_group <= 1024):
-            raise InputError("work_group", f"must be None or an integer in [1, 1024], got {self.work_group!r}")
+                                            or not 0 <= self.work_group <= 1024):
+            raise InputError("work_group", f"must be None or an integer in [0, 1024], got {self.work_group!r}")
         if self.memory_budget is not None and (not isinstance(self.memory_budget, int) or self.memory_budget < 1):
             raise InputError("--memory-budget", f"must be a positive number of bytes, got {self.memory_budget!r}")
         if not (isinstance(self.lod_tolerance, (int, float)) and not isinstance(self.lod_tolerance, bool)

@@ -117,6 +117,13 @@ class Device:
     def device(self):
         return self.ctx.devices[0]
 
+    @property
+    def default_work_group(self) -> int:
+        """The work-group size a config's work_group=None means here: 64 on CPU devices (PoCL's
+        own choice of one large group per launch balanced the two cores poorly: frames 15-20%
+        slower, see bench/RESULTS.md), 0 (the driver's choice) elsewhere."""
+        return min(64, self.caps.max_work_group_size) if self.caps.kind == "cpu" else 0
+
     def program(self, filename: str, options: tuple[str, ...] = ()) -> cl.Program:
         """Build `kernels/<filename>` with `-I kernels` and `options`; cached per (device, options)."""
         key = (filename, tuple(options))
@@ -145,7 +152,7 @@ class Device:
 
     def launch(self, kernel, n_items, *args, local_size: int | None = None, wait_for=None):
         """Enqueue `kernel` over n_items work items (an int, or (w, h) for 2-D), rounded up to
-        whole work groups of `local_size` (None: the driver chooses; 64 rounds the 1-D size).
+        whole work groups of `local_size` (None or 0: the driver chooses; 64 rounds the 1-D size).
         Kernels guard their own bounds. OpenCL failures become DeviceErrors naming the kernel."""
         if isinstance(n_items, tuple):
             ls = (local_size, 1) if local_size else None

@@ -75,6 +75,8 @@ class Renderer:
             raise InputError("size", f"expected positive integers (width, height), got {size!r}")
         self.width, self.height = int(width), int(height)
         dev = self.device
+        if self.config.work_group is None:  # resolved per device, so stats and benches say what ran
+            self.config = self.config.with_(work_group=dev.default_work_group)
         _check_layouts_once(dev, self.config)
         self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
                                       local_size=self.config.work_group,
