@@ -55,8 +55,14 @@ def _build(mesh, device) -> list[Level]:
     src_v, src_f = v, f                       # each level is decimated from the one before (cheaper)
     to_src = np.arange(len(v), dtype=np.int64)  # original vertex -> vertex of src
     while target >= LOD_COARSEST:
-        pts, faces, collapses = fast_simplification.simplify(src_v, src_f, target_count=target,
-                                                             return_collapses=True)
+        try:
+            pts, faces, collapses = fast_simplification.simplify(src_v, src_f, target_count=target,
+                                                                 return_collapses=True)
+        except (ValueError, RuntimeError, MemoryError) as e:  # a mesh it cannot take: keep what we have
+            import warnings
+            warnings.warn(f"no coarser level of detail below {len(src_f)} faces for a mesh of {len(f)}: {e}",
+                          RuntimeWarning, stacklevel=2)
+            break
         if len(faces) == 0 or len(faces) * 3 > len(src_f) * 2:
             break  # it no longer simplifies: stop before making near-copies
         # which vertex of the level each vertex of src collapsed into (the numbering of `faces`)
