@@ -5,7 +5,10 @@
  *   (host scan):   exclusive prefix sum of the counts -> each triangle's first point
  *   emit_points:   per triangle, the points of its lattice
  *   splat_points:  per point and reflector, atom_min into the texels it covers
+ *   generate_splat: the three in one (the `fused` option): per triangle, its points made and
+ *                  splatted at once, never stored
  *
+ * All run over the frame's list of triangles to sample (each object's chosen level of detail).
  * The lattice lies in the triangle's plane with its u axis along the longest edge, cells of side
  * s. Every cell overlapping the triangle yields one point, so the cells tile the triangle: the
  * cloud is watertight for its spacing, and a sliver costs about area/s^2 + length/s + rows

@@ -1,1 +1,1 @@
-{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 0, "seconds": 146.0277168750763, "date": "2026-12-14T20:16:11+00:00"}
+{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 0, "seconds": 161.9649817943573, "date": "2026-12-14T21:36:05+00:00"}

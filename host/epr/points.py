@@ -74,7 +74,7 @@ class PointTechnique(Technique):
             key, make = chosen.tobytes(), lambda: g.lod.triangles(chosen)
         if self.tri_list is None or key != self._tri_key:
             ids = make()
-            self.n_sampled = len(ids)
+            self.n_sampled, self.tri_ids = len(ids), ids
             self.tri_list = self._upload("tri_list", ids if len(ids) else np.zeros(1, np.uint32))
             self._tri_key = key
 
@@ -211,7 +211,7 @@ class PointTechnique(Technique):
             if t1 <= t0:
                 need = int(offsets[t0 + 1] - offsets[t0]) * POINT.itemsize
                 raise InputError("--memory-budget", f"{budget * POINT.itemsize} bytes cannot hold the {need} bytes "
-                                 f"of points of triangle {t0}; raise it to at least {need} bytes")
+                                 f"of points of triangle {int(self.tri_ids[t0])}; raise it to at least {need} bytes")
             chunks.append((t0, t1, int(offsets[t0]), int(offsets[t1])))
             t0 = t1
         return chunks
