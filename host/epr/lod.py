@@ -23,6 +23,9 @@ LOD_COARSEST = 32    # no level with fewer faces than this
 # A cube map's smallest texel, at a face corner, subtends a third of the face-center texel's
 # angle 2/res (the gnomonic projection's squeeze, as in VIR's spacing).
 SMALLEST_TEXEL = 2.0 / 3.0
+# fast_simplification's aggressiveness (its default, 7, left errors of a mesh's own radius on the
+# finely turned lathes of the full-size breakfast room: 58 mm on a 4 cm table leg; 3 gave 2 mm)
+LOD_AGGRESSION = 3.0
 NEAREST = 3  # nearest vertices of the other mesh whose faces each vertex is measured against
 
 
@@ -57,7 +60,7 @@ def _build(mesh, device) -> list[Level]:
     while target >= LOD_COARSEST:
         try:
             pts, faces, collapses = fast_simplification.simplify(src_v, src_f, target_count=target,
-                                                                 return_collapses=True)
+                                                                 agg=LOD_AGGRESSION, return_collapses=True)
         except (ValueError, RuntimeError, MemoryError) as e:  # a mesh it cannot take: keep what we have
             import warnings
             warnings.warn(f"no coarser level of detail below {len(src_f)} faces for a mesh of {len(f)}: {e}",
