@@ -181,6 +181,11 @@ def _other_targets(out):
     k = _load(out, "kernels", "json")
     if k:
         for ln in k["lines"]:
+            if ln["kernel"] == "emit_points" and ln.get("frac_copy") and ln["case"] == "breakfast":
+                lines.append(f"- point generation ≥ half its bandwidth floor ({ln['technique'].upper()}, breakfast case: "
+                             f"emit_points' bytes written and read per second over the streaming-copy ceiling): "
+                             f"{100 * ln['frac_copy']:.0f}% of {k['ceilings']['copy_GBps']:.1f} GB/s"
+                             f" — {mark(ln['frac_copy'] >= 0.5)}")
             if ln["kernel"] == "splat_points" and ln["frac_atomic"] and ln["case"] == "breakfast":
                 lines.append(f"- splat kernel ≥ half the atomic ceiling ({ln['technique'].upper()}, breakfast case): "
                              f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s"
