@@ -176,6 +176,11 @@ def _table_targets(t, eye):
     return lines
 
 
+def _gap(want, got) -> str:
+    """' (gap 2.5×)' when got falls short of want (both larger-is-better), else ''."""
+    return "" if got >= want else f" (gap {want / got:.2f}×)" if got > 0 else " (gap: none measured)"
+
+
 def _other_targets(out):
     lines = []
     k = _load(out, "kernels", "json")
@@ -185,11 +190,11 @@ def _other_targets(out):
                 lines.append(f"- point generation ≥ half its bandwidth floor ({ln['technique'].upper()}, breakfast case: "
                              f"emit_points' bytes written and read per second over the streaming-copy ceiling): "
                              f"{100 * ln['frac_copy']:.0f}% of {k['ceilings']['copy_GBps']:.1f} GB/s"
-                             f" — {mark(ln['frac_copy'] >= 0.5)}")
+                             f" — {mark(ln['frac_copy'] >= 0.5)}{_gap(0.5, ln['frac_copy'])}")
             if ln["kernel"] == "splat_points" and ln["frac_atomic"] and ln["case"] == "breakfast":
                 lines.append(f"- splat kernel ≥ half the atomic ceiling ({ln['technique'].upper()}, breakfast case): "
                              f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s"
-                             f" — {mark(ln['frac_atomic'] >= 0.5)}")
+                             f" — {mark(ln['frac_atomic'] >= 0.5)}{_gap(0.5, ln['frac_atomic'])}")
     s = _load(out, "scaling", "json")
     if s and "slopes" in s:
         e, m = s["slopes"].get("reflectors/epr"), s["slopes"].get("reflectors/mvr")
@@ -209,7 +214,7 @@ def _other_targets(out):
             if x is not None:
                 lines.append(f"- EPR ≥ 5× faster than the OpenGL peer on the same CPU ({setting} cube maps, "
                              f"{row['reflectors']} reflectors, cube-map device ms vs GL timer queries): {x:.2f}× — "
-                             f"{mark(x >= 5)}")
+                             f"{mark(x >= 5)}{_gap(5, x)}")
     return lines
 
 
