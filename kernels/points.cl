@@ -321,6 +321,73 @@ inline void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
     e[0] = cross(a, b); e[1] = cross(b, c); e[2] = cross(c, a);
 }
 
+/* face_coords / face_direction of face 2 axis + neg, written per axis (the same expressions, so
+ * the same bits) for callers where the axis is a constant. */
+inline float3 axis_face_coords(int axis, int neg, float3 d)
+{
+    if (axis == 0) return neg ? (float3)(d.z, -d.y, -d.x) : (float3)(-d.z, -d.y, d.x);
+    if (axis == 1) return neg ? (float3)(d.x, -d.z, -d.y) : (float3)(d.x, d.z, d.y);
+    return neg ? (float3)(-d.x, -d.y, -d.z) : (float3)(d.x, -d.y, d.z);
+}
+
+inline float3 axis_face_direction(int axis, int neg, float sc, float tc)
+{
+    if (axis == 0) return neg ? (float3)(-1.0f, -tc, sc) : (float3)(1.0f, -tc, -sc);
+    if (axis == 1) return neg ? (float3)(sc, -1.0f, -tc) : (float3)(sc, 1.0f, tc);
+    return neg ? (float3)(-sc, -tc, -1.0f) : (float3)(sc, -tc, 1.0f);
+}
+
+/* EPR: the texel centers of face (axis, neg) that the cell (center q, half axes hs u and hs v,
+ * fu_w = hs u, fv_w = hs v) clipped to the triangle (vertices a, b, c relative to the cube
+ * center) covers, each written at its center ray's distance to the plane; the cell lies wholly
+ * in front of the face's plane. Returns the texels written. */
+inline uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w, float3 n, float3 u, float3 v,
+                           float hs, float nq, int res, uint map_offset, float3 a, float3 b, float3 c, uint color,
+                           TEXEL_BUF atlas, uint n_texels)
+{
+    int f = 2 * axis + neg;
+    float inv = 2.0f / (float)res;
+    float3 fq = axis_face_coords(axis, neg, q); /* (sc, tc, ma) in face f's frame; fq.z >= ma - 1.5 rho */
+    /* a cell point q + a hu + b hv (|a|, |b| <= 1) has face coordinate
+     * x = x0 + (a du + b dv) / (ma + a hu_m + b hv_m) with du = hu_s - x0 hu_m (and so on), so
+     * |x - x0| <= (|du| + |dv|) / (ma - |hu_m| - |hv_m|): test the texel centers in that box
+     * (x0 may lie beyond the face for a neighbor: clamped) */
+    float x0 = fq.x / fq.z, y0 = fq.y / fq.z;
+    float3 fu = axis_face_coords(axis, neg, fu_w), fv = axis_face_coords(axis, neg, fv_w);
+    float den = 0.5f * (float)res / (fq.z - fabs(fu.z) - fabs(fv.z));
+    float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
+    float wx = (fabs(fu.x - x0 * fu.z) + fabs(fv.x - x0 * fv.z)) * den;
+    float wy = (fabs(fu.y - y0 * fu.z) + fabs(fv.y - y0 * fv.z)) * den;
+    int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
+    int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
+    int have_planes = 0;
+    float3 e3[3];
+    uint base = map_offset + (uint)f * (uint)(res * res), written = 0;
+    for (int y = j0; y <= j1; ++y) {
+        float ty = ((float)y + 0.5f) * inv - 1.0f;
+        for (int x = i0; x <= i1; ++x) {
+            float tx = ((float)x + 0.5f) * inv - 1.0f;
+            float3 d = axis_face_direction(axis, neg, tx, ty);
+            float nd = dot(n, d);
+            if (nd >= 0.0f)
+                continue;
+            float tt = nq / nd;
+            float3 rel = tt * d - q;
+            if (fabs(dot(rel, u)) > hs || fabs(dot(rel, v)) > hs)
+                continue;
+            if (!have_planes) {
+                triangle_planes(a, b, c, e3);
+                have_planes = 1;
+            }
+            if (dot(d, e3[0]) > 0.0f || dot(d, e3[1]) > 0.0f || dot(d, e3[2]) > 0.0f)
+                continue;
+            splat_texel(atlas, n_texels, base + (uint)(y * res + x), tt * length(d), color);
+            ++written;
+        }
+    }
+    return written;
+}
+
 /* Splat one point into every cube map it can reach; returns the texels it wrote. */
 inline uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
                         global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
@@ -373,50 +440,17 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
          * for their distance (ma <= 4 rho) take the general path after this. */
         if (ma > 4.0f * rho) {
             float3 fu_w = hs * u, fv_w = hs * v;
-            for (int axis = 0; axis < 3; ++axis) {
-                float qa = axis == 0 ? q.x : (axis == 1 ? q.y : q.z);
-                if (fabs(qa) < ma - 1.5f * rho)
-                    continue;
-                int f = 2 * axis + (qa < 0.0f);
-                float3 fq = face_coords(f, q); /* (sc, tc, ma) in face f's frame; fq.z >= ma - 1.5 rho */
-                /* a cell point q + a hu + b hv (|a|, |b| <= 1) has face coordinate
-                 * x = x0 + (a du + b dv) / (ma + a hu_m + b hv_m) with du = hu_s - x0 hu_m (and so
-                 * on), so |x - x0| <= (|du| + |dv|) / (ma - |hu_m| - |hv_m|): test the texel
-                 * centers in that box (x0 may lie beyond the face for a neighbor: clamped) */
-                float x0 = fq.x / fq.z, y0 = fq.y / fq.z;
-                float3 fu = face_coords(f, fu_w), fv = face_coords(f, fv_w);
-                float den = 0.5f * (float)res / (fq.z - fabs(fu.z) - fabs(fv.z));
-                float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
-                float wx = (fabs(fu.x - x0 * fu.z) + fabs(fv.x - x0 * fv.z)) * den;
-                float wy = (fabs(fu.y - y0 * fu.z) + fabs(fv.y - y0 * fv.z)) * den;
-                int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
-                int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
-                int have_planes = 0;
-                float3 e3[3];
-                uint base = m.y + (uint)f * (uint)(res * res);
-                for (int y = j0; y <= j1; ++y) {
-                    float ty = ((float)y + 0.5f) * inv - 1.0f;
-                    for (int x = i0; x <= i1; ++x) {
-                        float tx = ((float)x + 0.5f) * inv - 1.0f;
-                        float3 d = face_direction(f, tx, ty);
-                        float nd = dot(n, d);
-                        if (nd >= 0.0f)
-                            continue;
-                        float tt = nq / nd;
-                        float3 rel = tt * d - q;
-                        if (fabs(dot(rel, u)) > hs || fabs(dot(rel, v)) > hs)
-                            continue;
-                        if (!have_planes) {
-                            triangle_planes(ta - ck, tb - ck, tc - ck, e3);
-                            have_planes = 1;
-                        }
-                        if (dot(d, e3[0]) > 0.0f || dot(d, e3[1]) > 0.0f || dot(d, e3[2]) > 0.0f)
-                            continue;
-                        splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), tt * length(d), pt.color);
-                        ++written;
-                    }
-                }
-            }
+            float reach = ma - 1.5f * rho;
+            /* one call per axis, so the axis is a constant in each (the face switches fold) */
+            if (fabs(q.x) >= reach)
+                written += splat_face_box(0, q.x < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
+                                          tc - ck, pt.color, atlas, p.n_texels);
+            if (fabs(q.y) >= reach)
+                written += splat_face_box(1, q.y < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
+                                          tc - ck, pt.color, atlas, p.n_texels);
+            if (fabs(q.z) >= reach)
+                written += splat_face_box(2, q.z < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
+                                          tc - ck, pt.color, atlas, p.n_texels);
             continue;
         }
         /* across face seams: clip the cell's corners to each face, and test each texel center
