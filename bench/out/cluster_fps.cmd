@@ -1,1 +1,1 @@
-{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 48.25782918930054, "date": "2026-12-14T21:58:04+00:00"}
+{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 43.26834273338318, "date": "2026-12-14T22:28:23+00:00"}

@@ -1,1 +1,1 @@
-{"command": "epr bench peer --size 0.1 --reflectors 20 --res 256 --frames 4 --out-dir bench/out", "rc": 0, "seconds": 105.06377291679382, "date": "2026-12-14T21:52:07+00:00"}
+{"command": "epr bench peer --size 0.1 --reflectors 20 --res 256 --frames 4 --out-dir bench/out", "rc": 0, "seconds": 108.39932918548584, "date": "2026-12-14T22:22:33+00:00"}

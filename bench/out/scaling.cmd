@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 108.26954317092896, "date": "2026-12-14T21:50:22+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 107.47941184043884, "date": "2026-12-14T22:20:45+00:00"}
