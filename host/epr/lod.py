@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pyopencl as cl
 
 LOD_MIN_FACES = 256  # meshes with fewer faces keep only their full level
 LOD_RATIO = 4        # each level has about a quarter of the faces of the one before
@@ -55,6 +56,7 @@ def _build(mesh, device) -> list[Level]:
     if not getattr(mesh, "smooth", True) or len(f) < LOD_MIN_FACES:
         return []
     levels, target = [], len(f) // LOD_RATIO
+    full = _Surface(device, v, f)            # what every level's error is measured against
     src_v, src_f = v, f                       # each level is decimated from the one before (cheaper)
     to_src = np.arange(len(v), dtype=np.int64)  # original vertex -> vertex of src
     while target >= LOD_COARSEST:
@@ -74,7 +76,7 @@ def _build(mesh, device) -> list[Level]:
         to_src = np.where(to_src >= 0, step[np.maximum(to_src, 0)], -1)
         faces = np.asarray(faces, np.int64)
         # the error is always measured against the original mesh, not the level before
-        err = hausdorff_at_vertices(device, v, f, pts, faces, to_src)
+        err = hausdorff_at_vertices(full, _Surface(device, np.asarray(pts, np.float64), faces), to_src)
         levels.append(Level(np.asarray(pts, np.float64), faces.astype(np.int32), vertex_normals(pts, faces), err))
         src_v, src_f = np.asarray(pts, np.float64), faces
         target = len(faces) // LOD_RATIO
@@ -89,52 +91,62 @@ def _incident(faces, n_vertices):
     return start, order // 3
 
 
-def _surface_distance(device, points, keys, verts, faces) -> np.ndarray:
-    """Per point i: the distance to the nearest face of (verts, faces) around any vertex in row
-    keys[i] (inf if none), computed by lod.cl's kernel in float32."""
-    import pyopencl as cl
+class _Surface:
+    """A mesh as the distance kernel and the nearest-vertex queries need it, built once: its
+    vertices' k-d tree, its vertex -> faces CSR and its device buffers."""
 
-    mf = cl.mem_flags
-    start, face_of = _incident(faces, len(verts))
+    def __init__(self, device, verts, faces):
+        from scipy.spatial import cKDTree
 
-    def buf(a, dtype):
+        self.device, self.verts, self.tree = device, verts, cKDTree(verts)
+        self.used = np.unique(faces)  # vertices some face uses
+        start, face_of = _incident(faces, len(verts))
+        f4 = np.zeros((len(faces), 4), np.uint32)
+        f4[:, :3] = faces
+        self._bufs = [self._buf(start, np.uint32), self._buf(face_of, np.uint32), self._buf(f4, np.uint32),
+                      self._buf(_float4(verts), np.float32)]
+
+    def _buf(self, a, dtype):
         a = np.ascontiguousarray(a, dtype)
-        return cl.Buffer(device.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a if a.size else np.zeros(1, dtype))
+        return cl.Buffer(self.device.ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
+                         hostbuf=a if a.size else np.zeros(1, dtype))
 
-    def f4(a):
-        out = np.zeros((len(a), 4), np.float32)
-        out[:, :3] = a
-        return out
+    def nearest(self, points) -> np.ndarray:
+        """(n, k): the indices of the NEAREST vertices of this mesh to each point."""
+        _, idx = self.tree.query(points, k=min(NEAREST, len(self.verts)))
+        return idx.reshape(len(points), -1)
 
-    f = np.zeros((len(faces), 4), np.uint32)
-    f[:, :3] = faces
-    n, k = keys.shape
-    out = np.empty(n, np.float32)
-    dist = cl.Buffer(device.ctx, mf.WRITE_ONLY, max(4 * n, 4))
-    kern = device.kernel("lod.cl", "vertex_surface_distance")
-    device.launch(kern, n, np.uint32(n), np.uint32(k), buf(f4(points), np.float32), buf(keys, np.uint32),
-                  buf(start, np.uint32), buf(face_of, np.uint32), buf(f, np.uint32), buf(f4(verts), np.float32),
-                  dist)
-    cl.enqueue_copy(device.queue, out, dist)
-    return out.astype(np.float64)
+    def distance(self, points, keys) -> np.ndarray:
+        """Per point i: the distance to the nearest face around any vertex in row keys[i] (inf if
+        none), computed by lod.cl's kernel in float32."""
+        dev = self.device
+        n, k = keys.shape
+        out = np.empty(n, np.float32)
+        dist = cl.Buffer(dev.ctx, cl.mem_flags.WRITE_ONLY, max(4 * n, 4))
+        kern = dev.kernel("lod.cl", "vertex_surface_distance")
+        dev.launch(kern, n, np.uint32(n), np.uint32(k), self._buf(_float4(points), np.float32),
+                   self._buf(keys, np.uint32), *self._bufs, dist)
+        cl.enqueue_copy(dev.queue, out, dist)
+        return out.astype(np.float64)
 
 
-def hausdorff_at_vertices(device, v0, f0, v1, f1, mapping) -> float:
-    """Geometric error of a decimated mesh (v1, f1) of (v0, f0), where original vertex i
-    collapsed into v1[mapping[i]]: the largest distance from a vertex of either mesh to the
-    other's surface. Each distance is taken to the faces around a few vertices of the other
-    mesh (the one it collapsed into and the nearest ones), i.e. to part of the surface, so it
-    is an upper bound at that vertex (to float32 rounding); exact where the nearest face is
-    among them."""
-    from scipy.spatial import cKDTree
+def _float4(a) -> np.ndarray:
+    out = np.zeros((len(a), 4), np.float32)
+    out[:, :3] = a
+    return out
 
+
+def hausdorff_at_vertices(full: _Surface, level: _Surface, mapping) -> float:
+    """Geometric error of a decimated mesh `level` of `full`, where full vertex i collapsed into
+    level vertex mapping[i]: the largest distance from a vertex of either mesh to the other's
+    surface. Each distance is taken to the faces around a few vertices of the other mesh (the
+    one it collapsed into and the nearest ones), i.e. to part of the surface, so it is an upper
+    bound at that vertex (to float32 rounding); exact where the nearest face is among them."""
     keep = mapping >= 0
-    p0 = v0[keep]
-    _, near1 = cKDTree(v1).query(p0, k=min(NEAREST, len(v1)))
-    fwd = _surface_distance(device, p0, np.column_stack([mapping[keep], near1.reshape(len(p0), -1)]), v1, f1)
-    used = np.unique(f1)
-    _, near0 = cKDTree(v0).query(v1[used], k=min(NEAREST, len(v0)))
-    back = _surface_distance(device, v1[used], near0.reshape(len(used), -1), v0, f0)
+    p0 = full.verts[keep]
+    fwd = level.distance(p0, np.column_stack([mapping[keep], level.nearest(p0)]))
+    p1 = level.verts[level.used]
+    back = full.distance(p1, full.nearest(p1))
     err = max(float(fwd.max()) if len(fwd) else 0.0, float(back.max()) if len(back) else 0.0)
     return err if np.isfinite(err) else float("inf")
 

@@ -64,13 +64,13 @@ class PointTechnique(Technique):
         self.tri_list = None        # their device triangle indices
         self._tri_key = None        # the levels the uploaded list holds
 
-    def _triangle_list(self):
+    def _triangle_list(self, layout):
         """This frame's triangles to sample: every full mesh, or each object's chosen level."""
         g = self.geometry
         if g.lod is None:
             key, make = None, lambda: np.arange(g.n_triangles, dtype=np.uint32)
         else:
-            chosen = g.lod.choose(g.models, self.layout, self.config.lod_tolerance)
+            chosen = g.lod.choose(g.models, layout, self.config.lod_tolerance)
             key, make = chosen.tobytes(), lambda: g.lod.triangles(chosen)
         if self.tri_list is None or key != self._tri_key:
             ids = make()
@@ -112,8 +112,7 @@ class PointTechnique(Technique):
         if g.n_triangles == 0 or len(layout.active) == 0:
             return stats
         self._tables(layout)
-        self.layout = layout
-        self._triangle_list()
+        self._triangle_list(layout)
         n_tri = self.n_sampled
         stats["triangles_sampled"] = n_tri
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
