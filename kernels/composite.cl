@@ -4,13 +4,13 @@
 
 /* Nearest-texel lookup of direction d in the cube map at `offset` with `res` texels a side.
  * Returns the packed word (EPR_EMPTY_WORD where nothing was drawn). */
-inline ulong cube_lookup(global const ulong *atlas, uint offset, uint res, float3 d)
+EPR_INLINE ulong cube_lookup(global const ulong *atlas, uint offset, uint res, float3 d)
 {
     float sc, tc, ma;
     int f = cube_face(d, &sc, &tc, &ma);
     float s = 0.5f * (sc / ma + 1.0f), t = 0.5f * (tc / ma + 1.0f);
-    int col = clamp((int)floor(s * (float)res), 0, (int)res - 1);
-    int row = clamp((int)floor(t * (float)res), 0, (int)res - 1);
+    int col = clamp_i((int)epr_floor(s * (float)res), 0, (int)res - 1);
+    int row = clamp_i((int)epr_floor(t * (float)res), 0, (int)res - 1);
     return atlas[offset + ((uint)f * res + (uint)row) * res + (uint)col];
 }
 
@@ -41,30 +41,31 @@ kernel void composite(composite_params p,
     /* the primary ray through the pixel center (the eye is the frame origin) */
     float fx = 2.0f * ((float)x + 0.5f) / (float)p.width - 1.0f;
     float fy = 2.0f * ((float)y + 0.5f) / (float)p.height - 1.0f;
-    float3 d = normalize(p.forward.xyz + fx * p.right.xyz - fy * p.up.xyz);
+    float3 d = p.forward.xyz + fx * p.right.xyz - fy * p.up.xyz;
+    d /= len3(d);
     /* barycentrics of the ray's hit on the triangle's plane (Moller-Trumbore), clamped so a
      * pixel center a snapping step outside the edge does not extrapolate */
     float3 p0 = pos[tri.x].xyz, e1 = pos[tri.y].xyz - p0, e2 = pos[tri.z].xyz - p0;
-    float3 pv = cross(d, e2);
-    float det = dot(e1, pv);
+    float3 pv = cross3(d, e2);
+    float det = dot3(e1, pv);
     float b1 = 0.0f, b2 = 0.0f;
-    if (fabs(det) > 0.0f) {
+    if (epr_fabs(det) > 0.0f) {
         float inv = 1.0f / det;
         float3 tv = -p0;
-        b1 = dot(tv, pv) * inv;
-        b2 = dot(d, cross(tv, e1)) * inv;
+        b1 = dot3(tv, pv) * inv;
+        b2 = dot3(d, cross3(tv, e1)) * inv;
     }
-    b1 = clamp(b1, 0.0f, 1.0f); b2 = clamp(b2, 0.0f, 1.0f - b1);
+    b1 = clampf(b1, 0.0f, 1.0f); b2 = clampf(b2, 0.0f, 1.0f - b1);
     float b0 = 1.0f - b1 - b2;
     int slot = object_reflector[tri.w];
     float3 out;
     if (slot >= 0 && cube[slot].y > 0) {
         float3 n = b0 * nrm[tri.x].xyz + b1 * nrm[tri.y].xyz + b2 * nrm[tri.z].xyz;
-        float nl = length(n);
+        float nl = len3(n);
         n = nl > 0.0f ? n / nl : -d;
-        if (dot(n, d) > 0.0f) /* seen from behind: mirror about the visible side */
+        if (dot3(n, d) > 0.0f) /* seen from behind: mirror about the visible side */
             n = -n;
-        float3 r = d - 2.0f * dot(d, n) * n;
+        float3 r = d - 2.0f * dot3(d, n) * n;
         ulong c = cube_lookup(atlas, cube[slot].x, cube[slot].y, r);
         atomic_inc(counters);
         if (c == EPR_EMPTY_WORD) {

@@ -7,6 +7,52 @@
 #ifndef EPR_H
 #define EPR_H
 
+/* Contraction off in every kernel: no fused multiply-adds, so cross3(b, a) == -cross3(a, b) bit
+ * for bit (what makes the point footprints' edge tests watertight) and the same source gives the
+ * same bits whatever the compiler would have fused. */
+#pragma OPENCL FP_CONTRACT OFF
+
+/* Inline arithmetic. PoCL's CPU driver (3.0 as pip ships it) calls its builtin library's dot,
+ * cross, length, fabs, ceil, min, ... out of line and leaves `inline` functions out of line
+ * too: perf put a third of a frame's kernel time in those calls and their argument traffic.
+ * Clang's __builtin_ forms are LLVM intrinsics (one instruction, the same IEEE results) and
+ * always_inline is honored; other compilers get the OpenCL builtins, which they inline. */
+#if defined(__clang__)
+#define EPR_INLINE inline __attribute__((always_inline))
+#define epr_fabs(x) __builtin_fabsf(x)
+#define epr_fmin(a, b) __builtin_fminf(a, b)
+#define epr_fmax(a, b) __builtin_fmaxf(a, b)
+#define epr_floor(x) __builtin_floorf(x)
+#define epr_ceil(x) __builtin_ceilf(x)
+#define epr_rint(x) __builtin_rintf(x)
+#define epr_sqrt(x) __builtin_sqrtf(x)
+#else
+#define EPR_INLINE inline
+#define epr_fabs(x) fabs(x)
+#define epr_fmin(a, b) fmin(a, b)
+#define epr_fmax(a, b) fmax(a, b)
+#define epr_floor(x) floor(x)
+#define epr_ceil(x) ceil(x)
+#define epr_rint(x) rint(x)
+#define epr_sqrt(x) sqrt(x)
+#endif
+
+EPR_INLINE float dot2(float2 a, float2 b) { return a.x * b.x + a.y * b.y; }
+EPR_INLINE float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+EPR_INLINE float dot4(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w; }
+EPR_INLINE float3 cross3(float3 a, float3 b)
+{
+    return (float3)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
+/* fmin/fmax order: a NaN x clamps to lo */
+EPR_INLINE float clampf(float x, float lo, float hi) { return epr_fmin(epr_fmax(x, lo), hi); }
+EPR_INLINE int min_i(int a, int b) { return a < b ? a : b; }
+EPR_INLINE int max_i(int a, int b) { return a > b ? a : b; }
+EPR_INLINE int clamp_i(int x, int lo, int hi) { return min_i(max_i(x, lo), hi); }
+EPR_INLINE long min_l(long a, long b) { return a < b ? a : b; }
+EPR_INLINE long max_l(long a, long b) { return a > b ? a : b; }
+
 /* 1: texels are written with 64-bit atom_min in one pass. 0: the two-pass fallback
  * (32-bit atomic_min on the distance, then atomic_min on the payload of the winning distance). */
 #ifndef EPR_ATOMICS64
@@ -47,13 +93,13 @@
  * order of the word is the distance order; atom_min keeps the nearest surface. Equal distances
  * resolve to the smaller payload (color word or triangle id), in both atomic paths, so the result
  * never depends on thread order. */
-inline ulong pack_texel(float dist, uint payload)
+EPR_INLINE ulong pack_texel(float dist, uint payload)
 {
     return ((ulong)as_uint(dist) << 32) | (ulong)payload;
 }
 
 /* Keep the nearer of what is stored at texel `idx` and (dist, payload). */
-inline void texel_min(TEXEL_BUF buf, uint n_texels, uint idx, float dist, uint payload)
+EPR_INLINE void texel_min(TEXEL_BUF buf, uint n_texels, uint idx, float dist, uint payload)
 {
 #if EPR_ATOMICS64
     atom_min(buf + idx, pack_texel(dist, payload));
@@ -67,13 +113,15 @@ inline void texel_min(TEXEL_BUF buf, uint n_texels, uint idx, float dist, uint p
 }
 
 /* Linear float color in [0,1] to RGBA8 (R in the low byte). */
-inline uint pack_rgba8(float3 c)
+EPR_INLINE uint pack_rgba8(float3 c)
 {
-    uint3 q = convert_uint3_sat_rte(clamp(c, 0.0f, 1.0f) * 255.0f);
-    return q.x | (q.y << 8) | (q.z << 16) | (255u << 24);
+    /* round half to even, as convert_uint_sat_rte; NaN clamps to 0 */
+    uint r = (uint)epr_rint(clampf(c.x, 0.0f, 1.0f) * 255.0f), g = (uint)epr_rint(clampf(c.y, 0.0f, 1.0f) * 255.0f),
+         b = (uint)epr_rint(clampf(c.z, 0.0f, 1.0f) * 255.0f);
+    return r | (g << 8) | (b << 16) | (255u << 24);
 }
 
-inline float3 unpack_rgba8(uint w)
+EPR_INLINE float3 unpack_rgba8(uint w)
 {
     return (float3)((float)(w & 255u), (float)((w >> 8) & 255u), (float)((w >> 16) & 255u)) * (1.0f / 255.0f);
 }
@@ -81,9 +129,9 @@ inline float3 unpack_rgba8(uint w)
 /* Cube faces in the OpenGL order +X, -X, +Y, -Y, +Z, -Z. For a direction d, the face is the
  * major axis (ties: x before y before z), and (sc, tc, ma) follow the GL spec's cube-map table;
  * s = (sc/|ma| + 1)/2 runs along a row, t = (tc/|ma| + 1)/2 picks the row. */
-inline int cube_face(float3 d, float *sc, float *tc, float *ma)
+EPR_INLINE int cube_face(float3 d, float *sc, float *tc, float *ma)
 {
-    float ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+    float ax = epr_fabs(d.x), ay = epr_fabs(d.y), az = epr_fabs(d.z);
     if (ax >= ay && ax >= az) {
         if (d.x >= 0.0f) { *sc = -d.z; *tc = -d.y; *ma = ax; return 0; }
         *sc = d.z; *tc = -d.y; *ma = ax; return 1;
@@ -97,7 +145,7 @@ inline int cube_face(float3 d, float *sc, float *tc, float *ma)
 }
 
 /* (sc, tc, ma) of `d` in face f's own frame, whether or not f is d's major face. */
-inline float3 face_coords(int f, float3 d)
+EPR_INLINE float3 face_coords(int f, float3 d)
 {
     switch (f) {
     case 0: return (float3)(-d.z, -d.y, d.x);
@@ -110,7 +158,7 @@ inline float3 face_coords(int f, float3 d)
 }
 
 /* Direction through face coordinates (sc, tc) in [-1, 1] of face f (inverse of face_coords). */
-inline float3 face_direction(int f, float sc, float tc)
+EPR_INLINE float3 face_direction(int f, float sc, float tc)
 {
     switch (f) {
     case 0: return (float3)(1.0f, -tc, -sc);
@@ -188,18 +236,18 @@ typedef struct {
 } point_t;
 
 /* Closest point of triangle abc to p (Voronoi-region walk over vertices, edges, face). */
-inline float3 closest_on_triangle(float3 p, float3 a, float3 b, float3 c)
+EPR_INLINE float3 closest_on_triangle(float3 p, float3 a, float3 b, float3 c)
 {
     float3 ab = b - a, ac = c - a, ap = p - a;
-    float d1 = dot(ab, ap), d2 = dot(ac, ap);
+    float d1 = dot3(ab, ap), d2 = dot3(ac, ap);
     if (d1 <= 0.0f && d2 <= 0.0f) return a;
     float3 bp = p - b;
-    float d3 = dot(ab, bp), d4 = dot(ac, bp);
+    float d3 = dot3(ab, bp), d4 = dot3(ac, bp);
     if (d3 >= 0.0f && d4 <= d3) return b;
     float vc = d1 * d4 - d3 * d2;
     if (vc <= 0.0f && d1 >= 0.0f && d3 <= 0.0f) return a + ab * (d1 / (d1 - d3));
     float3 cp = p - c;
-    float d5 = dot(ab, cp), d6 = dot(ac, cp);
+    float d5 = dot3(ab, cp), d6 = dot3(ac, cp);
     if (d6 >= 0.0f && d5 <= d6) return c;
     float vb = d5 * d2 - d1 * d6;
     if (vb <= 0.0f && d2 >= 0.0f && d6 <= 0.0f) return a + ac * (d2 / (d2 - d6));

@@ -22,7 +22,7 @@ kernel void vertex_surface_distance(uint n_points, uint n_keys,
         for (uint r = ring_start[v]; r < ring_start[v + 1]; ++r) {
             uint4 f = faces[ring_face[r]];
             float3 a = verts[f.x].xyz, b = verts[f.y].xyz, c = verts[f.z].xyz;
-            best = fmin(best, length(closest_on_triangle(p, a, b, c) - p));
+            best = epr_fmin(best, len3(closest_on_triangle(p, a, b, c) - p));
         }
     }
     distance[i] = best;

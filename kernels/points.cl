@@ -15,10 +15,6 @@
  * points rather than (length/s)^2. */
 #include "epr.h"
 
-/* Exact antisymmetry of cross products (cross(b, a) == -cross(a, b) bit for bit) is what makes
- * the footprint edge tests watertight: no fused multiply-adds here. */
-#pragma OPENCL FP_CONTRACT OFF
-
 /* 1: EPR (spacing from the eye, footprints splat every covered texel); 0: VIR (spacing from
  * the cube maps' texels, one texel per point). */
 #ifndef EPR_TECHNIQUE_EPR
@@ -61,30 +57,30 @@ typedef struct {
 } lattice_t;
 
 /* Returns 0 for a degenerate triangle (zero area or length, or not finite). */
-inline int lattice_frame(global const float4 *pos, uint4 tri, lattice_t *f)
+EPR_INLINE int lattice_frame(global const float4 *pos, uint4 tri, lattice_t *f)
 {
     float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, c = pos[tri.z].xyz;
-    float l0 = length(b - a), l1 = length(c - b), l2 = length(a - c);
+    float l0 = len3(b - a), l1 = len3(c - b), l2 = len3(a - c);
     /* rotate the vertices (keeping the winding) so the longest edge comes first */
     if (l1 > l0 && l1 >= l2) { f->A = b; f->ia = tri.y; f->ib = tri.z; f->ic = tri.x; f->L = l1; b = c; c = a; }
     else if (l2 > l0 && l2 > l1) { f->A = c; f->ia = tri.z; f->ib = tri.x; f->ic = tri.y; f->L = l2; float3 t = a; b = t; c = pos[tri.y].xyz; }
     else { f->A = a; f->ia = tri.x; f->ib = tri.y; f->ic = tri.z; f->L = l0; }
     float3 B = b, C = c;
-    float3 cr = cross(B - f->A, C - f->A);
-    float area2 = length(cr);
+    float3 cr = cross3(B - f->A, C - f->A);
+    float area2 = len3(cr);
     if (!(f->L > 0.0f) || !(area2 > 1e-12f * f->L * f->L) || !isfinite(area2))
         return 0;
     f->n = cr / area2;
     f->u = (B - f->A) / f->L;
-    f->v = cross(f->n, f->u);
-    f->h = dot(C - f->A, f->v);
-    f->cu = clamp(dot(C - f->A, f->u), 0.0f, f->L);
+    f->v = cross3(f->n, f->u);
+    f->h = dot3(C - f->A, f->v);
+    f->cu = clampf(dot3(C - f->A, f->u), 0.0f, f->L);
     return f->h > 0.0f;
 }
 
 /* The sampling spacing of a triangle over every cube map it can reach, or 0 if it reaches none
  * (all of them disabled this frame, its own object's, or facing away from their centers). */
-inline float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c, uint obj,
+EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c, uint obj,
                               global const float4 *refl, global const uint4 *meta)
 {
     float s_vir = INFINITY, s_epr = INFINITY;
@@ -94,24 +90,24 @@ inline float triangle_spacing(const points_params *p, const lattice_t *f, float3
             continue;
         float3 ck = refl[k].xyz;
         float rk = refl[k].w;
-        if (dot(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
+        if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
             continue;
-        float d = length(closest_on_triangle(ck, a, b, c) - ck);
-        s_vir = fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
+        float d = len3(closest_on_triangle(ck, a, b, c) - ck);
+        s_vir = epr_fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
         /* shortest light path triangle -> bounding sphere -> eye, a lower bound */
-        float path = fmax(0.0f, d - rk) + fmax(0.0f, length(p->eye.xyz - ck) - rk);
+        float path = epr_fmax(0.0f, d - rk) + epr_fmax(0.0f, len3(p->eye.xyz - ck) - rk);
         float s_eye = path * p->eye_angle / p->density_scale;
 #if EPR_TEXEL_CLAMP
         /* a texel shows one color: cells smaller than cube k's largest texel (2/res at a face
          * center, at distance d) add points but nothing the cube map can hold */
-        s_eye = fmax(s_eye, d * 2.0f / (float)m.x / p->density_scale);
+        s_eye = epr_fmax(s_eye, d * 2.0f / (float)m.x / p->density_scale);
 #endif
-        s_epr = fmin(s_epr, s_eye);
+        s_epr = epr_fmin(s_epr, s_eye);
     }
     if (s_vir == INFINITY)
         return 0.0f;
 #if EPR_TECHNIQUE_EPR
-    return fmax(s_epr, s_vir); /* never finer than VIR: EPR never makes more points */
+    return epr_fmax(s_epr, s_vir); /* never finer than VIR: EPR never makes more points */
 #else
     return s_vir;
 #endif
@@ -119,14 +115,14 @@ inline float triangle_spacing(const points_params *p, const lattice_t *f, float3
 
 /* Raise s until the lattice's bounding rectangle has at most max_points cells; returns whether
  * it had to (the triangle is "capped": sampled coarser than its technique asks). */
-inline int cap_spacing(float L, float h, uint max_points, float *s)
+EPR_INLINE int cap_spacing(float L, float h, uint max_points, float *s)
 {
     int capped = 0;
     float lim = (float)max_points;
-    float smin = fmax(L, h) / lim; /* never below one cell per point of the cap along an edge */
+    float smin = epr_fmax(L, h) / lim; /* never below one cell per point of the cap along an edge */
     if (!(*s >= smin)) { *s = smin; capped = 1; }
     for (int it = 0; it < 8; ++it) {
-        float est = (ceil(h / *s) + 1.0f) * (ceil(L / *s) + 1.0f);
+        float est = (epr_ceil(h / *s) + 1.0f) * (epr_ceil(L / *s) + 1.0f);
         if (est <= lim)
             break;
         *s *= sqrt(est / lim) * 1.001f;
@@ -136,24 +132,24 @@ inline int cap_spacing(float L, float h, uint max_points, float *s)
 }
 
 /* Cells of row j: [i0, i0 + n) */
-inline uint row_cells(const lattice_t *f, float s, uint j, int *i0)
+EPR_INLINE uint row_cells(const lattice_t *f, float s, uint j, int *i0)
 {
     /* the triangle's u-extent over the strip v in [j s, (j+1) s] is widest at its bottom */
     float v0 = (float)j * s;
-    float t = fmin(v0 / f->h, 1.0f);
+    float t = epr_fmin(v0 / f->h, 1.0f);
     float ul = f->cu * t, ur = f->L + (f->cu - f->L) * t;
-    int a = (int)floor(ul / s), b = (int)ceil(ur / s);
+    int a = (int)epr_floor(ul / s), b = (int)epr_ceil(ur / s);
     *i0 = a;
-    return (uint)max(b - a, 1);
+    return (uint)max_i(b - a, 1);
 }
 
-inline uint lattice_rows(const lattice_t *f, float s)
+EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
 {
-    return max((uint)ceil(f->h / s), 1u);
+    return (uint)max_i((int)epr_ceil(f->h / s), 1);
 }
 
 /* A triangle's lattice frame and spacing (0: no points), the cap applied (and counted). */
-inline float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const float4 *refl,
+EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const float4 *refl,
                              global const uint4 *meta, global uint *capped, lattice_t *f)
 {
     if (!lattice_frame(pos, tri, f))
@@ -191,7 +187,7 @@ kernel void count_points(points_params p, global const uint *tri_list, global co
 }
 
 /* Closest point of (x, y) in the 2-D triangle (0,0), (L,0), (cu,h). */
-inline float2 clamp_to_triangle(float2 q, float L, float h, float cu)
+EPR_INLINE float2 clamp_to_triangle(float2 q, float L, float h, float cu)
 {
     float2 A = (float2)(0.0f, 0.0f), B = (float2)(L, 0.0f), C = (float2)(cu, h);
     float eb = (B.x - A.x) * (q.y - A.y) - (B.y - A.y) * (q.x - A.x);
@@ -204,16 +200,16 @@ inline float2 clamp_to_triangle(float2 q, float L, float h, float cu)
     float2 P[3] = {A, B, C};
     for (int e = 0; e < 3; ++e) {
         float2 p0 = P[e], d = P[(e + 1) % 3] - p0;
-        float tt = clamp(dot(q - p0, d) / fmax(dot(d, d), 1e-30f), 0.0f, 1.0f);
+        float tt = clampf(dot2(q - p0, d) / epr_fmax(dot2(d, d), 1e-30f), 0.0f, 1.0f);
         float2 c = p0 + tt * d;
-        float dd = dot(q - c, q - c);
+        float dd = dot2(q - c, q - c);
         if (dd < bd) { bd = dd; best = c; }
     }
     return best;
 }
 
 /* The point of cell (i, j) of triangle t's lattice. */
-inline point_t lattice_point(const lattice_t *f, float s, int i, uint j, float3 ca, float3 cb, float3 cc, uint object,
+EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, float3 ca, float3 cb, float3 cc, uint object,
                              uint t)
 {
     float2 q = (float2)(((float)i + 0.5f) * s, ((float)j + 0.5f) * s);
@@ -267,7 +263,7 @@ kernel void emit_points(points_params p, global const uint *tri_list, global con
 /* Texel-center index range of face f that a convex polygon q[0..3] (relative to the cube
  * center, in face f's coordinates (sc, tc, ma)) can cover; 0 if none. Corners behind the plane
  * ma = eps are clipped away first. */
-inline int face_rect(const float3 *fc, int res, float eps, int4 *rect)
+EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
 {
     float xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
     int any = 0;
@@ -275,24 +271,24 @@ inline int face_rect(const float3 *fc, int res, float eps, int4 *rect)
         float3 a = fc[i], b = fc[(i + 1) & 3];
         if (a.z > eps) {
             float x = a.x / a.z, y = a.y / a.z;
-            xmin = fmin(xmin, x); xmax = fmax(xmax, x); ymin = fmin(ymin, y); ymax = fmax(ymax, y);
+            xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
             any = 1;
         }
         if ((a.z > eps) != (b.z > eps)) { /* the edge crosses the clip plane ma = eps */
             float3 in_p = a.z > eps ? a : b, out_p = a.z > eps ? b : a;
             float3 c = in_p + (out_p - in_p) * ((in_p.z - eps) / (in_p.z - out_p.z));
             float x = c.x / eps, y = c.y / eps;
-            xmin = fmin(xmin, x); xmax = fmax(xmax, x); ymin = fmin(ymin, y); ymax = fmax(ymax, y);
+            xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
         }
     }
     if (!any)
         return 0;
     /* face units [-1, 1] -> texel-center indices (clamped first so huge values stay finite ints) */
     float h = 0.5f * (float)res;
-    float x0 = fmax((xmin + 1.0f) * h, -1.0f), x1 = fmin((xmax + 1.0f) * h, (float)res + 1.0f);
-    float y0 = fmax((ymin + 1.0f) * h, -1.0f), y1 = fmin((ymax + 1.0f) * h, (float)res + 1.0f);
-    int i0 = max((int)ceil(x0 - 0.5f), 0), i1 = min((int)floor(x1 - 0.5f), res - 1);
-    int j0 = max((int)ceil(y0 - 0.5f), 0), j1 = min((int)floor(y1 - 0.5f), res - 1);
+    float x0 = epr_fmax((xmin + 1.0f) * h, -1.0f), x1 = epr_fmin((xmax + 1.0f) * h, (float)res + 1.0f);
+    float y0 = epr_fmax((ymin + 1.0f) * h, -1.0f), y1 = epr_fmin((ymax + 1.0f) * h, (float)res + 1.0f);
+    int i0 = max_i((int)epr_ceil(x0 - 0.5f), 0), i1 = min_i((int)epr_floor(x1 - 0.5f), res - 1);
+    int j0 = max_i((int)epr_ceil(y0 - 0.5f), 0), j1 = min_i((int)epr_floor(y1 - 0.5f), res - 1);
     if (i0 > i1 || j0 > j1)
         return 0;
     *rect = (int4)(i0, i1, j0, j1);
@@ -302,7 +298,7 @@ inline int face_rect(const float3 *fc, int res, float eps, int4 *rect)
 
 /* Keep the nearer word; with early-z, skip the atomic when the texel already holds a word at
  * least as near (reading first is cheap, and the result is the same). */
-inline void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, uint color)
+EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, uint color)
 {
 #if EPR_EARLY_Z && EPR_ATOMICS64
     if (atlas[idx] <= pack_texel(dist, color))
@@ -312,25 +308,25 @@ inline void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, ui
 }
 
 /* The triangle edge planes through the cube center, for the coverage test of a texel's
- * center ray d: for a front-facing triangle the ray passes inside iff dot(d, cross(p_i, p_i+1))
- * <= 0 for its three edges. The test is inclusive and contraction is off (below), so the
- * neighbor across a shared edge, which computes cross(b, a) = -cross(a, b) bit for bit, covers
+ * center ray d: for a front-facing triangle the ray passes inside iff dot3(d, cross3(p_i, p_i+1))
+ * <= 0 for its three edges. The test is inclusive and contraction is off (epr.h), so the
+ * neighbor across a shared edge, which computes cross3(b, a) = -cross3(a, b) bit for bit, covers
  * every ray this triangle misses there: no cracks without any slack. */
-inline void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
+EPR_INLINE void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
 {
-    e[0] = cross(a, b); e[1] = cross(b, c); e[2] = cross(c, a);
+    e[0] = cross3(a, b); e[1] = cross3(b, c); e[2] = cross3(c, a);
 }
 
 /* face_coords / face_direction of face 2 axis + neg, written per axis (the same expressions, so
  * the same bits) for callers where the axis is a constant. */
-inline float3 axis_face_coords(int axis, int neg, float3 d)
+EPR_INLINE float3 axis_face_coords(int axis, int neg, float3 d)
 {
     if (axis == 0) return neg ? (float3)(d.z, -d.y, -d.x) : (float3)(-d.z, -d.y, d.x);
     if (axis == 1) return neg ? (float3)(d.x, -d.z, -d.y) : (float3)(d.x, d.z, d.y);
     return neg ? (float3)(-d.x, -d.y, -d.z) : (float3)(d.x, -d.y, d.z);
 }
 
-inline float3 axis_face_direction(int axis, int neg, float sc, float tc)
+EPR_INLINE float3 axis_face_direction(int axis, int neg, float sc, float tc)
 {
     if (axis == 0) return neg ? (float3)(-1.0f, -tc, sc) : (float3)(1.0f, -tc, -sc);
     if (axis == 1) return neg ? (float3)(sc, -1.0f, -tc) : (float3)(sc, 1.0f, tc);
@@ -341,7 +337,7 @@ inline float3 axis_face_direction(int axis, int neg, float sc, float tc)
  * fu_w = hs u, fv_w = hs v) clipped to the triangle (vertices a, b, c relative to the cube
  * center) covers, each written at its center ray's distance to the plane; the cell lies wholly
  * in front of the face's plane. Returns the texels written. */
-inline uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w, float3 n, float3 u, float3 v,
+EPR_INLINE uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w, float3 n, float3 u, float3 v,
                            float hs, float nq, int res, uint map_offset, float3 a, float3 b, float3 c, uint color,
                            TEXEL_BUF atlas, uint n_texels)
 {
@@ -354,12 +350,12 @@ inline uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w
      * (x0 may lie beyond the face for a neighbor: clamped) */
     float x0 = fq.x / fq.z, y0 = fq.y / fq.z;
     float3 fu = axis_face_coords(axis, neg, fu_w), fv = axis_face_coords(axis, neg, fv_w);
-    float den = 0.5f * (float)res / (fq.z - fabs(fu.z) - fabs(fv.z));
+    float den = 0.5f * (float)res / (fq.z - epr_fabs(fu.z) - epr_fabs(fv.z));
     float fx = 0.5f * (x0 + 1.0f) * (float)res, fy = 0.5f * (y0 + 1.0f) * (float)res;
-    float wx = (fabs(fu.x - x0 * fu.z) + fabs(fv.x - x0 * fv.z)) * den;
-    float wy = (fabs(fu.y - y0 * fu.z) + fabs(fv.y - y0 * fv.z)) * den;
-    int i0 = max((int)ceil(fx - wx - 0.5f), 0), i1 = min((int)floor(fx + wx - 0.5f), res - 1);
-    int j0 = max((int)ceil(fy - wy - 0.5f), 0), j1 = min((int)floor(fy + wy - 0.5f), res - 1);
+    float wx = (epr_fabs(fu.x - x0 * fu.z) + epr_fabs(fv.x - x0 * fv.z)) * den;
+    float wy = (epr_fabs(fu.y - y0 * fu.z) + epr_fabs(fv.y - y0 * fv.z)) * den;
+    int i0 = max_i((int)epr_ceil(fx - wx - 0.5f), 0), i1 = min_i((int)epr_floor(fx + wx - 0.5f), res - 1);
+    int j0 = max_i((int)epr_ceil(fy - wy - 0.5f), 0), j1 = min_i((int)epr_floor(fy + wy - 0.5f), res - 1);
     int have_planes = 0;
     float3 e3[3];
     uint base = map_offset + (uint)f * (uint)(res * res), written = 0;
@@ -368,20 +364,20 @@ inline uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w
         for (int x = i0; x <= i1; ++x) {
             float tx = ((float)x + 0.5f) * inv - 1.0f;
             float3 d = axis_face_direction(axis, neg, tx, ty);
-            float nd = dot(n, d);
+            float nd = dot3(n, d);
             if (nd >= 0.0f)
                 continue;
             float tt = nq / nd;
             float3 rel = tt * d - q;
-            if (fabs(dot(rel, u)) > hs || fabs(dot(rel, v)) > hs)
+            if (epr_fabs(dot3(rel, u)) > hs || epr_fabs(dot3(rel, v)) > hs)
                 continue;
             if (!have_planes) {
                 triangle_planes(a, b, c, e3);
                 have_planes = 1;
             }
-            if (dot(d, e3[0]) > 0.0f || dot(d, e3[1]) > 0.0f || dot(d, e3[2]) > 0.0f)
+            if (dot3(d, e3[0]) > 0.0f || dot3(d, e3[1]) > 0.0f || dot3(d, e3[2]) > 0.0f)
                 continue;
-            splat_texel(atlas, n_texels, base + (uint)(y * res + x), tt * length(d), color);
+            splat_texel(atlas, n_texels, base + (uint)(y * res + x), tt * len3(d), color);
             ++written;
         }
     }
@@ -389,7 +385,7 @@ inline uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w
 }
 
 /* Splat one point into every cube map it can reach; returns the texels it wrote. */
-inline uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
+EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
                         global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
 {
     const points_params p = *pp;
@@ -401,7 +397,7 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
 #endif
 #if EPR_TECHNIQUE_EPR
     float s = pt.pos.w;
-    float3 u = pt.axis_u.xyz, v = cross(n, u);
+    float3 u = pt.axis_u.xyz, v = cross3(n, u);
     /* cells are inflated by a relative hair so neighbors overlap instead of cracking */
     float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
 #endif
@@ -415,9 +411,9 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
         /* the plane's offset from a vertex, not from the point: points are frame-relative (to
          * the eye) in float32, so a lattice point carries ~ulp(|P|) of rounding, which for
          * geometry near a center far from the eye is a large fraction of the distance */
-        float nq = dot(n, ta - ck);
+        float nq = dot3(n, ta - ck);
 #else
-        float nq = dot(n, q);
+        float nq = dot3(n, q);
 #endif
         if (nq >= 0.0f) /* faces away from this cube's center */
             continue;
@@ -426,9 +422,9 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
 #if EPR_TECHNIQUE_EPR
         /* The footprint is the cell square clipped to the triangle: a texel is covered when its
          * center ray passes inside both, and its distance is where that ray meets the plane,
-         * t = nq / dot(n, d). */
-        float ma = fmax(fabs(q.x), fmax(fabs(q.y), fabs(q.z))); /* the major axis' coordinate */
-        float lq = length(q);
+         * t = nq / dot3(n, d). */
+        float ma = epr_fmax(epr_fabs(q.x), epr_fmax(epr_fabs(q.y), epr_fabs(q.z))); /* the major axis' coordinate */
+        float lq = len3(q);
         /* cells overlap by a hair of their size and of the rounding of their distance */
         float hs = half_s + 1e-6f * lq;
         float rho = 1.41421356f * hs;
@@ -442,13 +438,13 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
             float3 fu_w = hs * u, fv_w = hs * v;
             float reach = ma - 1.5f * rho;
             /* one call per axis, so the axis is a constant in each (the face switches fold) */
-            if (fabs(q.x) >= reach)
+            if (epr_fabs(q.x) >= reach)
                 written += splat_face_box(0, q.x < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
                                           tc - ck, pt.color, atlas, p.n_texels);
-            if (fabs(q.y) >= reach)
+            if (epr_fabs(q.y) >= reach)
                 written += splat_face_box(1, q.y < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
                                           tc - ck, pt.color, atlas, p.n_texels);
-            if (fabs(q.z) >= reach)
+            if (epr_fabs(q.z) >= reach)
                 written += splat_face_box(2, q.z < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
                                           tc - ck, pt.color, atlas, p.n_texels);
             continue;
@@ -467,8 +463,8 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
             if (!face_rect(fc, res, 1e-6f * s, &r))
                 continue;
             if (!have_planes) {
-                e[0] = cross(corner[0], corner[1]); e[1] = cross(corner[1], corner[2]);
-                e[2] = cross(corner[2], corner[3]); e[3] = cross(corner[3], corner[0]);
+                e[0] = cross3(corner[0], corner[1]); e[1] = cross3(corner[1], corner[2]);
+                e[2] = cross3(corner[2], corner[3]); e[3] = cross3(corner[3], corner[0]);
                 triangle_planes(ta - ck, tb - ck, tc - ck, e + 4);
                 have_planes = 1;
             }
@@ -485,8 +481,8 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
                     float3 d = (float3)(tx, ty, 1.0f); /* the texel's center ray, face coords */
                     int inside = 1;
                     for (int j = 0; j < 7; ++j)
-                        inside &= dot(d, ef[j]) <= 0.0f;
-                    float nd = dot(nf, d);
+                        inside &= dot3(d, ef[j]) <= 0.0f;
+                    float nd = dot3(nf, d);
                     if (!inside || nd >= 0.0f)
                         continue;
                     float dl = sqrt(tx * tx + ty * ty + 1.0f);
@@ -499,8 +495,8 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
         /* VIR: the one texel under the point */
         float sc, tcc, ma;
         int f = cube_face(q, &sc, &tcc, &ma);
-        int x = clamp((int)floor(0.5f * (sc / ma + 1.0f) * (float)res), 0, res - 1);
-        int y = clamp((int)floor(0.5f * (tcc / ma + 1.0f) * (float)res), 0, res - 1);
+        int x = clamp_i((int)epr_floor(0.5f * (sc / ma + 1.0f) * (float)res), 0, res - 1);
+        int y = clamp_i((int)epr_floor(0.5f * (tcc / ma + 1.0f) * (float)res), 0, res - 1);
         float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
 #if EPR_VIR_EDGE_TEST
         /* write only if the texel's center ray sees this point's triangle: a point from a
@@ -508,13 +504,13 @@ inline uint splat_point(const points_params *pp, point_t pt, global const float4
          * surface it shows has its own point in the texel (VIR's spacing guarantees one) */
         float3 e[3];
         triangle_planes(ta - ck, tb - ck, tc - ck, e);
-        if (dot(d, e[0]) > 0.0f || dot(d, e[1]) > 0.0f || dot(d, e[2]) > 0.0f)
+        if (dot3(d, e[0]) > 0.0f || dot3(d, e[1]) > 0.0f || dot3(d, e[2]) > 0.0f)
             continue;
 #endif
         /* the distance where the texel's center ray meets the point's plane (what a ray cast
          * of the surface gives); the point's own distance if that ray misses the plane */
-        float nd = dot(n, d);
-        float dist = nd < 0.0f ? nq / nd * length(d) : length(q);
+        float nd = dot3(n, d);
+        float dist = nd < 0.0f ? nq / nd * len3(d) : len3(q);
         splat_texel(atlas, p.n_texels, m.y + (uint)f * (uint)(res * res) + (uint)(y * res + x), dist, pt.color);
         ++written;
 #endif

@@ -10,13 +10,13 @@
 #define MAX_CLIP 9
 #define SUB ((long)1 << EPR_SUBPIXEL_BITS)
 
-inline long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+EPR_INLINE long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
 /* Signed distance of q to clip plane k (>= 0 is inside). Linear in q, so clipping q linearly
  * clips the homogeneous coordinates consistently. */
-inline float plane_dist(const view_params *v, int k, float3 q)
+EPR_INLINE float plane_dist(const view_params *v, int k, float3 q)
 {
-    float X = dot(v->row_x.xyz, q), Y = dot(v->row_y.xyz, q), W = dot(v->row_w.xyz, q);
+    float X = dot3(v->row_x.xyz, q), Y = dot3(v->row_y.xyz, q), W = dot3(v->row_w.xyz, q);
     switch (k) {
     case 0: return W - v->near;
     case 1: return X + EPR_GUARD_PX * W;
@@ -28,7 +28,7 @@ inline float plane_dist(const view_params *v, int k, float3 q)
 
 /* Sutherland-Hodgman against one plane. The intersection of an edge is always computed from its
  * inside end, so two triangles sharing the edge produce bit-identical clipped vertices. */
-inline int clip_polygon(const view_params *v, int k, int n, float3 *q, float3 *c, float3 *tq, float3 *tc)
+EPR_INLINE int clip_polygon(const view_params *v, int k, int n, float3 *q, float3 *c, float3 *tq, float3 *tc)
 {
     int m = 0;
     for (int i = 0; i < n; ++i) {
@@ -53,13 +53,13 @@ inline int clip_polygon(const view_params *v, int k, int n, float3 *q, float3 *c
 /* An edge a->b of a positively oriented triangle owns the pixels exactly on it iff it is a
  * "top" or "left" edge in this orientation. Of the two directions of a shared edge exactly one
  * qualifies, so the neighbors never both draw (or both skip) a pixel on it. */
-inline int owns_edge(long ax, long ay, long bx, long by)
+EPR_INLINE int owns_edge(long ax, long ay, long bx, long by)
 {
     long dx = bx - ax, dy = by - ay;
     return dy < 0 || (dy == 0 && dx > 0);
 }
 
-inline void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint payload_id, int use_id,
+EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint payload_id, int use_id,
                                long2 s0, long2 s1, long2 s2, float3 q0, float3 q1, float3 q2,
                                float3 c0, float3 c1, float3 c2)
 {
@@ -72,22 +72,22 @@ inline void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint payload
         t = c1; c1 = c2; c2 = t;
         area = -area;
     }
-    long minx = min(s0.x, min(s1.x, s2.x)), maxx = max(s0.x, max(s1.x, s2.x));
-    long miny = min(s0.y, min(s1.y, s2.y)), maxy = max(s0.y, max(s1.y, s2.y));
+    long minx = min_l(s0.x, min_l(s1.x, s2.x)), maxx = max_l(s0.x, max_l(s1.x, s2.x));
+    long miny = min_l(s0.y, min_l(s1.y, s2.y)), maxy = max_l(s0.y, max_l(s1.y, s2.y));
     /* pixel x covers the sample point x*SUB + SUB/2 */
     long x0 = -floor_div(-(minx - SUB / 2), SUB), x1 = floor_div(maxx - SUB / 2, SUB);
     long y0 = -floor_div(-(miny - SUB / 2), SUB), y1 = floor_div(maxy - SUB / 2, SUB);
-    x0 = max(x0, 0L); y0 = max(y0, 0L);
-    x1 = min(x1, (long)v->width - 1); y1 = min(y1, (long)v->height - 1);
+    x0 = max_l(x0, 0L); y0 = max_l(y0, 0L);
+    x1 = min_l(x1, (long)v->width - 1); y1 = min_l(y1, (long)v->height - 1);
     if (x0 > x1 || y0 > y1)
         return;
-    /* edge i is opposite vertex i: E_i(p) = cross(b - a, p - a) for edge a->b */
+    /* edge i is opposite vertex i: E_i(p) = cross3(b - a, p - a) for edge a->b */
     long2 a[3] = {s1, s2, s0}, b[3] = {s2, s0, s1};
     long bias[3];
     for (int i = 0; i < 3; ++i)
         bias[i] = owns_edge(a[i].x, a[i].y, b[i].x, b[i].y) ? 0 : -1;
     /* perspective-correct weights need each vertex's depth along the view axis */
-    float w0 = dot(v->row_w.xyz, q0), w1 = dot(v->row_w.xyz, q1), w2 = dot(v->row_w.xyz, q2);
+    float w0 = dot3(v->row_w.xyz, q0), w1 = dot3(v->row_w.xyz, q1), w2 = dot3(v->row_w.xyz, q2);
     float inv_area = 1.0f / (float)area;
     for (long y = y0; y <= y1; ++y) {
         long py = y * SUB + SUB / 2;
@@ -106,7 +106,7 @@ inline void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint payload
                 float s = 1.0f / (l0 + l1 + l2);
                 l0 *= s; l1 *= s; l2 *= s;
                 float3 q = l0 * q0 + l1 * q1 + l2 * q2;
-                float dist = length(q);
+                float dist = len3(q);
                 uint payload = use_id ? payload_id : pack_rgba8(l0 * c0 + l1 * c1 + l2 * c2);
                 texel_min(out, v->n_texels, v->out_offset + (uint)y * (uint)v->width + (uint)x, dist, payload);
             }
@@ -115,7 +115,7 @@ inline void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint payload
     }
 }
 
-inline void raster_triangle(const view_params *v, uint t, global const float4 *pos,
+EPR_INLINE void raster_triangle(const view_params *v, uint t, global const float4 *pos,
                             global const float4 *color, global const uint4 *tris,
                             TEXEL_BUF out, int use_id)
 {
@@ -127,13 +127,13 @@ inline void raster_triangle(const view_params *v, uint t, global const float4 *p
     q[0] = pos[tri.x].xyz - o; q[1] = pos[tri.y].xyz - o; q[2] = pos[tri.z].xyz - o;
 #if EPR_CULL_BACKFACES
     /* front faces wind counter-clockwise seen from the view center */
-    if (dot(cross(q[1] - q[0], q[2] - q[0]), q[0]) >= 0.0f)
+    if (dot3(cross3(q[1] - q[0], q[2] - q[0]), q[0]) >= 0.0f)
         return;
 #endif
     /* frustum culling: drop the triangle if all three vertices are outside one viewport plane */
     int out_mask = 0x1f;
     for (int i = 0; i < 3; ++i) {
-        float X = dot(v->row_x.xyz, q[i]), Y = dot(v->row_y.xyz, q[i]), W = dot(v->row_w.xyz, q[i]);
+        float X = dot3(v->row_x.xyz, q[i]), Y = dot3(v->row_y.xyz, q[i]), W = dot3(v->row_w.xyz, q[i]);
         int m = (W < v->near) | ((X < 0.0f) << 1) | ((X > (float)v->width * W) << 2) |
                 ((Y < 0.0f) << 3) | ((Y > (float)v->height * W) << 4);
         out_mask &= m;
@@ -158,9 +158,9 @@ inline void raster_triangle(const view_params *v, uint t, global const float4 *p
         return;
     long2 s[MAX_CLIP];
     for (int i = 0; i < n; ++i) {
-        float W = dot(v->row_w.xyz, q[i]);
-        float X = dot(v->row_x.xyz, q[i]) / W, Y = dot(v->row_y.xyz, q[i]) / W;
-        s[i] = (long2)((long)rint(X * (float)SUB), (long)rint(Y * (float)SUB));
+        float W = dot3(v->row_w.xyz, q[i]);
+        float X = dot3(v->row_x.xyz, q[i]) / W, Y = dot3(v->row_y.xyz, q[i]) / W;
+        s[i] = (long2)((long)epr_rint(X * (float)SUB), (long)epr_rint(Y * (float)SUB));
     }
     for (int i = 1; i + 1 < n; ++i)
         raster_subtriangle(v, out, t, use_id, s[0], s[i], s[i + 1], q[0], q[i], q[i + 1], c[0], c[i], c[i + 1]);

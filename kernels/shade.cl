@@ -21,14 +21,14 @@ kernel void transform_shade(shade_params p,
     uint o = vertex_object[i];
     float4 v = (float4)(local_pos[i].xyz, 1.0f);
     float4 n = (float4)(local_nrm[i].xyz, 0.0f);
-    float3 wp = (float3)(dot(xform[3 * o], v), dot(xform[3 * o + 1], v), dot(xform[3 * o + 2], v));
-    float3 wn = (float3)(dot(nxform[3 * o], n), dot(nxform[3 * o + 1], n), dot(nxform[3 * o + 2], n));
-    float len = length(wn);
+    float3 wp = (float3)(dot4(xform[3 * o], v), dot4(xform[3 * o + 1], v), dot4(xform[3 * o + 2], v));
+    float3 wn = (float3)(dot4(nxform[3 * o], n), dot4(nxform[3 * o + 1], n), dot4(nxform[3 * o + 2], n));
+    float len = len3(wn);
     /* a zero normal (degenerate mesh spot) shades as ambient only instead of NaN */
     wn = len > 0.0f ? wn / len : (float3)(0.0f);
     float3 l = p.light_pos.xyz - wp;
-    float ll = length(l);
-    float lambert = ll > 0.0f ? fmax(dot(wn, l / ll), 0.0f) : 0.0f;
+    float ll = len3(l);
+    float lambert = ll > 0.0f ? epr_fmax(dot3(wn, l / ll), 0.0f) : 0.0f;
     float3 c = albedo[o].xyz * p.light_color.xyz * (p.ambient + (1.0f - p.ambient) * lambert);
     out_pos[i] = (float4)(wp, 1.0f);
     out_nrm[i] = (float4)(wn, 0.0f);
