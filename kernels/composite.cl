@@ -80,13 +80,18 @@ kernel void composite(composite_params p,
     image[pix] = (float4)(out, 1.0f);
 }
 
-/* Pixels of the eye pass per object: which reflectors the eye actually sees this frame. */
-kernel void object_pixels(global const ulong *eye, global const uint4 *tris, global uint *pixels, uint n_pixels)
+/* Which objects the eye pass shows (so which reflectors the eye actually sees this frame):
+ * seen[object] becomes nonzero. Only the first pixel of an object pays an atomic; a per-pixel
+ * count would make every pixel contend for its object's word. */
+kernel void objects_seen(global const ulong *eye, global const uint4 *tris, global uint *seen, uint n_pixels)
 {
     uint i = get_global_id(0);
     if (i >= n_pixels)
         return;
     ulong w = eye[i];
-    if (w != EPR_EMPTY_WORD)
-        atomic_inc(pixels + tris[(uint)(w & 0xffffffffUL)].w);
+    if (w == EPR_EMPTY_WORD)
+        return;
+    uint o = tris[(uint)(w & 0xffffffffUL)].w;
+    if (seen[o] == 0u)
+        atomic_or(seen + o, 1u);
 }

@@ -32,7 +32,7 @@ class EyeStage:
         self._upload = Uploads(device)
         self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 16 * self.width * self.height)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
-        self._pixels = None
+        self._seen = None
         self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
         self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
 
@@ -68,20 +68,21 @@ class EyeStage:
         ev += t.finish()
         return event_ms(ev)
 
-    def visible_pixels(self, objects) -> tuple[np.ndarray, float]:
-        """Pixels of the eye pass showing each of `objects` (reflector object indices); ms."""
+    def seen_objects(self, objects) -> tuple[np.ndarray, float]:
+        """Whether the last eye pass shows each of `objects` (reflector object indices; nonzero:
+        some pixel does); ms."""
         n_obj = max(len(self.geometry.scene.objects), 1)
-        if self._pixels is None:
-            self._pixels = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n_obj)
+        if self._seen is None:
+            self._seen = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n_obj)
         q = self.device.queue
-        ev = [cl.enqueue_fill_buffer(q, self._pixels, np.uint32(0), 0, 4 * n_obj)]
-        k = self.device.kernel("composite.cl", "object_pixels", self.target.options(1))
+        ev = [cl.enqueue_fill_buffer(q, self._seen, np.uint32(0), 0, 4 * n_obj)]
+        k = self.device.kernel("composite.cl", "objects_seen", self.target.options(1))
         ev.append(self.device.launch(k, self.width * self.height, self.target.words, self.geometry.tris,
-                                     self._pixels, np.uint32(self.width * self.height),
+                                     self._seen, np.uint32(self.width * self.height),
                                      local_size=self.config.work_group))
-        counts = np.empty(n_obj, np.uint32)
-        cl.enqueue_copy(q, counts, self._pixels)
-        return counts[np.asarray(objects, np.int64)], event_ms(ev)
+        seen = np.empty(n_obj, np.uint32)
+        cl.enqueue_copy(q, seen, self._seen)
+        return seen[np.asarray(objects, np.int64)], event_ms(ev)
 
     def composite(self, layout, atlas, background) -> dict:
         """Shade every pixel of the last eye pass; `atlas` holds the frame's finished cube maps."""

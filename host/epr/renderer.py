@@ -142,7 +142,7 @@ class Renderer:
         res = self.cube_resolutions(centers - eye_pos, radii, basis)
         visibility_ms = 0.0
         if self.config.adaptive and self.config.occlusion_cull and refl:
-            seen, visibility_ms = self.eye.visible_pixels(refl)
+            seen, visibility_ms = self.eye.seen_objects(refl)
             res = np.where(seen > 0, res, 0)
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
         self.atlas.ensure(layout.n_texels)
