@@ -8,7 +8,9 @@
  *   generate_splat: the three in one (the `fused` option): per triangle, its points made and
  *                  splatted at once, never stored
  *
- * All run over the frame's list of triangles to sample (each object's chosen level of detail).
+ * All run over the frame's list of triangles to sample, in sampling groups: each (object, level of
+ * detail) in use, with the mask of the reflector slots whose cube maps it serves (a slot is never
+ * the object's own, nor one without a map this frame).
  * The lattice lies in the triangle's plane with its u axis along the longest edge, cells of side
  * s. Every cell overlapping the triangle yields one point, so the cells tile the triangle: the
  * cloud is watertight for its spacing, and a sliver costs about area/s^2 + length/s + rows
@@ -78,16 +80,22 @@ EPR_INLINE int lattice_frame(global const float4 *pos, uint4 tri, lattice_t *f)
     return f->h > 0.0f;
 }
 
-/* The sampling spacing of a triangle over every cube map it can reach, or 0 if it reaches none
- * (all of them disabled this frame, its own object's, or facing away from their centers). */
-EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c, uint obj,
-                              global const float4 *refl, global const uint4 *meta)
+/* Whether a group's mask holds reflector slot k. */
+EPR_INLINE int serves(global const uint *mask, uint k)
+{
+    return (mask[k >> 5] >> (k & 31u)) & 1u;
+}
+
+/* The sampling spacing of a triangle over every cube map its group serves, or 0 if it reaches
+ * none (it faces away from all their centers). */
+EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c,
+                                  global const uint *mask, global const float4 *refl, global const uint4 *meta)
 {
     float s_vir = INFINITY, s_epr = INFINITY;
     for (uint k = 0; k < p->n_reflectors; ++k) {
-        uint4 m = meta[k]; /* res, atlas offset, object, 0 */
-        if (m.x == 0 || m.z == obj)
+        if (!serves(mask, k))
             continue;
+        uint4 m = meta[k]; /* res, atlas offset, object, 0 */
         float3 ck = refl[k].xyz;
         float rk = refl[k].w;
         if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
@@ -149,21 +157,22 @@ EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
 }
 
 /* A triangle's lattice frame and spacing (0: no points), the cap applied (and counted). */
-EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const float4 *refl,
-                             global const uint4 *meta, global uint *capped, lattice_t *f)
+EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const uint *mask,
+                                 global const float4 *refl, global const uint4 *meta, global uint *capped, lattice_t *f)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
-    float s = triangle_spacing(p, f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, tri.w, refl, meta);
+    float s = triangle_spacing(p, f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, mask, refl, meta);
     if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
         atomic_inc(capped);
     return s;
 }
 
-/* Both run over this frame's list of triangles to sample (each object's chosen level of detail);
+/* Both run over this frame's list of triangles to sample (tri_list: triangle, sampling group);
  * counts, spacing and offsets are per list entry. */
-kernel void count_points(points_params p, global const uint *tri_list, global const float4 *pos,
+kernel void count_points(points_params p, global const uint2 *tri_list, global const float4 *pos,
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
+                         global const uint *group_masks, /* mask_words per group */
                          global uint *counts,   /* per listed triangle */
                          global float *spacing, /* per listed triangle: s (0: no points) */
                          global uint *capped)   /* [0]: triangles whose spacing hit the cap */
@@ -171,9 +180,10 @@ kernel void count_points(points_params p, global const uint *tri_list, global co
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
         return;
-    uint4 tri = tris[tri_list[t]];
+    uint2 entry = tri_list[t];
+    uint4 tri = tris[entry.x];
     lattice_t f;
-    float s = lattice_spacing(&p, pos, tri, refl, meta, capped, &f);
+    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, capped, &f);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);
@@ -209,8 +219,8 @@ EPR_INLINE float2 clamp_to_triangle(float2 q, float L, float h, float cu)
 }
 
 /* The point of cell (i, j) of triangle t's lattice. */
-EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, float3 ca, float3 cb, float3 cc, uint object,
-                             uint t)
+EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, float3 ca, float3 cb, float3 cc,
+                                 uint object, uint t, uint group)
 {
     float2 q = (float2)(((float)i + 0.5f) * s, ((float)j + 0.5f) * s);
     /* the color (and, for VIR, the position) of the cell's nearest point of the triangle */
@@ -229,11 +239,11 @@ EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, flo
     pt.color = pack_rgba8(c);
     pt.object = object;
     pt.triangle = t;
-    pt.pad0 = 0;
+    pt.group = group;
     return pt;
 }
 
-kernel void emit_points(points_params p, global const uint *tri_list, global const float4 *pos,
+kernel void emit_points(points_params p, global const uint2 *tri_list, global const float4 *pos,
                         global const float4 *color, global const uint4 *tris, global const uint *offsets,
                         global const float *spacing, global point_t *points)
 {
@@ -244,7 +254,8 @@ kernel void emit_points(points_params p, global const uint *tri_list, global con
     float s = spacing[j];
     if (!(s > 0.0f))
         return;
-    uint t = tri_list[j];
+    uint2 entry = tri_list[j];
+    uint t = entry.x;
     uint4 tri = tris[t];
     lattice_t f;
     lattice_frame(pos, tri, &f);
@@ -255,7 +266,7 @@ kernel void emit_points(points_params p, global const uint *tri_list, global con
         int i0;
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
-            points[out++] = lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t);
+            points[out++] = lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t, entry.y);
     }
 }
 
@@ -384,9 +395,10 @@ EPR_INLINE uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 
     return written;
 }
 
-/* Splat one point into every cube map it can reach; returns the texels it wrote. */
+/* Splat one point into every cube map its group serves; returns the texels it wrote. */
 EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
-                        global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
+                            global const float4 *refl, global const uint4 *meta, global const uint *group_masks,
+                            TEXEL_BUF atlas)
 {
     const points_params p = *pp;
     float3 P = pt.pos.xyz, n = pt.normal.xyz;
@@ -401,10 +413,11 @@ EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const fl
     /* cells are inflated by a relative hair so neighbors overlap instead of cracking */
     float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
 #endif
+    global const uint *mask = group_masks + pt.group * p.mask_words;
     for (uint k = 0; k < p.n_reflectors; ++k) {
-        uint4 m = meta[k];
-        if (m.x == 0 || m.z == pt.object)
+        if (!serves(mask, k))
             continue;
+        uint4 m = meta[k];
         float3 ck = refl[k].xyz;
         float3 q = P - ck;
 #if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
@@ -520,12 +533,12 @@ EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const fl
 
 kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
-                         TEXEL_BUF atlas, global uint *texels_written)
+                         global const uint *group_masks, TEXEL_BUF atlas, global uint *texels_written)
 {
     uint i = get_global_id(0);
     if (i >= p.n_points)
         return;
-    uint written = splat_point(&p, points[i], pos, tris, refl, meta, atlas);
+    uint written = splat_point(&p, points[i], pos, tris, refl, meta, group_masks, atlas);
     if (written)
         atomic_add(texels_written, written);
 }
@@ -533,17 +546,19 @@ kernel void splat_points(points_params p, global const point_t *points, global c
 /* fused: count, emit and splat in one kernel, one work item per listed triangle; the cloud never
  * goes through memory (the same points as the three-kernel path, so the same cube maps).
  * counters: [0] capped triangles, [1] points, [2] texels written. */
-kernel void generate_splat(points_params p, global const uint *tri_list, global const float4 *pos,
+kernel void generate_splat(points_params p, global const uint2 *tri_list, global const float4 *pos,
                            global const float4 *color, global const uint4 *tris, global const float4 *refl,
-                           global const uint4 *meta, TEXEL_BUF atlas, global uint *counters)
+                           global const uint4 *meta, global const uint *group_masks, TEXEL_BUF atlas,
+                           global uint *counters)
 {
     uint j0 = get_global_id(0);
     if (j0 >= p.n_triangles)
         return;
-    uint t = tri_list[j0];
+    uint2 entry = tri_list[j0];
+    uint t = entry.x;
     uint4 tri = tris[t];
     lattice_t f;
-    float s = lattice_spacing(&p, pos, tri, refl, meta, counters, &f);
+    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, counters, &f);
     if (!(s > 0.0f))
         return;
     float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
@@ -552,8 +567,8 @@ kernel void generate_splat(points_params p, global const uint *tri_list, global 
         int i0;
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
-            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t), pos, tris, refl,
-                                   meta, atlas);
+            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t, entry.y), pos,
+                                   tris, refl, meta, group_masks, atlas);
         made += n;
     }
     atomic_add(counters + 1, made);

@@ -137,7 +137,7 @@ def check_points(r, f):
         for name in ("pos", "axis_u", "normal"):
             assert np.isfinite(pts[name]).all(), f"non-finite {name} in the point buffer"
         assert (pts["pos"][:, 3] > 0).all(), "a point with spacing <= 0"
-        assert (pts["triangle"] < r.geometry.n_triangles).all()
+        assert np.isin(pts["triangle"], r.technique.tri_ids).all()  # a listed triangle (full mesh or level)
     offs, sp = r.technique.read_counts()
     counts = np.diff(offs.astype(np.int64))
     assert counts.max() <= epr.points.MAX_POINTS_PER_TRIANGLE

@@ -55,26 +55,56 @@ def test_small_and_faceted_meshes_keep_their_full_level(device):
     assert lod.mesh_levels(Mesh(v, f, smooth=False), device) == []
 
 
+def _table():
+    return lod.LodTable(starts=[[0, 100, 150], [200, 300], [400]], counts=[[100, 50, 10], [100, 20], [8]],
+                        errors=[[0.0, 0.01, 0.05], [0.0, 0.002], [0.0]], local_radius=np.array([0.5, 0.5, 0.5]))
+
+
 def test_choose_follows_its_definition():
-    """The chosen level is the coarsest whose error (scaled) is within tolerance x the smallest
-    texel (2/3 / res) at the object's nearest approach to any cube map but its own."""
-    table = lod.LodTable(starts=[[0, 100, 150], [200, 300]], counts=[[100, 50, 10], [100, 20]],
-                         errors=[[0.0, 0.01, 0.05], [0.0, 0.002]], local_radius=np.array([0.5, 0.5]))
-    models = np.tile(np.eye(4), (2, 1, 1))
+    """Per (object, cube map): the coarsest level whose error (scaled) is within tolerance x the
+    smallest texel (2/3 / res) at the object's nearest approach to that map's center; -1 for the
+    object's own map; with per_map off every map an object reaches takes the finest of them."""
+    table = _table()
+    models = np.tile(np.eye(4), (3, 1, 1))
     models[0, :3, 3] = (3.0, 0, 0)
     models[1, :3, 3] = (0.0, 0, 0)
     models[1, :3, :3] *= 2.0  # object 1 scaled 2x: its errors and radius double
-    layout = CubeLayout.build([1], [(0.0, 0.0, 0.0)], (0, 0, 0), [1.0], [16])
+    models[2, :3, 3] = (0.0, 20.0, 0)
+    # cube maps of objects 1 (16^2, at the origin) and 2 (64^2, 20 units up)
+    layout = CubeLayout.build([1, 2], [(0.0, 0.0, 0.0), (0.0, 20.0, 0.0)], (0, 0, 0), [1.0, 0.5], [16, 64])
     for tol in (0.0, 0.5, 1.0, 4.0, 40.0):
         got = table.choose(models, layout, tol)
-        allowed = tol * (3.0 - 0.5) * (2.0 / 3.0) / 16
-        want = max(i for i, e in enumerate(table.errors[0]) if e <= allowed)
-        assert got[0] == want, (tol, got)
-        # object 1 is the only reflector: no cube map shows it, its coarsest will do (tolerance 0
-        # means the full meshes, always)
-        assert got[1] == (1 if tol > 0 else 0)
-    ids = table.triangles(np.array([1, 1]))
-    assert np.array_equal(ids, np.r_[np.arange(100, 150), np.arange(300, 320)].astype(np.uint32))
+        assert got.shape == (3, 2)
+        assert got[1, 0] == -1 and got[2, 1] == -1  # never its own map
+        for obj, k, dist, res in ((0, 0, 3.0 - 0.5, 16), (0, 1, np.hypot(3, 20) - 0.5, 64),
+                                  (1, 1, 20.0 - 1.0, 64), (2, 0, 20.0 - 0.5, 16)):
+            scale = 2.0 if obj == 1 else 1.0
+            allowed = tol * dist * (2.0 / 3.0) / res
+            want = max(i for i, e in enumerate(table.errors[obj]) if e * scale <= allowed) if tol > 0 else 0
+            assert got[obj, k] == want, (tol, obj, k, got)
+        one = table.choose(models, layout, tol, per_map=False)
+        assert np.array_equal(one[0], [got[0].min()] * 2)  # the finest either map needs, for both
+        assert one[1, 0] == -1 and one[1, 1] == got[1, 1]
+    # a map switched off this frame takes no object
+    off = CubeLayout.build([1, 2], [(0.0, 0.0, 0.0), (0.0, 20.0, 0.0)], (0, 0, 0), [1.0, 0.5], [16, 0])
+    assert np.all(table.choose(models, off, 1.0)[:, 1] == -1)
+
+
+def test_sampling_groups_and_their_triangles():
+    """One group per distinct (object, level) in use, masking exactly the slots that chose it (32
+    slots a word); the triangle list is each group's level, group after group."""
+    choice = np.full((3, 40), -1)
+    choice[0, [0, 5, 33]] = 1
+    choice[0, [1, 39]] = 2
+    choice[1, 2] = 0
+    objects, levels, masks = lod.sampling_groups(choice)
+    assert objects.tolist() == [0, 0, 1] and levels.tolist() == [1, 2, 0]  # object 2 reaches nothing
+    assert masks.shape == (3, 2) and masks.dtype == np.uint32
+    for g in range(3):
+        bits = [k for k in range(40) if (int(masks[g, k // 32]) >> (k % 32)) & 1]
+        assert bits == np.nonzero(choice[objects[g]] == levels[g])[0].tolist()
+    ids = _table().triangles(objects, levels)
+    assert np.array_equal(ids, np.r_[np.arange(100, 150), np.arange(150, 160), np.arange(200, 300)].astype(np.uint32))
 
 
 @pytest.fixture(scope="module")
@@ -89,6 +119,7 @@ def test_zero_tolerance_is_the_full_meshes(device, default_scene):
                          lod=False).render(0)
         b = epr.Renderer(default_scene, technique=tech, cube_res=32, size=(64, 48), device=device,
                          lod_tolerance=0.0).render(0)
+        # every full mesh (here each object can land in some cube map: there are two reflectors)
         assert b.stats["triangles_sampled"] == a.stats["triangles_sampled"] == a.stats["triangles"]
         assert np.array_equal(a.image, b.image)
         for ca, cb in zip(a.cubemaps, b.cubemaps):

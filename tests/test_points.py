@@ -35,6 +35,7 @@ import epr
 from epr import structs
 from epr.config import RenderConfig
 from epr.cubemap import decode
+from epr.lod import sampling_groups
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
 
 MF = cl.mem_flags
@@ -80,11 +81,23 @@ class Batch:
         spacing = np.zeros(n, F32)
         capped = np.zeros(2, np.uint32)
         bcount, bsp, bcap = (buf(a, MF.READ_WRITE) for a in (counts, spacing, capped))
+        # every triangle in order, each in its object's sampling group, which serves every cube map
+        # this frame but the object's own (as the renderer makes them without LOD); the reference
+        # applies that rule itself, from the tables
+        objs = self.tris[:, 3].astype(np.int64)
+        n_obj = int(objs.max()) + 1 if n else 1
+        serves = (self.meta[None, :, 0] > 0) & (self.meta[None, :, 2] != np.arange(n_obj)[:, None])
+        assert serves.any(axis=1).all()  # so group i is object i's
+        _, _, masks = sampling_groups(np.where(serves, 0, -1))
+        entries = np.zeros((max(n, 1), 2), np.uint32)
+        entries[:n, 0] = np.arange(n)
+        entries[:n, 1] = objs
         params = structs.make(POINTS_PARAMS, eye=self.eye, eye_angle=self.eye_angle, density_scale=self.density,
-                              n_triangles=n, n_reflectors=len(self.meta), max_points=self.max_points)
-        blist = buf(np.arange(max(n, 1), dtype=np.uint32))  # every triangle, in order
+                              n_triangles=n, n_reflectors=len(self.meta), max_points=self.max_points,
+                              mask_words=masks.shape[1])
+        blist, bmasks = buf(entries), buf(masks)
         k = device.kernel("points.cl", "count_points", opts)
-        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, btri, brefl, bmeta, bcount, bsp, bcap)
+        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, btri, brefl, bmeta, bmasks, bcount, bsp, bcap)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap)):
             cl.enqueue_copy(q, host, dev)
         offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
@@ -588,6 +601,7 @@ def test_reflector_inside_its_own_closed_box_sees_the_room(device):
             continue
         _, sp = r.technique.read_counts()
         obj = scene.reflectors[k]
-        own = r.geometry.tris_host[:, 3] == obj
+        own = r.geometry.tris_host[r.technique.tri_ids, 3] == obj  # per listed triangle
         if len(scene.reflectors) == 1:
-            assert np.all(sp[own] == 0)
+            # it can land in no cube map, so it is not even listed (else it would get no spacing)
+            assert not own.any() and np.all(sp[own] == 0)

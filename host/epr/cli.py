@@ -161,6 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--lod-tolerance", type=_float_option, default=1.0, metavar="T",
                    help="largest geometric error of a level, in the smallest texels it can land in "
                         "(default: 1; 0: always the full meshes)")
+    r.add_argument("--lod-per-map", action=argparse.BooleanOptionalAction, default=True,
+                   help="a level per object and cube map (far maps get coarser ones) instead of one "
+                        "per object for all its maps (default: on)")
     r.add_argument("--fused", action=argparse.BooleanOptionalAction, default=False,
                    help="VIR/EPR: generate and splat points in one kernel, no point cloud in memory "
                         "(default: off; slower on CPUs, see bench/RESULTS.md)")
@@ -224,7 +227,8 @@ def plan_render(args) -> RenderPlan:
                               density_scale=args.density_scale, atomics=args.atomics,
                               memory_budget=args.memory_budget, work_group=args.work_group,
                               texel_clamp=args.texel_clamp, lod=args.lod,
-                              lod_tolerance=args.lod_tolerance, fused=args.fused).validated()
+                              lod_tolerance=args.lod_tolerance, lod_per_map=args.lod_per_map,
+                              fused=args.fused).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

@@ -22,6 +22,7 @@ class RenderConfig:
     texel_clamp: bool = True       # EPR: no point spacing finer than the cube map's largest texel
     lod: bool = True               # point techniques: sample each object's coarsest level of detail the cube maps allow
     lod_tolerance: float = 1.0     # LOD: largest geometric error, in smallest texels at the object's distance
+    lod_per_map: bool = True       # LOD: a level per (object, cube map), not one per object for all its maps
     fused: bool = False            # point techniques: generate and splat in one kernel (no point cloud in memory)
     early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
     vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
@@ -41,7 +42,7 @@ class RenderConfig:
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
         for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull", "lod",
-                     "fused"):
+                     "lod_per_map", "fused"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:

@@ -55,17 +55,16 @@ class SceneGeometry:
         tbase = np.concatenate([[0], np.cumsum([len(f) for _, _, _, f in parts])]).astype(np.int64)
         self.triangle_base = tbase[:len(objs) + 1]
         self.n_triangles = int(self.triangle_base[-1])
-        self.lod = None
-        if lod:
-            starts = [[int(tbase[i])] for i in range(len(objs))]
-            counts = [[len(o.mesh.faces)] for o in objs]
-            errors = [[0.0] for _ in objs]
-            for k, (i, _, _, faces) in enumerate(parts[len(objs):], start=len(objs)):
-                starts[i].append(int(tbase[k]))
-                counts[i].append(len(faces))
-            for i, lvs in enumerate(levels):
-                errors[i] += [lv.error for lv in lvs]
-            self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]))
+        # where each object's levels are (only its full mesh without lod)
+        starts = [[int(tbase[i])] for i in range(len(objs))]
+        counts = [[len(o.mesh.faces)] for o in objs]
+        errors = [[0.0] for _ in objs]
+        for k, (i, _, _, faces) in enumerate(parts[len(objs):], start=len(objs)):
+            starts[i].append(int(tbase[k]))
+            counts[i].append(len(faces))
+        for i, lvs in enumerate(levels):
+            errors[i] += [lv.error for lv in lvs]
+        self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]))
         self.models = np.zeros((0, 4, 4))  # this frame's model matrices (world), set by transform
         local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         local_nrm = _f4(np.concatenate([n for _, _, n, _ in parts])) if parts else np.zeros((0, 4), np.float32)

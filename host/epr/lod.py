@@ -5,10 +5,12 @@ the object may be tessellated to millimetres: every triangle still costs a point
 costs a splat per cube map), so the point techniques become bound by the triangle count, not by
 the resolution they need. Each smooth mesh with enough faces gets coarser versions made by
 quadric edge-collapse decimation (`fast_simplification`), each about a quarter of the faces of
-the one before, with a measured geometric error. Every frame each object samples the coarsest
-level whose error is within `lod_tolerance` of the smallest texel it can land in, over every
-cube map it can reach (texel size grows with the distance from the cube map's center). The
-eye's own pass and MVR always draw the full meshes.
+the one before, with a measured geometric error. Every frame each object takes, for each cube
+map it can reach, the coarsest level whose error is within `lod_tolerance` of the smallest
+texel it can land in there (texel size grows with the distance from the cube map's center);
+the distinct (object, level) pairs in use are the frame's sampling groups, each splatted only
+into the maps that chose it (or, with `lod_per_map` off, one level per object: the finest any
+of its maps needs). The eye's own pass and MVR always draw the full meshes.
 """
 
 from __future__ import annotations
@@ -160,32 +162,56 @@ class LodTable:
     errors: list      # per object: geometric error of each level, local units (0 for the full mesh)
     local_radius: np.ndarray  # (N,) bounding radius about the local origin, local units
 
-    def choose(self, models, layout, tolerance: float) -> np.ndarray:
-        """Per object, this frame: the coarsest level whose error, at the object's scale, is at
-        most `tolerance` smallest texels at its nearest approach to every cube map it can reach
-        (not its own)."""
-        n = len(self.errors)
-        chosen = np.zeros(n, np.int64)
-        active = layout.active
-        if n == 0 or len(active) == 0 or tolerance <= 0:
-            return chosen
+    def choose(self, models, layout, tolerance: float, per_map: bool = True) -> np.ndarray:
+        """(objects, reflector slots): the level each object is sampled at for each slot's cube
+        map this frame, -1 where it cannot land in that map (none this frame, or its own). Per
+        map, the coarsest level whose error, at the object's scale, is at most `tolerance`
+        smallest texels of that map at the object's nearest approach to its center; with
+        `per_map` False every map an object reaches takes the finest of those, so one level
+        serves them all. Tolerance 0 means the full meshes."""
+        n, k = len(self.errors), len(layout.objects)
+        reach = (layout.res[None, :] > 0) & (np.arange(n)[:, None] != layout.objects[None, :])
+        choice = np.where(reach, 0, -1)
+        if n == 0 or not reach.any() or tolerance <= 0:
+            return choice
         scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
-        centers = models[:, :3, 3]
         radii = self.local_radius * scale
-        ck = layout.centers[active]
-        dist = np.linalg.norm(centers[:, None, :] - ck[None], axis=2) - radii[:, None]
-        texel = np.maximum(dist, 0.0) * (SMALLEST_TEXEL / layout.res[active][None, :].astype(np.float64))
-        texel[np.arange(n)[:, None] == layout.objects[active][None, :]] = np.inf  # not in its own map
-        allowed = tolerance * texel.min(axis=1)
+        dist = np.linalg.norm(models[:, None, :3, 3] - layout.centers[None], axis=2) - radii[:, None]
+        texel = np.maximum(dist, 0.0) * (SMALLEST_TEXEL / np.maximum(layout.res, 1)[None, :].astype(np.float64))
+        allowed = tolerance * texel
         for i, errs in enumerate(self.errors):
-            ok = np.nonzero(np.asarray(errs) * scale[i] <= allowed[i])[0]
-            chosen[i] = ok.max() if len(ok) else 0
-        return chosen
+            if len(errs) == 1 or not reach[i].any():
+                continue
+            ok = (np.asarray(errs)[None, :] * scale[i]) <= allowed[i][:, None]  # (slots, levels)
+            level = len(errs) - 1 - np.argmax(ok[:, ::-1], axis=1)  # the coarsest within (level 0 always is)
+            if not per_map:
+                level[:] = level[reach[i]].min()
+            choice[i] = np.where(reach[i], level, -1)
+        return choice
 
-    def triangles(self, chosen) -> np.ndarray:
-        """Device triangle indices of the chosen levels, object by object."""
-        starts = np.array([s[c] for s, c in zip(self.starts, chosen)], np.int64)
-        counts = np.array([k[c] for k, c in zip(self.counts, chosen)], np.int64)
-        total = int(counts.sum())
+    def triangles(self, objects, levels) -> np.ndarray:
+        """Device triangle indices of level levels[g] of object objects[g], group after group."""
+        starts = np.array([self.starts[o][v] for o, v in zip(objects, levels)], np.int64)
+        counts = np.array([self.counts[o][v] for o, v in zip(objects, levels)], np.int64)
         first = np.repeat(starts - (np.cumsum(counts) - counts), counts)
-        return (first + np.arange(total)).astype(np.uint32)
+        return (first + np.arange(int(counts.sum()))).astype(np.uint32)
+
+
+def sampling_groups(choice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct (object, level) pairs of a `choice` (LodTable.choose), each with the bit
+    mask of the reflector slots it is splatted into (slot k: bit k % 32 of word k // 32).
+    Returns (objects, levels, masks (groups, words) uint32)."""
+    n, k = choice.shape
+    words = max((k + 31) // 32, 1)
+    objects, levels, masks = [], [], []
+    for i in range(n):
+        row = choice[i]
+        for v in np.unique(row[row >= 0]):
+            slots = np.nonzero(row == v)[0]
+            m = np.zeros(words, np.uint32)
+            np.bitwise_or.at(m, slots // 32, np.left_shift(np.uint32(1), (slots % 32).astype(np.uint32)))
+            objects.append(i)
+            levels.append(int(v))
+            masks.append(m)
+    return (np.array(objects, np.int64), np.array(levels, np.int64),
+            np.array(masks, np.uint32).reshape(len(masks), words))

@@ -15,6 +15,7 @@ from pyopencl.scan import ExclusiveScanKernel
 from . import structs
 from .device import Uploads, event_ms, span_ms
 from .errors import InputError
+from .lod import sampling_groups
 from .techniques import Technique, register
 
 MF = cl.mem_flags
@@ -23,10 +24,10 @@ F4 = (np.float32, 4)
 POINTS_PARAMS = np.dtype([
     ("eye", F4), ("eye_angle", np.float32), ("density_scale", np.float32), ("n_triangles", np.uint32),
     ("n_reflectors", np.uint32), ("max_points", np.uint32), ("n_points", np.uint32), ("n_texels", np.uint32),
-    ("first_triangle", np.uint32), ("first_point", np.uint32), ("pad0", np.uint32), ("pad1", np.uint32),
+    ("first_triangle", np.uint32), ("first_point", np.uint32), ("mask_words", np.uint32), ("pad1", np.uint32),
     ("pad2", np.uint32)])
 POINT = np.dtype([("pos", F4), ("axis_u", F4), ("normal", F4), ("color", np.uint32), ("object", np.uint32),
-                  ("triangle", np.uint32), ("pad0", np.uint32)])
+                  ("triangle", np.uint32), ("group", np.uint32)])
 structs.register("points_params", POINTS_PARAMS)
 structs.register("point_t", POINT)
 
@@ -50,7 +51,7 @@ class PointTechnique(Technique):
     def __init__(self, device, config, geometry):
         super().__init__(device, config, geometry)
         self.warned_cap = False
-        n = max(geometry.n_triangles, 1)
+        n = max(len(geometry.tris_host), 1)  # a frame lists each (object, level) at most once
         ctx = device.ctx
         self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
         self.spacing = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)
@@ -61,22 +62,32 @@ class PointTechnique(Technique):
         self.point_capacity = 0
         self.scan = _scan_kernel(ctx)
         self.n_sampled = 0          # this frame's triangles to sample (positions in tri_list)
-        self.tri_list = None        # their device triangle indices
-        self._tri_key = None        # the levels the uploaded list holds
+        self.tri_list = None        # per listed triangle: device triangle index, sampling group
+        self.group_masks = None     # per group: the reflector slots its points are splatted into
+        self.mask_words = 1
+        self._tri_key = None        # the choice the uploaded list holds
 
     def _triangle_list(self, layout):
-        """This frame's triangles to sample: every full mesh, or each object's chosen level."""
-        g = self.geometry
-        if g.lod is None:
-            key, make = None, lambda: np.arange(g.n_triangles, dtype=np.uint32)
-        else:
-            chosen = g.lod.choose(g.models, layout, self.config.lod_tolerance)
-            key, make = chosen.tobytes(), lambda: g.lod.triangles(chosen)
-        if self.tri_list is None or key != self._tri_key:
-            ids = make()
-            self.n_sampled, self.tri_ids = len(ids), ids
-            self.tri_list = self._upload("tri_list", ids if len(ids) else np.zeros(1, np.uint32))
-            self._tri_key = key
+        """This frame's triangles to sample, in sampling groups: each (object, level of detail)
+        in use, with the cube maps it serves (with LOD per map an object may be sampled at a
+        coarse level for far maps and a finer one for near maps; an object that can land in no
+        map is not sampled)."""
+        g, cfg = self.geometry, self.config
+        choice = g.lod.choose(g.models, layout, cfg.lod_tolerance if cfg.lod else 0.0, per_map=cfg.lod_per_map)
+        key = (choice.shape, choice.tobytes())
+        if self.tri_list is not None and key == self._tri_key:
+            return
+        objects, levels, masks = sampling_groups(choice)
+        ids = g.lod.triangles(objects, levels)
+        counts = [g.lod.counts[o][v] for o, v in zip(objects, levels)]
+        entries = np.zeros((max(len(ids), 1), 2), np.uint32)
+        entries[:len(ids), 0] = ids
+        entries[:len(ids), 1] = np.repeat(np.arange(len(objects), dtype=np.uint32), counts)
+        self.n_sampled, self.tri_ids, self.tri_groups = len(ids), ids, entries[:len(ids), 1]
+        self.tri_list = self._upload("tri_list", entries)
+        self.mask_words = masks.shape[1]
+        self.group_masks = self._upload("group_masks", masks if len(masks) else np.zeros((1, 1), np.uint32))
+        self._tri_key = key
 
     def _options(self, p_opts):
         return (*p_opts, f"-DEPR_TECHNIQUE_EPR={int(self.is_epr)}")
@@ -118,7 +129,7 @@ class PointTechnique(Technique):
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
-                              n_texels=target.n_texels)
+                              n_texels=target.n_texels, mask_words=self.mask_words)
         base = self._options(target.options(1))
         if self.config.fused:
             return self._render_fused(params, target, stats)
@@ -127,7 +138,7 @@ class PointTechnique(Technique):
         count = dev.kernel("points.cl", "count_points", base)
         if n_tri:
             ev.append(dev.launch(count, n_tri, params, self.tri_list, g.pos, g.tris, self.refl, self.meta,
-                                 self.counts, self.spacing, self.counters, local_size=ls))
+                                 self.group_masks, self.counts, self.spacing, self.counters, local_size=ls))
         # exclusive scan over n+1 entries: the last one is the total
         counts = _array(q, self.counts, n_tri + 1)
         # the scan is several kernels and reports no events: time it between two markers
@@ -159,7 +170,8 @@ class PointTechnique(Technique):
             gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
                                            self.counts, self.spacing, self.points, local_size=ls)])
             sev = [dev.launch(splat, p1 - p0, params, self.points, g.pos, g.tris, self.refl, self.meta,
-                              target.draw_buffer, self.counters, local_size=ls) for splat in splats]
+                              self.group_masks, target.draw_buffer, self.counters, local_size=ls)
+                   for splat in splats]
             splat_ms += event_ms(sev)
         written = np.empty(2, np.uint32)
         cl.enqueue_copy(q, written, self.counters)
@@ -179,7 +191,8 @@ class PointTechnique(Technique):
             if self.n_sampled:
                 k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
                 ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
-                                     self.meta, target.draw_buffer, self.counters, local_size=self.config.work_group))
+                                     self.meta, self.group_masks, target.draw_buffer, self.counters,
+                                     local_size=self.config.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
         self._cap_warning(int(written[0]))
