@@ -14,9 +14,15 @@ EPR_INLINE long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 
 
 /* Signed distance of q to clip plane k (>= 0 is inside). Linear in q, so clipping q linearly
  * clips the homogeneous coordinates consistently. */
-EPR_INLINE float plane_dist(const view_params *v, int k, float3 q)
+EPR_INLINE float3 clip_coords(const view_params *v, float3 q)
 {
-    float X = dot3(v->row_x.xyz, q), Y = dot3(v->row_y.xyz, q), W = dot3(v->row_w.xyz, q);
+    return (float3)(dot3(v->row_x.xyz, q), dot3(v->row_y.xyz, q), dot3(v->row_w.xyz, q));
+}
+
+/* The same from clip coordinates h = (X, Y, W). */
+EPR_INLINE float clip_dist(const view_params *v, int k, float3 h)
+{
+    float X = h.x, Y = h.y, W = h.z;
     switch (k) {
     case 0: return W - v->near;
     case 1: return X + EPR_GUARD_PX * W;
@@ -24,6 +30,11 @@ EPR_INLINE float plane_dist(const view_params *v, int k, float3 q)
     case 3: return Y + EPR_GUARD_PX * W;
     default: return ((float)v->height + EPR_GUARD_PX) * W - Y;
     }
+}
+
+EPR_INLINE float plane_dist(const view_params *v, int k, float3 q)
+{
+    return clip_dist(v, k, clip_coords(v, q));
 }
 
 /* Sutherland-Hodgman against one plane. The intersection of an edge is always computed from its
@@ -130,36 +141,47 @@ EPR_INLINE void raster_triangle(const view_params *v, uint t, global const float
     if (dot3(cross3(q[1] - q[0], q[2] - q[0]), q[0]) >= 0.0f)
         return;
 #endif
-    /* frustum culling: drop the triangle if all three vertices are outside one viewport plane */
-    int out_mask = 0x1f;
+    /* frustum culling: drop the triangle if all three vertices are outside one viewport plane;
+     * note which clip planes (near, guard band) some vertex is outside of */
+    int out_mask = 0x1f, clip_mask = 0;
+    float3 h[MAX_CLIP];
     for (int i = 0; i < 3; ++i) {
-        float X = dot3(v->row_x.xyz, q[i]), Y = dot3(v->row_y.xyz, q[i]), W = dot3(v->row_w.xyz, q[i]);
+        h[i] = clip_coords(v, q[i]);
+        float X = h[i].x, Y = h[i].y, W = h[i].z;
         int m = (W < v->near) | ((X < 0.0f) << 1) | ((X > (float)v->width * W) << 2) |
                 ((Y < 0.0f) << 3) | ((Y > (float)v->height * W) << 4);
         out_mask &= m;
     }
     if (out_mask)
         return;
+    for (int i = 0; i < 3; ++i) /* clip_dist(v, k, h[i]) < 0 for k = 0..4, written out */
+        clip_mask |= (h[i].z - v->near < 0.0f) | ((h[i].x + EPR_GUARD_PX * h[i].z < 0.0f) << 1) |
+                     ((((float)v->width + EPR_GUARD_PX) * h[i].z - h[i].x < 0.0f) << 2) |
+                     ((h[i].y + EPR_GUARD_PX * h[i].z < 0.0f) << 3) |
+                     ((((float)v->height + EPR_GUARD_PX) * h[i].z - h[i].y < 0.0f) << 4);
     if (use_id) {
         c[0] = c[1] = c[2] = (float3)(0.0f);
     } else {
         c[0] = color[tri.x].xyz; c[1] = color[tri.y].xyz; c[2] = color[tri.z].xyz;
     }
     int n = 3;
-    for (int k = 0; k < 5 && n >= 3; ++k) {
-        /* only clip against planes some vertex is outside of */
-        int any_out = 0;
+    if (clip_mask) { /* the common case, all inside, skips this */
+        for (int k = 0; k < 5 && n >= 3; ++k) {
+            /* only clip against planes some vertex is outside of */
+            int any_out = 0;
+            for (int i = 0; i < n; ++i)
+                any_out |= plane_dist(v, k, q[i]) < 0.0f;
+            if (any_out)
+                n = clip_polygon(v, k, n, q, c, tq, tc);
+        }
+        if (n < 3)
+            return;
         for (int i = 0; i < n; ++i)
-            any_out |= plane_dist(v, k, q[i]) < 0.0f;
-        if (any_out)
-            n = clip_polygon(v, k, n, q, c, tq, tc);
+            h[i] = clip_coords(v, q[i]);
     }
-    if (n < 3)
-        return;
     long2 s[MAX_CLIP];
     for (int i = 0; i < n; ++i) {
-        float W = dot3(v->row_w.xyz, q[i]);
-        float X = dot3(v->row_x.xyz, q[i]) / W, Y = dot3(v->row_y.xyz, q[i]) / W;
+        float X = h[i].x / h[i].z, Y = h[i].y / h[i].z;
         s[i] = (long2)((long)epr_rint(X * (float)SUB), (long)epr_rint(Y * (float)SUB));
     }
     for (int i = 1; i + 1 < n; ++i)
