@@ -1,23 +1,16 @@
 /* shade.cl -- once per frame: object-local vertices to frame-relative world space, and
- * per-vertex diffuse + ambient shading from the scene's one point light. */
+ * per-vertex diffuse + ambient shading from the scene's one point light: every full mesh, then
+ * the levels of detail the frame samples. */
 #include "epr.h"
 
 /* xform holds 3 float4 rows per object: the model matrix (already relative to the frame
  * origin, composed in float64 on the host); nxform the rows of its inverse transpose. */
-kernel void transform_shade(shade_params p,
-                            global const float4 *local_pos,   /* xyz object-local position */
-                            global const float4 *local_nrm,   /* xyz object-local unit normal */
-                            global const uint *vertex_object, /* object index per vertex */
-                            global const float4 *xform,       /* 3 rows per object */
-                            global const float4 *nxform,      /* 3 rows per object */
-                            global const float4 *albedo,      /* rgb per object */
-                            global float4 *out_pos,           /* xyz world, relative to frame origin */
-                            global float4 *out_nrm,           /* xyz unit world normal */
-                            global float4 *out_color)         /* rgb shaded linear color */
+EPR_INLINE void shade_vertex(const shade_params *pp, uint i, global const float4 *local_pos,
+                             global const float4 *local_nrm, global const uint *vertex_object,
+                             global const float4 *xform, global const float4 *nxform, global const float4 *albedo,
+                             global float4 *out_pos, global float4 *out_nrm, global float4 *out_color)
 {
-    uint i = get_global_id(0);
-    if (i >= p.n_vertices)
-        return;
+    const shade_params p = *pp;
     uint o = vertex_object[i];
     float4 v = (float4)(local_pos[i].xyz, 1.0f);
     float4 n = (float4)(local_nrm[i].xyz, 0.0f);
@@ -33,4 +26,35 @@ kernel void transform_shade(shade_params p,
     out_pos[i] = (float4)(wp, 1.0f);
     out_nrm[i] = (float4)(wn, 0.0f);
     out_color[i] = (float4)(c, 1.0f);
+}
+
+/* Vertices 0 .. n_vertices - 1 (every full mesh). */
+kernel void transform_shade(shade_params p,
+                            global const float4 *local_pos,   /* xyz object-local position */
+                            global const float4 *local_nrm,   /* xyz object-local unit normal */
+                            global const uint *vertex_object, /* object index per vertex */
+                            global const float4 *xform,       /* 3 rows per object */
+                            global const float4 *nxform,      /* 3 rows per object */
+                            global const float4 *albedo,      /* rgb per object */
+                            global float4 *out_pos,           /* xyz world, relative to frame origin */
+                            global float4 *out_nrm,           /* xyz unit world normal */
+                            global float4 *out_color)         /* rgb shaded linear color */
+{
+    uint i = get_global_id(0);
+    if (i < p.n_vertices)
+        shade_vertex(&p, i, local_pos, local_nrm, vertex_object, xform, nxform, albedo, out_pos, out_nrm, out_color);
+}
+
+/* The n_vertices vertices listed (the levels of detail a point technique samples this frame),
+ * with the matrices transform_shade used this frame. */
+kernel void transform_shade_list(shade_params p, global const uint *list, global const float4 *local_pos,
+                                 global const float4 *local_nrm, global const uint *vertex_object,
+                                 global const float4 *xform, global const float4 *nxform,
+                                 global const float4 *albedo, global float4 *out_pos, global float4 *out_nrm,
+                                 global float4 *out_color)
+{
+    uint j = get_global_id(0);
+    if (j < p.n_vertices)
+        shade_vertex(&p, list[j], local_pos, local_nrm, vertex_object, xform, nxform, albedo, out_pos, out_nrm,
+                     out_color);
 }

@@ -279,21 +279,24 @@ def bc_names(text, all_cases):
 def kernel_lines(cname, what, tech, r, per, stats, ceil) -> list[dict]:
     g = r.geometry
     med = {k: bc.median(v) for k, v in per.items()}
-    st = {k: bc.median([s.get(k, 0) for s in stats]) for k in ("points", "texels_written", "texels", "views")}
+    st = {k: bc.median([s.get(k, 0) for s in stats])
+          for k in ("points", "texels_written", "texels", "views", "triangles_sampled", "level_vertices")}
     n_px = r.width * r.height
     out = []
     for kname, ms in sorted(med.items()):
         items, unit, nbytes, atomics = None, "", None, None
         if kname == "transform_shade":
-            items, unit, nbytes = g.n_vertices, "vertices/s", g.n_vertices * 84
+            items, unit, nbytes = g.n_full_vertices, "vertices/s", g.n_full_vertices * 84
+        elif kname == "transform_shade_list":
+            items, unit, nbytes = st["level_vertices"], "vertices/s", st["level_vertices"] * 88
         elif kname == "raster_color":
             items, unit = g.n_triangles * st["views"], "triangle-views/s"
         elif kname == "raster_id":
             items, unit = g.n_triangles, "triangles/s"
         elif kname == "count_points":
-            items, unit = g.n_triangles, "triangles/s"
+            items, unit = st["triangles_sampled"], "triangles/s"
         elif kname == "scan":
-            items, unit, nbytes = g.n_triangles + 1, "elements/s", (g.n_triangles + 1) * 8
+            items, unit, nbytes = st["triangles_sampled"] + 1, "elements/s", (st["triangles_sampled"] + 1) * 8
         elif kname == "emit_points":
             items, unit, nbytes = st["points"], "points/s", st["points"] * 64
         elif kname == "splat_points":

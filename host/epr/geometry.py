@@ -42,7 +42,15 @@ class SceneGeometry:
         nv = [len(v) for _, v, _, _ in parts]
         vbase = np.concatenate([[0], np.cumsum(nv)]).astype(np.int64)
         self.vertex_base = vbase[:len(objs) + 1]
-        self.n_vertices = int(vbase[-1])
+        self.n_vertices = int(vbase[-1])             # with every level's
+        self.n_full_vertices = int(vbase[len(objs)])  # the full meshes' (shaded every frame)
+        # (object, level >= 1) -> its vertices' (first, count), shaded only in frames that sample it
+        self.level_vertices = {}
+        nth = [0] * len(objs)
+        for k, (i, v, _, _) in enumerate(parts[len(objs):], start=len(objs)):
+            nth[i] += 1
+            self.level_vertices[(i, nth[i])] = (int(vbase[k]), len(v))
+        self._level_list = None  # (key, uploaded vertex list, its length)
         tris = []
         for k, (i, _, _, faces) in enumerate(parts):
             t = np.empty((len(faces), 4), np.uint32)
@@ -83,6 +91,7 @@ class SceneGeometry:
         self.nrm = cl.Buffer(ctx, MF.READ_WRITE, size)
         self.color = cl.Buffer(ctx, MF.READ_WRITE, size)
         self._kernel = device.kernel("shade.cl", "transform_shade", options)
+        self._list_kernel = device.kernel("shade.cl", "transform_shade_list", options)
         # scene extent, for near planes and bounds that must scale with the scene: the radius of
         # a sphere about the center of the objects' bounding spheres' box, so it does not grow
         # with the scene's distance from the world origin (a translated scene renders the same)
@@ -100,7 +109,8 @@ class SceneGeometry:
         self.scene_radius = max(radius, 1e-30)
 
     def transform(self, frame: int, origin) -> float:
-        """Transform and shade every vertex for `frame` relative to `origin`; returns ms."""
+        """Transform and shade the full meshes' vertices for `frame` relative to `origin`;
+        returns ms. Levels of detail wait for shade_levels, once the frame knows which it uses."""
         scene = self.scene
         n_obj = len(scene.objects)
         if n_obj == 0 or self.n_vertices == 0:
@@ -118,13 +128,34 @@ class SceneGeometry:
         cl.enqueue_copy(q, self.xform, x)
         cl.enqueue_copy(q, self.nxform, nx)
         light = scene.light
-        p = structs.make(structs.SHADE_PARAMS,
-                         light_pos=np.asarray(light.position, np.float64) - np.asarray(origin, np.float64),
-                         light_color=light.color, ambient=light.ambient, n_vertices=self.n_vertices)
-        ev = self.device.launch(self._kernel, self.n_vertices, p, self.local_pos, self.local_nrm,
+        self._shade = structs.make(structs.SHADE_PARAMS,
+                                   light_pos=np.asarray(light.position, np.float64) - np.asarray(origin, np.float64),
+                                   light_color=light.color, ambient=light.ambient, n_vertices=self.n_full_vertices)
+        if self.n_full_vertices == 0:
+            return 0.0
+        ev = self.device.launch(self._kernel, self.n_full_vertices, self._shade, self.local_pos, self.local_nrm,
                                 self.vertex_object, self.xform, self.nxform, self.albedo,
                                 self.pos, self.nrm, self.color, local_size=self.local_size)
         return event_ms([ev])
+
+    def shade_levels(self, objects, levels) -> tuple[int, float]:
+        """Transform and shade, with this frame's matrices (after transform), the vertices of
+        level levels[g] of object objects[g] where that is a coarser level; (vertices, ms)."""
+        ranges = sorted(self.level_vertices[(int(o), int(v))] for o, v in zip(objects, levels) if v > 0)
+        if not ranges:
+            return 0, 0.0
+        key = tuple(ranges)
+        if self._level_list is None or self._level_list[0] != key:
+            ids = np.concatenate([np.arange(a, a + n, dtype=np.uint32) for a, n in ranges])
+            buf = cl.Buffer(self.device.ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=ids)
+            self._level_list = (key, buf, len(ids))
+        _, buf, n = self._level_list
+        p = self._shade.copy()
+        p["n_vertices"] = n
+        ev = self.device.launch(self._list_kernel, n, p, buf, self.local_pos, self.local_nrm, self.vertex_object,
+                                self.xform, self.nxform, self.albedo, self.pos, self.nrm, self.color,
+                                local_size=self.local_size)
+        return n, event_ms([ev])
 
     def read_positions(self) -> np.ndarray:
         out = np.empty((self.n_vertices, 4), np.float32)

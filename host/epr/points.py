@@ -78,6 +78,7 @@ class PointTechnique(Technique):
         if self.tri_list is not None and key == self._tri_key:
             return
         objects, levels, masks = sampling_groups(choice)
+        self.group_objects, self.group_levels = objects, levels
         ids = g.lod.triangles(objects, levels)
         counts = [g.lod.counts[o][v] for o, v in zip(objects, levels)]
         entries = np.zeros((max(len(ids), 1), 2), np.uint32)
@@ -118,14 +119,15 @@ class PointTechnique(Technique):
         dev, q = self.device, self.device.queue
         ls = self.config.work_group
         layout = state.layout
-        stats = {"points": 0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0, "capped_triangles": 0,
-                 "chunks": 0}
+        stats = {"points": 0, "level_shade_ms": 0.0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0,
+                 "capped_triangles": 0, "chunks": 0}
         if g.n_triangles == 0 or len(layout.active) == 0:
             return stats
         self._tables(layout)
         self._triangle_list(layout)
         n_tri = self.n_sampled
         stats["triangles_sampled"] = n_tri
+        stats["level_vertices"], stats["level_shade_ms"] = g.shade_levels(self.group_objects, self.group_levels)
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
