@@ -12,12 +12,16 @@
  * same bits whatever the compiler would have fused. */
 #pragma OPENCL FP_CONTRACT OFF
 
-/* Inline arithmetic. PoCL's CPU driver (3.0 as pip ships it) calls its builtin library's dot,
- * cross, length, fabs, ceil, min, ... out of line and leaves `inline` functions out of line
- * too: perf put a third of a frame's kernel time in those calls and their argument traffic.
- * Clang's __builtin_ forms are LLVM intrinsics (one instruction, the same IEEE results) and
- * always_inline is honored; other compilers get the OpenCL builtins, which they inline. */
-#if defined(__clang__)
+/* Inline arithmetic (EPR_INLINE_MATH, the inline_math option). PoCL's CPU driver (3.0 as pip
+ * ships it) calls its builtin library's dot, cross, length, fabs, ceil, min, ... out of line and
+ * leaves `inline` functions out of line too: perf put a third of a frame's kernel time in those
+ * calls and their argument traffic. Clang's __builtin_ forms are LLVM intrinsics (one
+ * instruction, the same IEEE results), always_inline is honored, and dot3/cross3/len3 are
+ * written out. 0 (or a compiler other than clang) uses the OpenCL builtins. */
+#ifndef EPR_INLINE_MATH
+#define EPR_INLINE_MATH 1
+#endif
+#if EPR_INLINE_MATH && defined(__clang__)
 #define EPR_INLINE inline __attribute__((always_inline))
 #define epr_fabs(x) __builtin_fabsf(x)
 #define epr_fmin(a, b) __builtin_fminf(a, b)
@@ -26,6 +30,14 @@
 #define epr_ceil(x) __builtin_ceilf(x)
 #define epr_rint(x) __builtin_rintf(x)
 #define epr_sqrt(x) __builtin_sqrtf(x)
+EPR_INLINE float dot2(float2 a, float2 b) { return a.x * b.x + a.y * b.y; }
+EPR_INLINE float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+EPR_INLINE float dot4(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w; }
+EPR_INLINE float3 cross3(float3 a, float3 b)
+{
+    return (float3)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
 #else
 #define EPR_INLINE inline
 #define epr_fabs(x) fabs(x)
@@ -35,16 +47,12 @@
 #define epr_ceil(x) ceil(x)
 #define epr_rint(x) rint(x)
 #define epr_sqrt(x) sqrt(x)
+#define dot2(a, b) dot(a, b)
+#define dot3(a, b) dot(a, b)
+#define dot4(a, b) dot(a, b)
+#define cross3(a, b) cross(a, b)
+#define len3(a) length(a)
 #endif
-
-EPR_INLINE float dot2(float2 a, float2 b) { return a.x * b.x + a.y * b.y; }
-EPR_INLINE float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-EPR_INLINE float dot4(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w; }
-EPR_INLINE float3 cross3(float3 a, float3 b)
-{
-    return (float3)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
-}
-EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
 /* fmin/fmax order: a NaN x clamps to lo */
 EPR_INLINE float clampf(float x, float lo, float hi) { return epr_fmin(epr_fmax(x, lo), hi); }
 EPR_INLINE int min_i(int a, int b) { return a < b ? a : b; }

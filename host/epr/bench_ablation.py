@@ -25,6 +25,7 @@ VARIANTS = [
     ("epr", "lod_per_map off", {"lod_per_map": False}, "one level per object, the finest any of its cube maps needs"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
+    ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
     ("vir", "default", {}, "all kept options on"),
     ("vir", "lod off", {"lod": False}, "every triangle of the full meshes sampled, however coarse the cube map"),
     ("vir", "lod_per_map off", {"lod_per_map": False}, "one level per object, the finest any of its cube maps needs"),
@@ -33,6 +34,7 @@ VARIANTS = [
     ("vir", "early_z off", {"early_z": False}, "an atomic for every point"),
     ("vir", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("vir", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
+    ("vir", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
 ]
 
 
