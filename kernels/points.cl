@@ -218,15 +218,30 @@ EPR_INLINE float2 clamp_to_triangle(float2 q, float L, float h, float cu)
     return best;
 }
 
+/* The vertex colors as a linear function of lattice coordinates (x, y): ca + x gx + y gy (so a
+ * point costs no division). */
+typedef struct {
+    float3 ca, gx, gy;
+} color_ramp_t;
+
+EPR_INLINE color_ramp_t color_ramp(const lattice_t *f, global const float4 *color)
+{
+    float3 ca = color[f->ia].xyz, cb = color[f->ib].xyz, cc = color[f->ic].xyz;
+    color_ramp_t r;
+    r.ca = ca;
+    r.gx = (cb - ca) / f->L;
+    r.gy = (cc - ca - f->cu * r.gx) / f->h;
+    return r;
+}
+
 /* The point of cell (i, j) of triangle t's lattice. */
-EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, float3 ca, float3 cb, float3 cc,
-                                 uint object, uint t, uint group)
+EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, const color_ramp_t *ramp, uint object,
+                                 uint t, uint group)
 {
     float2 q = (float2)(((float)i + 0.5f) * s, ((float)j + 0.5f) * s);
     /* the color (and, for VIR, the position) of the cell's nearest point of the triangle */
     float2 qc = clamp_to_triangle(q, f->L, f->h, f->cu);
-    float lc = qc.y / f->h, lb = (qc.x - lc * f->cu) / f->L;
-    float3 c = (1.0f - lb - lc) * ca + lb * cb + lc * cc;
+    float3 c = ramp->ca + qc.x * ramp->gx + qc.y * ramp->gy;
 #if EPR_TECHNIQUE_EPR
     float2 at = q;  /* footprint cell center; the footprint is clipped to the triangle */
 #else
@@ -259,14 +274,14 @@ kernel void emit_points(points_params p, global const uint2 *tri_list, global co
     uint4 tri = tris[t];
     lattice_t f;
     lattice_frame(pos, tri, &f);
-    float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
+    color_ramp_t ramp = color_ramp(&f, color);
     uint out = offsets[j] - p.first_point;
     uint rows = lattice_rows(&f, s);
     for (uint j = 0; j < rows; ++j) {
         int i0;
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
-            points[out++] = lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t, entry.y);
+            points[out++] = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, entry.y);
     }
 }
 
@@ -561,13 +576,13 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, counters, &f);
     if (!(s > 0.0f))
         return;
-    float3 ca = color[f.ia].xyz, cb = color[f.ib].xyz, cc = color[f.ic].xyz;
+    color_ramp_t ramp = color_ramp(&f, color);
     uint rows = lattice_rows(&f, s), made = 0, written = 0;
     for (uint j = 0; j < rows; ++j) {
         int i0;
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
-            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, ca, cb, cc, tri.w, t, entry.y), pos,
+            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, entry.y), pos,
                                    tris, refl, meta, group_masks, atlas);
         made += n;
     }

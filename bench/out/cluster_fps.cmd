@@ -1,1 +1,1 @@
-{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 43.26834273338318, "date": "2026-12-14T22:28:23+00:00"}
+{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 41.380858421325684, "date": "2026-12-14T23:39:45+00:00"}

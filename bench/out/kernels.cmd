@@ -1,1 +1,1 @@
-{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 45.374671936035156, "date": "2026-12-14T22:16:31+00:00"}
+{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 34.26879382133484, "date": "2026-12-14T23:43:11+00:00"}

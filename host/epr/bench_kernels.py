@@ -28,7 +28,8 @@ MF = cl.mem_flags
 # --------------------------------------------------------------------------------------------
 
 def ceilings(dev, scale: float, iters: int, warmup: int) -> dict:
-    """Streaming-copy GB/s and random 64-bit atom_min atomics/s, medians of `iters` launches."""
+    """Streaming-copy GB/s and random 64-bit atom_min atomics/s: the best of `iters` launches (a
+    peak, as STREAM reports it; on a shared VM the same launch varies up to 1.6x)."""
     q = dev.queue
     n4 = max(int(16_000_000 * scale), 1 << 16)          # float4s: 256 MB each way at scale 1
     src = cl.Buffer(dev.ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=np.ones(n4 * 4, np.float32))
@@ -40,7 +41,7 @@ def ceilings(dev, scale: float, iters: int, warmup: int) -> dict:
         ms = bc_event_ms(ev)
         if i >= warmup:
             t.append(ms)
-    copy_ms = bc.median(t)
+    copy_ms = min(t)
     n_tex = 6 * 512 * 512
     n_items = max(int(10_000_000 * scale), 1 << 16)
     buf = cl.Buffer(dev.ctx, MF.READ_WRITE, n_tex * 8)
@@ -52,7 +53,7 @@ def ceilings(dev, scale: float, iters: int, warmup: int) -> dict:
         ms = bc_event_ms(ev)
         if i >= warmup:
             t.append(ms)
-    atom_ms = bc.median(t)
+    atom_ms = min(t)
     return {"copy_bytes": 32 * n4, "copy_ms": copy_ms, "copy_GBps": 32 * n4 / copy_ms * 1e-6,
             "atomic_items": n_items, "atomic_texels": n_tex, "atomic_ms": atom_ms,
             "atomics_per_s": n_items / atom_ms * 1e3}
@@ -224,9 +225,8 @@ def run(argv) -> int:
     rec = Recorder(dev)
     env = bc.environment(dev)
     bc.stderr(f"kernels: {env['device']}")
-    ceil = ceilings(dev, args.scale if not args.smoke else 0.02, args.iters, args.warmup)
-    bc.stderr(f"ceilings: copy {ceil['copy_GBps']:.1f} GB/s, random 64-bit atom_min "
-              f"{ceil['atomics_per_s'] / 1e9:.3f} G/s")
+    ceil_scale = args.scale if not args.smoke else 0.02
+    ceil = ceilings(dev, ceil_scale, args.iters, args.warmup)
     lines = []
     with tempfile.TemporaryDirectory() as tmp:
         all_cases = cases(args.scale, args.size, tmp, args.warmup + args.iters + 1)
@@ -251,6 +251,20 @@ def run(argv) -> int:
                             per[k].append(v)
                         stats.append(f.stats)
                 lines += kernel_lines(cname, what, tech, r, per, stats, ceil)
+    # the ceilings again after the cases; each the better of the two (so fractions are not read
+    # against a ceiling measured in a slow spell of a shared machine)
+    late = ceilings(dev, ceil_scale, args.iters, args.warmup)
+    ceil_runs = [dict(ceil), late]
+    if late["copy_GBps"] > ceil["copy_GBps"]:
+        ceil.update({k: late[k] for k in ("copy_bytes", "copy_ms", "copy_GBps")})
+    if late["atomics_per_s"] > ceil["atomics_per_s"]:
+        ceil.update({k: late[k] for k in ("atomic_items", "atomic_texels", "atomic_ms", "atomics_per_s")})
+    bc.stderr("ceilings (before / after the cases): copy " +
+              " / ".join(f"{c['copy_GBps']:.1f}" for c in ceil_runs) + " GB/s, random 64-bit atom_min " +
+              " / ".join(f"{c['atomics_per_s'] / 1e9:.3f}" for c in ceil_runs) + " G/s")
+    for line in lines:
+        line["frac_copy"] = line["GBps"] / ceil["copy_GBps"] if line["GBps"] else None
+        line["frac_atomic"] = line["atomics_per_s"] / ceil["atomics_per_s"] if line["atomics_per_s"] else None
     header = ["case", "technique", "kernel", "median ms", "items", "throughput", "GB/s", "% copy ceiling",
               "% atomic ceiling"]
     md_rows = [[ln["case"], ln["technique"], ln["kernel"], f"{ln['ms']:.3f}", ln["items_text"], ln["throughput_text"],
@@ -258,10 +272,11 @@ def run(argv) -> int:
                 "" if ln["frac_copy"] is None else f"{100 * ln['frac_copy']:.1f}%",
                 "" if ln["frac_atomic"] is None else f"{100 * ln['frac_atomic']:.1f}%"] for ln in lines]
     print(f"Kernels on {env['device_name']} (median of {args.iters} after {args.warmup} warm-up; "
-          f"ceilings this run: streaming copy {ceil['copy_GBps']:.1f} GB/s, random 64-bit atom_min "
-          f"{ceil['atomics_per_s'] / 1e9:.3f} G atomics/s)\n")
+          f"ceilings this run, the best of {args.iters} launches before and after the cases: streaming copy "
+          f"{ceil['copy_GBps']:.1f} GB/s, random 64-bit atom_min {ceil['atomics_per_s'] / 1e9:.3f} G atomics/s)\n")
     print(bc.markdown_table(header, md_rows))
-    doc = {"bench": "kernels", "env": env, "args": vars(args), "ceilings": ceil, "lines": lines}
+    doc = {"bench": "kernels", "env": env, "args": vars(args), "ceilings": ceil, "ceiling_runs": ceil_runs,
+           "lines": lines}
     paths = bc.write_outputs(args.out_dir, "kernels", doc, lines)
     bc.stderr(f"wrote {paths['json']} and {paths['csv']}")
     return 0
