@@ -35,7 +35,7 @@ BENCHES = {
     "tradeoff": ("Speed–accuracy trade",
                  ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180", "--frames", "3",
                   "--warmup", "1"]),
-    "scaling": ("Scaling", ["scaling", "--size", "0.05", "--resolution", "320x180", "--frames", "3", "--warmup", "1"]),
+    "scaling": ("Scaling", ["scaling", "--size", "0.05", "--resolution", "320x180", "--frames", "6", "--warmup", "1"]),
     "peer": ("OpenGL peer", ["peer", "--size", "0.1", "--reflectors", "20", "--res", "256", "--frames", "4"]),
     "tradeoff_cluster": ("The speed–accuracy sweep on a Dask cluster",
                          ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180",

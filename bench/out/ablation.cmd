@@ -1,1 +1,1 @@
-{"command": "epr bench ablation --size 0.1 --resolution 512x288 --frames 4 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 30.56086301803589, "date": "2026-12-14T23:31:22+00:00"}
+{"command": "epr bench ablation --size 0.1 --resolution 512x288 --frames 4 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 34.12095642089844, "date": "2026-12-14T23:56:11+00:00"}

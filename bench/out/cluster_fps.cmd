@@ -1,1 +1,1 @@
-{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 41.380858421325684, "date": "2026-12-14T23:39:45+00:00"}
+{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 42.30658483505249, "date": "2026-12-15T00:04:23+00:00"}

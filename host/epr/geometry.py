@@ -158,6 +158,7 @@ class SceneGeometry:
         return n, event_ms([ev])
 
     def read_positions(self) -> np.ndarray:
+        """Every vertex's transformed position; a level's are from the last frame that sampled it."""
         out = np.empty((self.n_vertices, 4), np.float32)
         cl.enqueue_copy(self.device.queue, out, self.pos)
         return out[:, :3]
