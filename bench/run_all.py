@@ -29,7 +29,7 @@ BENCHES = {
     "table_hires": ("Table 1 at a 1024×576 eye (the shipped breakfast camera's resolution)",
                     ["table", "--size", "0.1", "--resolution", "1024x576", "--frames", "4", "--warmup", "1"]),
     "ablation": ("What each optimization buys (options on and off in one run)",
-                 ["ablation", "--size", "0.1", "--resolution", "512x288", "--frames", "4", "--warmup", "1"]),
+                 ["ablation", "--size", "0.1", "--resolution", "512x288", "--frames", "8", "--warmup", "1"]),
     "kernels": ("Kernel microbenchmarks",
                 ["kernels", "--scale", "1", "--size", "0.05", "--iters", "5", "--warmup", "1"]),
     "tradeoff": ("Speed–accuracy trade",
