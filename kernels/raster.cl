@@ -92,7 +92,7 @@ EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint pay
     x1 = min_l(x1, (long)v->width - 1); y1 = min_l(y1, (long)v->height - 1);
     if (x0 > x1 || y0 > y1)
         return;
-    /* edge i is opposite vertex i: E_i(p) = cross3(b - a, p - a) for edge a->b */
+    /* edge i is opposite vertex i: E_i(p) = cross(b - a, p - a) for edge a->b */
     long2 a[3] = {s1, s2, s0}, b[3] = {s2, s0, s1};
     long bias[3];
     for (int i = 0; i < 3; ++i)
@@ -154,11 +154,9 @@ EPR_INLINE void raster_triangle(const view_params *v, uint t, global const float
     }
     if (out_mask)
         return;
-    for (int i = 0; i < 3; ++i) /* clip_dist(v, k, h[i]) < 0 for k = 0..4, written out */
-        clip_mask |= (h[i].z - v->near < 0.0f) | ((h[i].x + EPR_GUARD_PX * h[i].z < 0.0f) << 1) |
-                     ((((float)v->width + EPR_GUARD_PX) * h[i].z - h[i].x < 0.0f) << 2) |
-                     ((h[i].y + EPR_GUARD_PX * h[i].z < 0.0f) << 3) |
-                     ((((float)v->height + EPR_GUARD_PX) * h[i].z - h[i].y < 0.0f) << 4);
+    for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 5; ++k)
+            clip_mask |= (clip_dist(v, k, h[i]) < 0.0f) << k;
     if (use_id) {
         c[0] = c[1] = c[2] = (float3)(0.0f);
     } else {

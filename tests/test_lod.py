@@ -103,8 +103,9 @@ def test_sampling_groups_and_their_triangles():
     for g in range(3):
         bits = [k for k in range(40) if (int(masks[g, k // 32]) >> (k % 32)) & 1]
         assert bits == np.nonzero(choice[objects[g]] == levels[g])[0].tolist()
-    ids = _table().triangles(objects, levels)
+    ids, groups = _table().triangles(objects, levels)
     assert np.array_equal(ids, np.r_[np.arange(100, 150), np.arange(150, 160), np.arange(200, 300)].astype(np.uint32))
+    assert np.array_equal(groups, np.repeat([0, 1, 2], [50, 10, 100]))
 
 
 @pytest.fixture(scope="module")

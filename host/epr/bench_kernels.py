@@ -250,9 +250,9 @@ def run(argv) -> int:
                         for k, v in got.items():
                             per[k].append(v)
                         stats.append(f.stats)
-                lines += kernel_lines(cname, what, tech, r, per, stats, ceil)
+                lines += kernel_lines(cname, what, tech, r, per, stats)
     # the ceilings again after the cases; each the better of the two (so fractions are not read
-    # against a ceiling measured in a slow spell of a shared machine)
+    # against a ceiling measured in a slow spell of a shared machine), and the fractions against them
     late = ceilings(dev, ceil_scale, args.iters, args.warmup)
     ceil_runs = [dict(ceil), late]
     if late["copy_GBps"] > ceil["copy_GBps"]:
@@ -291,7 +291,8 @@ def bc_names(text, all_cases):
     return names
 
 
-def kernel_lines(cname, what, tech, r, per, stats, ceil) -> list[dict]:
+def kernel_lines(cname, what, tech, r, per, stats) -> list[dict]:
+    """One line per kernel; its fractions of the ceilings are filled in by run()."""
     g = r.geometry
     med = {k: bc.median(v) for k, v in per.items()}
     st = {k: bc.median([s.get(k, 0) for s in stats])
@@ -329,7 +330,6 @@ def kernel_lines(cname, what, tech, r, per, stats, ceil) -> list[dict]:
         out.append({"case": cname, "what": what, "technique": tech, "kernel": kname, "ms": ms,
                     "items": items, "items_text": f"{int(items):,}" if items else "", "unit": unit,
                     "per_s": rate, "throughput_text": tp, "GBps": gbps,
-                    "frac_copy": gbps / ceil["copy_GBps"] if gbps else None,
-                    "atomics_per_s": aps, "frac_atomic": aps / ceil["atomics_per_s"] if aps else None,
+                    "frac_copy": None, "atomics_per_s": aps, "frac_atomic": None,
                     "texels_written": st["texels_written"]})
     return out

@@ -44,13 +44,6 @@ class SceneGeometry:
         self.vertex_base = vbase[:len(objs) + 1]
         self.n_vertices = int(vbase[-1])             # with every level's
         self.n_full_vertices = int(vbase[len(objs)])  # the full meshes' (shaded every frame)
-        # (object, level >= 1) -> its vertices' (first, count), shaded only in frames that sample it
-        self.level_vertices = {}
-        nth = [0] * len(objs)
-        for k, (i, v, _, _) in enumerate(parts[len(objs):], start=len(objs)):
-            nth[i] += 1
-            self.level_vertices[(i, nth[i])] = (int(vbase[k]), len(v))
-        self._level_list = None  # (key, uploaded vertex list, its length)
         tris = []
         for k, (i, _, _, faces) in enumerate(parts):
             t = np.empty((len(faces), 4), np.uint32)
@@ -63,15 +56,19 @@ class SceneGeometry:
         tbase = np.concatenate([[0], np.cumsum([len(f) for _, _, _, f in parts])]).astype(np.int64)
         self.triangle_base = tbase[:len(objs) + 1]
         self.n_triangles = int(self.triangle_base[-1])
-        # where each object's levels are (only its full mesh without lod)
+        # where each object's levels are (only its full mesh without lod); (object, level >= 1) ->
+        # its vertices' (first, count), shaded only in frames that sample it
         starts = [[int(tbase[i])] for i in range(len(objs))]
         counts = [[len(o.mesh.faces)] for o in objs]
         errors = [[0.0] for _ in objs]
-        for k, (i, _, _, faces) in enumerate(parts[len(objs):], start=len(objs)):
+        self.level_vertices = {}
+        for k, (i, v, _, faces) in enumerate(parts[len(objs):], start=len(objs)):
+            self.level_vertices[(i, len(starts[i]))] = (int(vbase[k]), len(v))
             starts[i].append(int(tbase[k]))
             counts[i].append(len(faces))
         for i, lvs in enumerate(levels):
             errors[i] += [lv.error for lv in lvs]
+        self._level_list = None  # (key, uploaded vertex list, its length)
         self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]))
         self.models = np.zeros((0, 4, 4))  # this frame's model matrices (world), set by transform
         local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)

@@ -189,12 +189,14 @@ class LodTable:
             choice[i] = np.where(reach[i], level, -1)
         return choice
 
-    def triangles(self, objects, levels) -> np.ndarray:
-        """Device triangle indices of level levels[g] of object objects[g], group after group."""
+    def triangles(self, objects, levels) -> tuple[np.ndarray, np.ndarray]:
+        """Device triangle indices of level levels[g] of object objects[g], group after group,
+        and the group g of each."""
         starts = np.array([self.starts[o][v] for o, v in zip(objects, levels)], np.int64)
         counts = np.array([self.counts[o][v] for o, v in zip(objects, levels)], np.int64)
         first = np.repeat(starts - (np.cumsum(counts) - counts), counts)
-        return (first + np.arange(int(counts.sum()))).astype(np.uint32)
+        group = np.repeat(np.arange(len(counts), dtype=np.uint32), counts)
+        return (first + np.arange(int(counts.sum()))).astype(np.uint32), group
 
 
 def sampling_groups(choice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

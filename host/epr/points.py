@@ -65,6 +65,7 @@ class PointTechnique(Technique):
         self.tri_list = None        # per listed triangle: device triangle index, sampling group
         self.group_masks = None     # per group: the reflector slots its points are splatted into
         self.mask_words = 1
+        self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
 
     def _triangle_list(self, layout):
@@ -79,12 +80,11 @@ class PointTechnique(Technique):
             return
         objects, levels, masks = sampling_groups(choice)
         self.group_objects, self.group_levels = objects, levels
-        ids = g.lod.triangles(objects, levels)
-        counts = [g.lod.counts[o][v] for o, v in zip(objects, levels)]
+        ids, groups = g.lod.triangles(objects, levels)
         entries = np.zeros((max(len(ids), 1), 2), np.uint32)
         entries[:len(ids), 0] = ids
-        entries[:len(ids), 1] = np.repeat(np.arange(len(objects), dtype=np.uint32), counts)
-        self.n_sampled, self.tri_ids, self.tri_groups = len(ids), ids, entries[:len(ids), 1]
+        entries[:len(ids), 1] = groups
+        self.n_sampled, self.tri_ids = len(ids), ids
         self.tri_list = self._upload("tri_list", entries)
         self.mask_words = masks.shape[1]
         self.group_masks = self._upload("group_masks", masks if len(masks) else np.zeros((1, 1), np.uint32))
