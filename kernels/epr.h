@@ -229,7 +229,7 @@ typedef struct {
     uint n_texels;         /* texels in the whole atlas (fallback payload plane offset) */
     uint first_triangle;   /* emit: the chunk's first triangle (n_triangles is one past its last) */
     uint first_point;      /* emit: the scan offset of the chunk's first point (its index 0) */
-    uint mask_words;       /* words per sampling group's reflector-slot mask */
+    uint mask_words;       /* words per reflector-slot mask (of a sampling group, of a listed triangle) */
     uint pad1, pad2;
 } points_params;
 
@@ -241,7 +241,7 @@ typedef struct {
     uint color;            /* RGBA8 shaded color at the point */
     uint object;           /* object the point belongs to (kept out of its own cube map) */
     uint triangle;         /* source triangle (its edges clip the footprint) */
-    uint group;            /* sampling group: which reflectors' cube maps it is splatted into */
+    uint entry;            /* its triangle's list entry (whose reach mask says which cube maps it splats into) */
 } point_t;
 
 /* Closest point of triangle abc to p (Voronoi-region walk over vertices, edges, face). */

@@ -10,7 +10,9 @@
  *
  * All run over the frame's list of triangles to sample, in sampling groups: each (object, level of
  * detail) in use, with the mask of the reflector slots whose cube maps it serves (a slot is never
- * the object's own, nor one without a map this frame).
+ * the object's own, nor one without a map this frame). count_points narrows that mask per listed
+ * triangle (its reach mask: EPR drops the maps none of whose texel centers can see the
+ * triangle), and points are splatted by their triangle's reach mask.
  * The lattice lies in the triangle's plane with its u axis along the longest edge, cells of side
  * s. Every cell overlapping the triangle yields one point, so the cells tile the triangle: the
  * cloud is watertight for its spacing, and a sliver costs about area/s^2 + length/s + rows
@@ -31,6 +33,11 @@
  * (0: as published, the texel under the point whatever its center sees). */
 #ifndef EPR_VIR_EDGE_TEST
 #define EPR_VIR_EDGE_TEST 1
+#endif
+/* EPR: a triangle's points skip every cube map in which no texel center ray can pass inside the
+ * triangle (every EPR write needs one), found once per (triangle, map) by count_points. */
+#ifndef EPR_REACH_CULL
+#define EPR_REACH_CULL 1
 #endif
 /* Read a texel before its atomic and skip when it already holds something nearer. */
 #ifndef EPR_EARLY_Z
@@ -86,20 +93,94 @@ EPR_INLINE int serves(global const uint *mask, uint k)
     return (mask[k >> 5] >> (k & 31u)) & 1u;
 }
 
+/* The triangle edge planes through the cube center, for the coverage test of a texel's
+ * center ray d: for a front-facing triangle the ray passes inside iff dot3(d, cross3(p_i, p_i+1))
+ * <= 0 for its three edges. The test is inclusive and contraction is off (epr.h), so the
+ * neighbor across a shared edge, which computes cross3(b, a) = -cross3(a, b) bit for bit, covers
+ * every ray this triangle misses there: no cracks without any slack. */
+EPR_INLINE void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
+{
+    e[0] = cross3(a, b); e[1] = cross3(b, c); e[2] = cross3(c, a);
+}
+
+/* Texel-center index range [lo, hi] of a res-texel face over face coordinates [x0, x1], widened
+ * by eps texels. */
+EPR_INLINE int2 center_range(float x0, float x1, float h, float eps, int res)
+{
+    return (int2)(max_i((int)epr_ceil((x0 + 1.0f) * h - 0.5f - eps), 0),
+                  min_i((int)epr_floor((x1 + 1.0f) * h - 0.5f + eps), res - 1));
+}
+
+#if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
+/* Largest box of texel centers the reach test walks; a larger triangle is taken to reach. */
+#define REACH_MAX_CENTERS 4
+
+/* Whether some texel center of a res^2 cube map may see triangle abc (vertices relative to the
+ * cube's center), conservatively: 0 only when none can. An EPR write needs a center ray inside
+ * the triangle's three edge planes (the splat's own test, planes from the same vertices, so the
+ * same bits), so 0 means its points write nothing there. When all three vertices share a major
+ * face, the triangle's directions lie in that face's cone (convex) and its centers can only be in
+ * the box of the projected vertices; each center in a small box is tested against the planes
+ * with a margin far above the rounding of any order of summing the dot products. */
+EPR_INLINE int triangle_reaches_texel(float3 a, float3 b, float3 c, int res)
+{
+    float sa, ta, ma, sb, tb, mb, sc, tc, mc;
+    int f = cube_face(a, &sa, &ta, &ma);
+    if (cube_face(b, &sb, &tb, &mb) != f || cube_face(c, &sc, &tc, &mc) != f || !(ma > 0.0f) || !(mb > 0.0f)
+        || !(mc > 0.0f))
+        return 1; /* spans faces, or touches the center: no cheap bound */
+    float xa = sa / ma, xb = sb / mb, xc = sc / mc, ya = ta / ma, yb = tb / mb, yc = tc / mc;
+    float h = 0.5f * (float)res, eps = 0.01f + 1e-5f * h; /* texels: the projections' rounding */
+    int2 rx = center_range(epr_fmin(xa, epr_fmin(xb, xc)), epr_fmax(xa, epr_fmax(xb, xc)), h, eps, res);
+    int2 ry = center_range(epr_fmin(ya, epr_fmin(yb, yc)), epr_fmax(ya, epr_fmax(yb, yc)), h, eps, res);
+    if (rx.x > rx.y || ry.x > ry.y)
+        return 0;
+    if ((rx.y - rx.x + 1) * (ry.y - ry.x + 1) > REACH_MAX_CENTERS)
+        return 1;
+    float3 e[3];
+    triangle_planes(a, b, c, e);
+    /* |d_i| <= 1 for a face direction, so any order of summing dot3(d, e) rounds by less than
+     * 4 ulp of the L1 norm of e */
+    float m0 = 1e-5f * (epr_fabs(e[0].x) + epr_fabs(e[0].y) + epr_fabs(e[0].z));
+    float m1 = 1e-5f * (epr_fabs(e[1].x) + epr_fabs(e[1].y) + epr_fabs(e[1].z));
+    float m2 = 1e-5f * (epr_fabs(e[2].x) + epr_fabs(e[2].y) + epr_fabs(e[2].z));
+    float inv = 2.0f / (float)res;
+    for (int y = ry.x; y <= ry.y; ++y)
+        for (int x = rx.x; x <= rx.y; ++x) {
+            float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
+            if (dot3(d, e[0]) <= m0 && dot3(d, e[1]) <= m1 && dot3(d, e[2]) <= m2)
+                return 1;
+        }
+    return 0;
+}
+#endif
+
 /* The sampling spacing of a triangle over every cube map its group serves, or 0 if it reaches
- * none (it faces away from all their centers). */
+ * none (it faces away from all their centers). Writes the triangle's reach mask: the group's
+ * slots, less (EPR) those whose texel centers provably cannot see it. */
 EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c,
-                                  global const uint *mask, global const float4 *refl, global const uint4 *meta)
+                                  global const uint *mask, global const float4 *refl, global const uint4 *meta,
+                                  global uint *reach)
 {
     float s_vir = INFINITY, s_epr = INFINITY;
+    for (uint w = 0; w < p->mask_words; ++w)
+        reach[w] = mask[w];
     for (uint k = 0; k < p->n_reflectors; ++k) {
         if (!serves(mask, k))
             continue;
         uint4 m = meta[k]; /* res, atlas offset, object, 0 */
         float3 ck = refl[k].xyz;
         float rk = refl[k].w;
+        /* the splat decides facing from its own plane offset (not this one): slots this test
+         * calls back-facing stay in the reach mask */
         if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
             continue;
+#if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
+        if (!triangle_reaches_texel(a - ck, b - ck, c - ck, (int)m.x)) {
+            reach[k >> 5] &= ~(1u << (k & 31u));
+            continue; /* nothing of it lands in this map: no spacing for it either */
+        }
+#endif
         float d = len3(closest_on_triangle(ck, a, b, c) - ck);
         s_vir = epr_fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
         /* shortest light path triangle -> bounding sphere -> eye, a lower bound */
@@ -158,23 +239,25 @@ EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
 
 /* A triangle's lattice frame and spacing (0: no points), the cap applied (and counted). */
 EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const uint *mask,
-                                 global const float4 *refl, global const uint4 *meta, global uint *capped, lattice_t *f)
+                                 global const float4 *refl, global const uint4 *meta, global uint *capped, lattice_t *f,
+                                 global uint *reach)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
-    float s = triangle_spacing(p, f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, mask, refl, meta);
+    float s = triangle_spacing(p, f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, mask, refl, meta, reach);
     if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
         atomic_inc(capped);
     return s;
 }
 
 /* Both run over this frame's list of triangles to sample (tri_list: triangle, sampling group);
- * counts, spacing and offsets are per list entry. */
+ * counts, spacing, offsets and reach masks are per list entry. */
 kernel void count_points(points_params p, global const uint2 *tri_list, global const float4 *pos,
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
                          global const uint *group_masks, /* mask_words per group */
                          global uint *counts,   /* per listed triangle */
                          global float *spacing, /* per listed triangle: s (0: no points) */
+                         global uint *reach,    /* per listed triangle: mask_words, the slots its points splat into */
                          global uint *capped)   /* [0]: triangles whose spacing hit the cap */
 {
     uint t = get_global_id(0);
@@ -183,7 +266,8 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
     uint2 entry = tri_list[t];
     uint4 tri = tris[entry.x];
     lattice_t f;
-    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, capped, &f);
+    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, capped, &f,
+                              reach + t * p.mask_words);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);
@@ -234,9 +318,9 @@ EPR_INLINE color_ramp_t color_ramp(const lattice_t *f, global const float4 *colo
     return r;
 }
 
-/* The point of cell (i, j) of triangle t's lattice. */
+/* The point of cell (i, j) of triangle t's lattice (list entry `entry`). */
 EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, const color_ramp_t *ramp, uint object,
-                                 uint t, uint group)
+                                 uint t, uint entry)
 {
     float2 q = (float2)(((float)i + 0.5f) * s, ((float)j + 0.5f) * s);
     /* the color (and, for VIR, the position) of the cell's nearest point of the triangle */
@@ -254,7 +338,7 @@ EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, con
     pt.color = pack_rgba8(c);
     pt.object = object;
     pt.triangle = t;
-    pt.group = group;
+    pt.entry = entry;
     return pt;
 }
 
@@ -263,25 +347,24 @@ kernel void emit_points(points_params p, global const uint2 *tri_list, global co
                         global const float *spacing, global point_t *points)
 {
     /* one chunk of listed triangles whose points fit the budget: [first_triangle, n_triangles) */
-    uint j = p.first_triangle + get_global_id(0);
-    if (j >= p.n_triangles)
+    uint e = p.first_triangle + get_global_id(0);
+    if (e >= p.n_triangles)
         return;
-    float s = spacing[j];
+    float s = spacing[e];
     if (!(s > 0.0f))
         return;
-    uint2 entry = tri_list[j];
-    uint t = entry.x;
+    uint t = tri_list[e].x;
     uint4 tri = tris[t];
     lattice_t f;
     lattice_frame(pos, tri, &f);
     color_ramp_t ramp = color_ramp(&f, color);
-    uint out = offsets[j] - p.first_point;
+    uint out = offsets[e] - p.first_point;
     uint rows = lattice_rows(&f, s);
     for (uint j = 0; j < rows; ++j) {
         int i0;
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
-            points[out++] = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, entry.y);
+            points[out++] = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, e);
     }
 }
 
@@ -331,16 +414,6 @@ EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist
         return;
 #endif
     texel_min(atlas, n_texels, idx, dist, color);
-}
-
-/* The triangle edge planes through the cube center, for the coverage test of a texel's
- * center ray d: for a front-facing triangle the ray passes inside iff dot3(d, cross3(p_i, p_i+1))
- * <= 0 for its three edges. The test is inclusive and contraction is off (epr.h), so the
- * neighbor across a shared edge, which computes cross3(b, a) = -cross3(a, b) bit for bit, covers
- * every ray this triangle misses there: no cracks without any slack. */
-EPR_INLINE void triangle_planes(float3 a, float3 b, float3 c, float3 *e)
-{
-    e[0] = cross3(a, b); e[1] = cross3(b, c); e[2] = cross3(c, a);
 }
 
 /* face_coords / face_direction of face 2 axis + neg, written per axis (the same expressions, so
@@ -410,9 +483,9 @@ EPR_INLINE uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 
     return written;
 }
 
-/* Splat one point into every cube map its group serves; returns the texels it wrote. */
+/* Splat one point into every cube map its triangle's reach mask holds; returns the texels it wrote. */
 EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
-                            global const float4 *refl, global const uint4 *meta, global const uint *group_masks,
+                            global const float4 *refl, global const uint4 *meta, global const uint *reach,
                             TEXEL_BUF atlas)
 {
     const points_params p = *pp;
@@ -428,7 +501,7 @@ EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const fl
     /* cells are inflated by a relative hair so neighbors overlap instead of cracking */
     float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
 #endif
-    global const uint *mask = group_masks + pt.group * p.mask_words;
+    global const uint *mask = reach + pt.entry * p.mask_words;
     for (uint k = 0; k < p.n_reflectors; ++k) {
         if (!serves(mask, k))
             continue;
@@ -548,12 +621,12 @@ EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const fl
 
 kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
-                         global const uint *group_masks, TEXEL_BUF atlas, global uint *texels_written)
+                         global const uint *reach, TEXEL_BUF atlas, global uint *texels_written)
 {
     uint i = get_global_id(0);
     if (i >= p.n_points)
         return;
-    uint written = splat_point(&p, points[i], pos, tris, refl, meta, group_masks, atlas);
+    uint written = splat_point(&p, points[i], pos, tris, refl, meta, reach, atlas);
     if (written)
         atomic_add(texels_written, written);
 }
@@ -563,8 +636,8 @@ kernel void splat_points(points_params p, global const point_t *points, global c
  * counters: [0] capped triangles, [1] points, [2] texels written. */
 kernel void generate_splat(points_params p, global const uint2 *tri_list, global const float4 *pos,
                            global const float4 *color, global const uint4 *tris, global const float4 *refl,
-                           global const uint4 *meta, global const uint *group_masks, TEXEL_BUF atlas,
-                           global uint *counters)
+                           global const uint4 *meta, global const uint *group_masks, global uint *reach,
+                           TEXEL_BUF atlas, global uint *counters)
 {
     uint j0 = get_global_id(0);
     if (j0 >= p.n_triangles)
@@ -573,7 +646,8 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     uint t = entry.x;
     uint4 tri = tris[t];
     lattice_t f;
-    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, counters, &f);
+    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, counters, &f,
+                              reach + j0 * p.mask_words);
     if (!(s > 0.0f))
         return;
     color_ramp_t ramp = color_ramp(&f, color);
@@ -582,8 +656,8 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
         int i0;
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
-            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, entry.y), pos,
-                                   tris, refl, meta, group_masks, atlas);
+            written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, j0), pos,
+                                   tris, refl, meta, reach, atlas);
         made += n;
     }
     atomic_add(counters + 1, made);

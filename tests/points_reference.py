@@ -1,14 +1,15 @@
 """float64 numpy reference of kernels/points.cl's sampling: a literal port, function by function.
 
 Names follow the kernels with a leading underscore (gsplat's convention): `_closest_on_triangle`,
-`_lattice_frame`, `_triangle_spacing`, `_cap_spacing`, `_row_cells`, `_lattice_rows`,
+`_lattice_frame`, `_triangle_reaches_texel`, `_triangle_spacing`, `_cap_spacing`, `_row_cells`, `_lattice_rows`,
 `_count_points`, `_clamp_to_triangle`, `_emit_points`. Everything is scalar Python on float64
 numbers (the float32 inputs are widened first), written to be read next to the kernel, not fast.
 
 Besides the kernel's outputs, `_count_points` reports how close the computation came to one of
 its discrete decisions (`margin`): the smallest distance, in units of its own tolerance, of any
 floor/ceil argument to an integer, of the two longest edges to a tie, of a reflector center to
-the triangle's plane, and of the area to the degeneracy threshold. A float32 kernel may decide
+the triangle's plane, of the area to the degeneracy threshold, and (the reach test) of a vertex to
+a cube-face seam and of a texel center's ray to the triangle's edge planes. A float32 kernel may decide
 such a borderline case the other way; the tests compare counts exactly where margin >= 1 and
 count the rest.
 """
@@ -31,6 +32,9 @@ RATIO_REL_TOL_AT_S = 1e-6 # ... or 1e-6 |x| when counting at the kernel's own sp
 COORD_ULPS = 16.0         # ... plus 16 float32 ulps of the triangle's coordinates, in cells
 EDGE_TIE_REL = 1e-5       # longest-edge choice: two edges within 1e-5 relative
 PLANE_REL = 1e-5          # facing test: |n . (c - A)| within 1e-5 |c - A|
+SEAM_REL = 1e-5           # reach test: a vertex's two largest |coordinates| within 1e-5 relative
+REACH_EDGE_REL = 1e-5     # reach test: dot(d, e) within 1e-5 (|e|_1 + |p_i| |p_i+1|) of its threshold
+REACH_MAX_CENTERS = 4     # points.cl: the largest box of centers the reach test walks
 
 
 def _v(x):
@@ -135,9 +139,74 @@ def _lattice_frame(pos, tri, margin: Margin | None = None):
     return Lattice(A, u, v, n, L, h, cu, order)
 
 
+def _cube_face(d, margin: Margin | None = None):
+    """(face, sc, tc, ma) of direction d, as epr.h's cube_face (ties to the lower axis)."""
+    ax, ay, az = abs(d[0]), abs(d[1]), abs(d[2])
+    if margin is not None:
+        top = sorted([ax, ay, az])
+        if top[2] > 0:
+            margin.note((top[2] - top[1]) / (SEAM_REL * top[2]), "reach: vertex at a face seam")
+    if ax >= ay and ax >= az:
+        return (0, -d[2], -d[1], ax) if d[0] >= 0 else (1, d[2], -d[1], ax)
+    if ay >= az:
+        return (2, d[0], d[2], ay) if d[1] >= 0 else (3, d[0], -d[2], ay)
+    return (4, d[0], -d[1], az) if d[2] >= 0 else (5, -d[0], -d[1], az)
+
+
+def _face_direction(f, sc, tc):
+    return np.array([(1.0, -tc, -sc), (-1.0, -tc, sc), (sc, 1.0, tc), (sc, -1.0, -tc), (sc, -tc, 1.0),
+                     (-sc, -tc, -1.0)][f])
+
+
+def _triangle_reaches_texel(a, b, c, res, margin: Margin | None = None):
+    """Whether the reach test keeps a cube map (vertices relative to its center): False only when
+    all three vertices share a major face, the box of their projections holds at most
+    REACH_MAX_CENTERS texel centers, and no center's ray passes inside the three edge planes
+    within the kernel's margin."""
+    faces = [_cube_face(p, margin) for p in (a, b, c)]
+    if len({fc[0] for fc in faces}) != 1 or not all(fc[3] > 0.0 for fc in faces):
+        return True
+    f = faces[0][0]
+    xs = [fc[1] / fc[3] for fc in faces]
+    ys = [fc[2] / fc[3] for fc in faces]
+    h = 0.5 * res
+    eps = 0.01 + 1e-5 * h
+
+    def centers(lo, hi, what):
+        x0 = _ratio((lo + 1.0) * h - 0.5 - eps, 0.0, margin, what + " low")
+        x1 = _ratio((hi + 1.0) * h - 0.5 + eps, 0.0, margin, what + " high")
+        return max(math.ceil(x0), 0), min(math.floor(x1), res - 1)
+
+    i0, i1 = centers(min(xs), max(xs), "reach: box x")
+    j0, j1 = centers(min(ys), max(ys), "reach: box y")
+    if i0 > i1 or j0 > j1:
+        return False
+    if (i1 - i0 + 1) * (j1 - j0 + 1) > REACH_MAX_CENTERS:
+        return True
+    verts = (a, b, c)
+    planes = [np.cross(verts[i], verts[(i + 1) % 3]) for i in range(3)]
+    thresh = [1e-5 * float(np.abs(e).sum()) for e in planes]
+    tols = [REACH_EDGE_REL * (float(np.abs(e).sum()) + _length(verts[i]) * _length(verts[(i + 1) % 3]))
+            for i, e in enumerate(planes)]
+    inv = 2.0 / res
+    hit = False
+    for y in range(j0, j1 + 1):
+        for x in range(i0, i1 + 1):
+            d = _face_direction(f, (x + 0.5) * inv - 1.0, (y + 0.5) * inv - 1.0)
+            dots = [float(np.dot(d, e)) for e in planes]
+            if margin is not None:
+                for dt, m, tol in zip(dots, thresh, tols):
+                    margin.note(abs(dt - m) / tol, "reach: center ray at an edge plane")
+            if all(dt <= m for dt, m in zip(dots, thresh)):
+                hit = True
+    return hit
+
+
 def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, density_scale, epr,
-                      margin: Margin | None = None, texel_clamp=True):
-    """Spacing over every cube map the triangle can reach; 0 if none."""
+                      margin: Margin | None = None, texel_clamp=True, reach_cull=True, reach=None):
+    """Spacing over every cube map the triangle can reach; 0 if none. With EPR's reach cull, maps
+    none of whose texel centers can see the triangle do not count (and, if `reach` is a list,
+    the slots the kernel's reach mask keeps are appended to it)."""
     s_vir, s_epr = math.inf, math.inf
     for k in range(len(meta)):
         res, _, robj = int(meta[k][0]), int(meta[k][1]), int(meta[k][2])
@@ -147,8 +216,14 @@ def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, dens
         side = float(np.dot(f.n, ck - f.A))
         if margin is not None:
             margin.note(abs(side) / (PLANE_REL * max(_length(ck - f.A), 1e-30)), "facing test")
-        if side <= 0.0:  # faces away from this cube's center
+        if side <= 0.0:  # faces away from this cube's center (the mask keeps it: the splat decides)
+            if reach is not None:
+                reach.append(k)
             continue
+        if epr and reach_cull and not _triangle_reaches_texel(a - ck, b - ck, c - ck, res, margin):
+            continue
+        if reach is not None:
+            reach.append(k)
         d = _length(_closest_on_triangle(ck, a, b, c) - ck)
         s_vir = min(s_vir, d * (VIR_TEXEL_FACTOR * VIR_SAFETY) / res)
         path = max(0.0, d - rk) + max(0.0, _length(_v(eye) - ck) - rk)
@@ -201,10 +276,11 @@ class Sampled:
     capped: bool = False
     lattice: Lattice | None = None
     margin: Margin = field(default_factory=Margin)
+    reach: list | None = None  # the slots count_points' reach mask keeps (None: degenerate, not written)
 
 
 def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_points, epr, spacing=None,
-                  texel_clamp=True):
+                  texel_clamp=True, reach_cull=True):
     """count_points for one triangle (tri: 3 vertex indices + object id).
 
     With `spacing` given (e.g. the kernel's own float32 spacing), the spacing and cap steps are
@@ -218,8 +294,9 @@ def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_point
     scale = COORD_ULPS * F32_EPS * (float(np.abs(f.A).max()) + f.L)
     if spacing is None:
         a, b, c = (_v(pos[int(i)]) for i in tri[:3])
+        out.reach = []
         s = _triangle_spacing(f, a, b, c, tri[3], refl, meta, eye, eye_angle, density_scale, epr, out.margin,
-                              texel_clamp)
+                              texel_clamp, reach_cull, out.reach)
         if s > 0.0:
             s, out.capped = _cap_spacing(f.L, f.h, max_points, s, out.margin, scale)
     else:

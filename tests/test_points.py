@@ -63,6 +63,7 @@ class Batch:
         self.max_points = int(max_points)
         self.colors = (np.full((len(self.pos), 3), 0.5, F32) if colors is None
                        else np.ascontiguousarray(colors, F32))
+        self.reach = {}  # per technique: count_points' reach masks of the last run
 
     def run(self, device, is_epr, emit=True):
         ctx, q = device.ctx, device.queue
@@ -97,9 +98,12 @@ class Batch:
                               mask_words=masks.shape[1])
         blist, bmasks = buf(entries), buf(masks)
         k = device.kernel("points.cl", "count_points", opts)
-        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, btri, brefl, bmeta, bmasks, bcount, bsp, bcap)
-        for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap)):
+        breach = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1) * masks.shape[1])
+        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, btri, brefl, bmeta, bmasks, bcount, bsp, breach, bcap)
+        reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
+        for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach)):
             cl.enqueue_copy(q, host, dev)
+        self.reach[is_epr] = reach[:n]
         offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
         total = int(offsets[-1]) if emit else 0
         points = np.zeros(total, POINT)
@@ -114,7 +118,8 @@ class Batch:
     def reference(self, t, is_epr, spacing=None):
         return R._count_points(self.pos, self.tris[t], self.refl, self.meta, self.eye, self.eye_angle,
                                self.density, self.max_points, bool(is_epr), spacing=spacing,
-                               texel_clamp=RenderConfig().texel_clamp)  # as run() builds the kernels
+                               texel_clamp=RenderConfig().texel_clamp,  # as run() builds the kernels
+                               reach_cull=RenderConfig().reach_cull)
 
 
 # The reflectors of the random batches: objects 100..103 (103 disabled this frame: res 0).
@@ -228,6 +233,28 @@ def test_counts_match_reference(batches, is_epr):
 
 
 @TECH
+def test_reach_masks_match_reference(batches, is_epr):
+    """count_points' reach mask per triangle: exactly the slots the float64 port keeps (the
+    group's, less, for EPR, those whose texel centers cannot see the triangle), where no decision
+    was borderline; and for EPR the cull has something to do in this batch."""
+    b, kinds, out = batches
+    refs = out[is_epr][1]
+    checked = dropped = 0
+    written = [t for t, r in enumerate(refs) if r.reach is not None]  # degenerate ones write none
+    for t in written:
+        r = refs[t]
+        if r.margin.value < 1:
+            continue
+        got = [k for k in range(len(b.meta)) if (b.reach[is_epr][t, k >> 5] >> (k & 31)) & 1]
+        assert got == r.reach, (t, kinds[t], got, r.reach)
+        served = [k for k in range(len(b.meta)) if b.meta[k, 0] > 0 and b.meta[k, 2] != b.tris[t, 3]]
+        dropped += len(served) - len(got)
+        checked += 1
+    assert checked >= 0.9 * len(written)
+    assert (dropped > 0) == bool(is_epr and RenderConfig().reach_cull)
+
+
+@TECH
 def test_spacing_matches_reference(batches, is_epr):
     b, kinds, out = batches
     (counts, spacing, *_), refs, _ = out[is_epr]
@@ -242,7 +269,8 @@ def test_spacing_matches_reference(batches, is_epr):
         f, s = refs[t].lattice, float(spacing[t])
         uncapped = R._triangle_spacing(f, *(R._v(b.pos[i]) for i in b.tris[t, :3]), b.tris[t, 3], b.refl,
                                        b.meta, b.eye, b.eye_angle, b.density, bool(is_epr),
-                                       texel_clamp=RenderConfig().texel_clamp)
+                                       texel_clamp=RenderConfig().texel_clamp,
+                                       reach_cull=RenderConfig().reach_cull)
         assert s >= uncapped * (1 - 1e-6)
         assert counts[t] <= b.max_points
 
@@ -520,6 +548,34 @@ def test_cube_maps_with_lod_match_mvr(device, name, res, technique):
         assert got.stats["reflective_pixels"] > 0
 
 
+@pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("room", 16), ("outside", 16)])
+def test_reach_cull_keeps_coverage_and_distances(device, name, res):
+    """EPR's reach cull only drops (triangle, map) pairs that write nothing, and the spacing those
+    maps asked for: the same texels are covered at bit-identical distances (the high words);
+    colors may move by the cell quantization of the coarser spacing, never away from MVR's."""
+    _, mvr = render(device, name, "mvr", res)
+    _, off = render(device, name, "epr", res, reach_cull=False)
+    _, on = render(device, name, "epr", res, reach_cull=True)
+    assert on.stats["points"] <= off.stats["points"]
+    moved = covered = 0
+    err = {"off": [], "on": []}
+    for m, a, b in zip(mvr.cubemaps, off.cubemaps, on.cubemaps):
+        assert np.array_equal(a >> np.uint64(32), b >> np.uint64(32))
+        dm, cm = decode(m)
+        da, ca = decode(a)
+        _, cb = decode(b)
+        seen = np.isfinite(da)
+        covered += int(seen.sum())
+        moved += int((ca[seen] != cb[seen]).any(axis=-1).sum())
+        both = seen & np.isfinite(dm)
+        err["off"].append(np.abs(ca[both].astype(float) - cm[both]).ravel())
+        err["on"].append(np.abs(cb[both].astype(float) - cm[both]).ravel())
+    assert covered > 0
+    assert moved <= 0.02 * covered, f"{moved} of {covered} texels changed color"
+    e_off, e_on = (float(np.concatenate(v).mean()) for v in (err["off"], err["on"]))
+    assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
+
+
 ALL_SCENES = [("default", 0), ("default", 7), ("points_wall", 0), ("points_wall", 3), ("points_shell", 0),
               ("room", 0), ("room", 2), ("inside", 1), ("outside", 0), ("mirrored", 0)]
 
@@ -535,8 +591,12 @@ def test_epr_never_more_points_than_vir(device, name, frame):
         return  # the spacings below live in the three-kernel path's buffers
     _, sv = rv.technique.read_counts()
     _, se = re_.technique.read_counts()
-    assert np.all(se >= sv)  # per triangle: EPR's spacing is never finer
-    assert np.array_equal(se > 0, sv > 0)
+    sampled = se > 0
+    assert np.all(se[sampled] >= sv[sampled])  # per triangle: EPR's spacing is never finer
+    if re_.config.reach_cull:  # EPR also skips the triangles no texel center of any map sees
+        assert np.all(sv[sampled] > 0)
+    else:
+        assert np.array_equal(sampled, sv > 0)
 
 
 @pytest.mark.parametrize("technique", ["vir", "epr"])

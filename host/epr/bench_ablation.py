@@ -23,6 +23,8 @@ VARIANTS = [
     ("epr", "lod_tolerance 0.5", {"lod_tolerance": 0.5}, "finer levels: half the geometric error, more triangles"),
     ("epr", "lod_tolerance 2", {"lod_tolerance": 2.0}, "coarser levels: twice the geometric error, fewer triangles"),
     ("epr", "lod_per_map off", {"lod_per_map": False}, "one level per object, the finest any of its cube maps needs"),
+    ("epr", "reach_cull off", {"reach_cull": False},
+     "points also go to (and are spaced for) maps in which no texel center sees their triangle"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
     ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),

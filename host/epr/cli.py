@@ -155,6 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "driver's choice elsewhere; 0: the driver's choice)")
     r.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: no point spacing finer than the cube map's texels (default: on)")
+    r.add_argument("--reach-cull", action=argparse.BooleanOptionalAction, default=True,
+                   help="EPR: a triangle's points skip the cube maps none of whose texel centers sees "
+                        "the triangle, and its spacing ignores them (default: on)")
     r.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,
                    help="VIR/EPR: sample each object's coarsest level of detail the cube maps allow "
                         "(default: on; the eye's view always shows the full meshes)")
@@ -228,7 +231,7 @@ def plan_render(args) -> RenderPlan:
                               memory_budget=args.memory_budget, work_group=args.work_group,
                               texel_clamp=args.texel_clamp, lod=args.lod,
                               lod_tolerance=args.lod_tolerance, lod_per_map=args.lod_per_map,
-                              fused=args.fused).validated()
+                              fused=args.fused, reach_cull=args.reach_cull).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

@@ -25,6 +25,7 @@ class RenderConfig:
     lod_per_map: bool = True       # LOD: a level per (object, cube map), not one per object for all its maps
     fused: bool = False            # point techniques: generate and splat in one kernel (no point cloud in memory)
     early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
+    reach_cull: bool = True        # EPR: a triangle's points skip the cube maps no texel center of which sees it
     inline_math: bool = True       # kernels use epr.h's inline arithmetic, not the driver's builtin calls
     vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
@@ -43,7 +44,7 @@ class RenderConfig:
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
         for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull", "lod",
-                     "lod_per_map", "fused", "inline_math"):
+                     "lod_per_map", "fused", "inline_math", "reach_cull"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:
@@ -68,7 +69,8 @@ class RenderConfig:
         use64 = self.use_atomics64(int64_atomics)
         opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}",
                 f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}", f"-DEPR_EARLY_Z={int(self.early_z)}",
-                f"-DEPR_VIR_EDGE_TEST={int(self.vir_edge_test)}", f"-DEPR_INLINE_MATH={int(self.inline_math)}"]
+                f"-DEPR_VIR_EDGE_TEST={int(self.vir_edge_test)}", f"-DEPR_INLINE_MATH={int(self.inline_math)}",
+                f"-DEPR_REACH_CULL={int(self.reach_cull)}"]
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")
         return tuple(opts)

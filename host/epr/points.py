@@ -27,7 +27,7 @@ POINTS_PARAMS = np.dtype([
     ("first_triangle", np.uint32), ("first_point", np.uint32), ("mask_words", np.uint32), ("pad1", np.uint32),
     ("pad2", np.uint32)])
 POINT = np.dtype([("pos", F4), ("axis_u", F4), ("normal", F4), ("color", np.uint32), ("object", np.uint32),
-                  ("triangle", np.uint32), ("group", np.uint32)])
+                  ("triangle", np.uint32), ("entry", np.uint32)])
 structs.register("points_params", POINTS_PARAMS)
 structs.register("point_t", POINT)
 
@@ -63,8 +63,10 @@ class PointTechnique(Technique):
         self.scan = _scan_kernel(ctx)
         self.n_sampled = 0          # this frame's triangles to sample (positions in tri_list)
         self.tri_list = None        # per listed triangle: device triangle index, sampling group
-        self.group_masks = None     # per group: the reflector slots its points are splatted into
+        self.group_masks = None     # per group: the reflector slots it serves
         self.mask_words = 1
+        self.reach = None           # per listed triangle (count_points): the slots its points splat into
+        self.reach_words = 0        # mask words the reach buffer holds
         self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
 
@@ -88,6 +90,10 @@ class PointTechnique(Technique):
         self.tri_list = self._upload("tri_list", entries)
         self.mask_words = masks.shape[1]
         self.group_masks = self._upload("group_masks", masks if len(masks) else np.zeros((1, 1), np.uint32))
+        words = max(len(self.geometry.tris_host), 1) * self.mask_words
+        if words > self.reach_words:
+            self.reach = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * words)
+            self.reach_words = words
         self._tri_key = key
 
     def _options(self, p_opts):
@@ -140,7 +146,8 @@ class PointTechnique(Technique):
         count = dev.kernel("points.cl", "count_points", base)
         if n_tri:
             ev.append(dev.launch(count, n_tri, params, self.tri_list, g.pos, g.tris, self.refl, self.meta,
-                                 self.group_masks, self.counts, self.spacing, self.counters, local_size=ls))
+                                 self.group_masks, self.counts, self.spacing, self.reach, self.counters,
+                                 local_size=ls))
         # exclusive scan over n+1 entries: the last one is the total
         counts = _array(q, self.counts, n_tri + 1)
         # the scan is several kernels and reports no events: time it between two markers
@@ -172,7 +179,7 @@ class PointTechnique(Technique):
             gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
                                            self.counts, self.spacing, self.points, local_size=ls)])
             sev = [dev.launch(splat, p1 - p0, params, self.points, g.pos, g.tris, self.refl, self.meta,
-                              self.group_masks, target.draw_buffer, self.counters, local_size=ls)
+                              self.reach, target.draw_buffer, self.counters, local_size=ls)
                    for splat in splats]
             splat_ms += event_ms(sev)
         written = np.empty(2, np.uint32)
@@ -193,7 +200,7 @@ class PointTechnique(Technique):
             if self.n_sampled:
                 k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
                 ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
-                                     self.meta, self.group_masks, target.draw_buffer, self.counters,
+                                     self.meta, self.group_masks, self.reach, target.draw_buffer, self.counters,
                                      local_size=self.config.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
