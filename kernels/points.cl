@@ -114,6 +114,8 @@ EPR_INLINE int2 center_range(float x0, float x1, float h, float eps, int res)
 #if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
 /* Largest box of texel centers the reach test walks; a larger triangle is taken to reach. */
 #define REACH_MAX_CENTERS 4
+/* Bounding-sphere diameter, in texels, above which the test is not even run. */
+#define REACH_BIG_TEXELS 4.0f
 
 /* Whether some texel center of a res^2 cube map may see triangle abc (vertices relative to the
  * cube's center), conservatively: 0 only when none can. An EPR write needs a center ray inside
@@ -129,7 +131,8 @@ EPR_INLINE int triangle_reaches_texel(float3 a, float3 b, float3 c, int res)
     if (cube_face(b, &sb, &tb, &mb) != f || cube_face(c, &sc, &tc, &mc) != f || !(ma > 0.0f) || !(mb > 0.0f)
         || !(mc > 0.0f))
         return 1; /* spans faces, or touches the center: no cheap bound */
-    float xa = sa / ma, xb = sb / mb, xc = sc / mc, ya = ta / ma, yb = tb / mb, yc = tc / mc;
+    float ia = 1.0f / ma, ib = 1.0f / mb, ic = 1.0f / mc;
+    float xa = sa * ia, xb = sb * ib, xc = sc * ic, ya = ta * ia, yb = tb * ib, yc = tc * ic;
     float h = 0.5f * (float)res, eps = 0.01f + 1e-5f * h; /* texels: the projections' rounding */
     int2 rx = center_range(epr_fmin(xa, epr_fmin(xb, xc)), epr_fmax(xa, epr_fmax(xb, xc)), h, eps, res);
     int2 ry = center_range(epr_fmin(ya, epr_fmin(yb, yc)), epr_fmax(ya, epr_fmax(yb, yc)), h, eps, res);
@@ -165,6 +168,12 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, fl
     float s_vir = INFINITY, s_epr = INFINITY;
     for (uint w = 0; w < p->mask_words; ++w)
         reach[w] = mask[w];
+#if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
+    /* the triangle's bounding sphere (about its centroid), for skipping the reach test where it
+     * spans many texels (keeping a map is always safe) */
+    float3 mid = (a + b + c) * (1.0f / 3.0f);
+    float r2 = epr_fmax(dot3(a - mid, a - mid), epr_fmax(dot3(b - mid, b - mid), dot3(c - mid, c - mid)));
+#endif
     for (uint k = 0; k < p->n_reflectors; ++k) {
         if (!serves(mask, k))
             continue;
@@ -176,7 +185,10 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, fl
         if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
             continue;
 #if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
-        if (!triangle_reaches_texel(a - ck, b - ck, c - ck, (int)m.x)) {
+        /* a sphere wider than REACH_BIG_TEXELS of the map's largest texels (2/res at a face
+         * center) at its distance: some center is almost surely inside */
+        float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
+        if (r2 * big * big <= dot3(mid - ck, mid - ck) && !triangle_reaches_texel(a - ck, b - ck, c - ck, (int)m.x)) {
             reach[k >> 5] &= ~(1u << (k & 31u));
             continue; /* nothing of it lands in this map: no spacing for it either */
         }

@@ -35,6 +35,8 @@ PLANE_REL = 1e-5          # facing test: |n . (c - A)| within 1e-5 |c - A|
 SEAM_REL = 1e-5           # reach test: a vertex's two largest |coordinates| within 1e-5 relative
 REACH_EDGE_REL = 1e-5     # reach test: dot(d, e) within 1e-5 (|e|_1 + |p_i| |p_i+1|) of its threshold
 REACH_MAX_CENTERS = 4     # points.cl: the largest box of centers the reach test walks
+REACH_BIG_TEXELS = 4.0    # points.cl: bounding-sphere diameter (texels) above which it is not run
+BIG_REL = 1e-4            # that size test: within 1e-4 relative of the threshold
 
 
 def _v(x):
@@ -208,6 +210,8 @@ def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, dens
     none of whose texel centers can see the triangle do not count (and, if `reach` is a list,
     the slots the kernel's reach mask keeps are appended to it)."""
     s_vir, s_epr = math.inf, math.inf
+    mid = (a + b + c) / 3.0
+    r2 = max(float(np.dot(p - mid, p - mid)) for p in (a, b, c))
     for k in range(len(meta)):
         res, _, robj = int(meta[k][0]), int(meta[k][1]), int(meta[k][2])
         if res == 0 or robj == int(obj):
@@ -220,8 +224,13 @@ def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, dens
             if reach is not None:
                 reach.append(k)
             continue
-        if epr and reach_cull and not _triangle_reaches_texel(a - ck, b - ck, c - ck, res, margin):
-            continue
+        if epr and reach_cull:
+            # the test is skipped (the map kept) for a bounding sphere wider than REACH_BIG_TEXELS
+            lhs, rhs = r2 * (res / REACH_BIG_TEXELS) ** 2, float(np.dot(mid - ck, mid - ck))
+            if margin is not None and rhs > 0:
+                margin.note(abs(lhs / rhs - 1.0) / BIG_REL, "reach: size test")
+            if lhs <= rhs and not _triangle_reaches_texel(a - ck, b - ck, c - ck, res, margin):
+                continue
         if reach is not None:
             reach.append(k)
         d = _length(_closest_on_triangle(ck, a, b, c) - ck)
