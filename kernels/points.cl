@@ -36,6 +36,11 @@
 #endif
 /* EPR: a triangle's points skip every cube map in which no texel center ray can pass inside the
  * triangle (every EPR write needs one), found once per (triangle, map) by count_points. */
+/* EPR splat: cube maps per vector pass, 8 (float8 lanes: what CPUs want) or 1 (a scalar loop over
+ * the maps); the same bits either way. */
+#ifndef EPR_SPLAT_LANES
+#define EPR_SPLAT_LANES 1
+#endif
 #ifndef EPR_REACH_CULL
 #define EPR_REACH_CULL 1
 #endif
@@ -467,168 +472,348 @@ EPR_INLINE uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 
     float wy = (epr_fabs(fu.y - y0 * fu.z) + epr_fabs(fv.y - y0 * fv.z)) * den;
     int i0 = max_i((int)epr_ceil(fx - wx - 0.5f), 0), i1 = min_i((int)epr_floor(fx + wx - 0.5f), res - 1);
     int j0 = max_i((int)epr_ceil(fy - wy - 0.5f), 0), j1 = min_i((int)epr_floor(fy + wy - 0.5f), res - 1);
-    int have_planes = 0;
-    float3 e3[3];
     uint base = map_offset + (uint)f * (uint)(res * res), written = 0;
+    if (i0 > i1 || j0 > j1)
+        return 0;
+    float3 e3[3];
+    triangle_planes(a, b, c, e3);
     for (int y = j0; y <= j1; ++y) {
         float ty = ((float)y + 0.5f) * inv - 1.0f;
         for (int x = i0; x <= i1; ++x) {
             float tx = ((float)x + 0.5f) * inv - 1.0f;
             float3 d = axis_face_direction(axis, neg, tx, ty);
             float nd = dot3(n, d);
-            if (nd >= 0.0f)
-                continue;
             float tt = nq / nd;
             float3 rel = tt * d - q;
-            if (epr_fabs(dot3(rel, u)) > hs || epr_fabs(dot3(rel, v)) > hs)
-                continue;
-            if (!have_planes) {
-                triangle_planes(a, b, c, e3);
-                have_planes = 1;
+            int in = (nd < 0.0f) & (epr_fabs(dot3(rel, u)) <= hs) & (epr_fabs(dot3(rel, v)) <= hs)
+                     & (dot3(d, e3[0]) <= 0.0f) & (dot3(d, e3[1]) <= 0.0f) & (dot3(d, e3[2]) <= 0.0f);
+            if (in) {
+                splat_texel(atlas, n_texels, base + (uint)(y * res + x), tt * len3(d), color);
+                ++written;
             }
-            if (dot3(d, e3[0]) > 0.0f || dot3(d, e3[1]) > 0.0f || dot3(d, e3[2]) > 0.0f)
-                continue;
-            splat_texel(atlas, n_texels, base + (uint)(y * res + x), tt * len3(d), color);
-            ++written;
         }
     }
     return written;
 }
+
+/* What a point's splat needs besides the cube maps, read and derived once per point. */
+typedef struct {
+    float3 P, n;         /* position, unit normal */
+    float3 ta, tb, tc;   /* its triangle's vertices (EPR, and VIR's edge test) */
+    float3 u, v;         /* EPR: the lattice axes */
+    float s, half_s;     /* EPR: spacing; half a cell side, inflated by a relative hair so
+                          * neighbors overlap instead of cracking */
+    uint color;
+} splat_ctx_t;
+
+EPR_INLINE splat_ctx_t splat_context(point_t pt, global const float4 *pos, global const uint4 *tris)
+{
+    splat_ctx_t c;
+    c.P = pt.pos.xyz; c.n = pt.normal.xyz; c.color = pt.color;
+#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
+    uint4 tri = tris[pt.triangle];
+    c.ta = pos[tri.x].xyz; c.tb = pos[tri.y].xyz; c.tc = pos[tri.z].xyz;
+#endif
+#if EPR_TECHNIQUE_EPR
+    c.s = pt.pos.w;
+    c.u = pt.axis_u.xyz; c.v = cross3(c.n, c.u);
+    c.half_s = 0.5f * c.s * (1.0f + EPR_FOOTPRINT_SLACK);
+#endif
+    return c;
+}
+
+/* Splat one point into cube map k (a slot its triangle's reach mask holds); returns the texels
+ * it wrote. */
+EPR_INLINE uint splat_map(const points_params *pp, const splat_ctx_t *pc, uint k, global const float4 *refl,
+                          global const uint4 *meta, TEXEL_BUF atlas)
+{
+    const points_params p = *pp;
+    const splat_ctx_t c = *pc;
+    float3 P = c.P, n = c.n;
+    uint written = 0;
+#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
+    float3 ta = c.ta, tb = c.tb, tc = c.tc;
+#endif
+#if EPR_TECHNIQUE_EPR
+    float s = c.s, half_s = c.half_s;
+    float3 u = c.u, v = c.v;
+#endif
+    uint4 m = meta[k];
+    float3 ck = refl[k].xyz;
+    float3 q = P - ck;
+#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
+    /* the plane's offset from a vertex, not from the point: points are frame-relative (to
+     * the eye) in float32, so a lattice point carries ~ulp(|P|) of rounding, which for
+     * geometry near a center far from the eye is a large fraction of the distance */
+    float nq = dot3(n, ta - ck);
+#else
+    float nq = dot3(n, q);
+#endif
+    if (nq >= 0.0f) /* faces away from this cube's center */
+        return written;
+    int res = (int)m.x;
+    float inv = 2.0f / (float)res;
+#if EPR_TECHNIQUE_EPR
+    /* The footprint is the cell square clipped to the triangle: a texel is covered when its
+     * center ray passes inside both, and its distance is where that ray meets the plane,
+     * t = nq / dot3(n, d). */
+    float ma = epr_fmax(epr_fabs(q.x), epr_fmax(epr_fabs(q.y), epr_fabs(q.z))); /* the major axis' coordinate */
+    float lq = len3(q);
+    /* cells overlap by a hair of their size and of the rounding of their distance */
+    float hs = half_s + 1e-6f * lq;
+    float rho = 1.41421356f * hs;
+    /* The faces it can reach: face b (axis b, the sign of q_b) only if some point of the
+     * cell's bounding sphere has |p_b| >= |p_a| for the major axis a, i.e. |q_a| - |q_b| <=
+     * sqrt(2) rho (1.5 rho here, a margin for rounding): the major face, and near a seam
+     * or corner its one or two neighbors. Each is done with a box of its texel centers
+     * (below), which needs the whole cell in front of that face's plane: cells too large
+     * for their distance (ma <= 4 rho) take the general path after this. */
+    if (ma > 4.0f * rho) {
+        float3 fu_w = hs * u, fv_w = hs * v;
+        float reach = ma - 1.5f * rho;
+        /* one call per axis, so the axis is a constant in each (the face switches fold) */
+        if (epr_fabs(q.x) >= reach)
+            written += splat_face_box(0, q.x < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
+                                      tc - ck, c.color, atlas, p.n_texels);
+        if (epr_fabs(q.y) >= reach)
+            written += splat_face_box(1, q.y < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
+                                      tc - ck, c.color, atlas, p.n_texels);
+        if (epr_fabs(q.z) >= reach)
+            written += splat_face_box(2, q.z < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
+                                      tc - ck, c.color, atlas, p.n_texels);
+        return written;
+    }
+    /* across face seams: clip the cell's corners to each face, and test each texel center
+     * against the 4 square planes and 3 triangle planes through the cube center */
+    float3 hu = hs * u, hv = hs * v;
+    float3 corner[4] = {q - hu - hv, q + hu - hv, q + hu + hv, q - hu + hv};
+    int have_planes = 0;
+    float3 e[7];
+    for (int f = 0; f < 6; ++f) {
+        float3 fc[4];
+        for (int j = 0; j < 4; ++j)
+            fc[j] = face_coords(f, corner[j]);
+        int4 r;
+        if (!face_rect(fc, res, 1e-6f * s, &r))
+            continue;
+        if (!have_planes) {
+            e[0] = cross3(corner[0], corner[1]); e[1] = cross3(corner[1], corner[2]);
+            e[2] = cross3(corner[2], corner[3]); e[3] = cross3(corner[3], corner[0]);
+            triangle_planes(ta - ck, tb - ck, tc - ck, e + 4);
+            have_planes = 1;
+        }
+        /* the planes and the normal in face f's frame (an orthonormal map keeps dot products) */
+        float3 ef[7];
+        for (int j = 0; j < 7; ++j)
+            ef[j] = face_coords(f, e[j]);
+        float3 nf = face_coords(f, n);
+        uint base = m.y + (uint)f * (uint)(res * res);
+        for (int y = r.z; y <= r.w; ++y) {
+            float ty = ((float)y + 0.5f) * inv - 1.0f;
+            for (int x = r.x; x <= r.y; ++x) {
+                float tx = ((float)x + 0.5f) * inv - 1.0f;
+                float3 d = (float3)(tx, ty, 1.0f); /* the texel's center ray, face coords */
+                int inside = 1;
+                for (int j = 0; j < 7; ++j)
+                    inside &= dot3(d, ef[j]) <= 0.0f;
+                float nd = dot3(nf, d);
+                if (!inside || nd >= 0.0f)
+                    continue;
+                float dl = epr_sqrt(tx * tx + ty * ty + 1.0f);
+                splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), nq / nd * dl, c.color);
+                ++written;
+            }
+        }
+    }
+#else
+    /* VIR: the one texel under the point */
+    float sc, tcc, ma;
+    int f = cube_face(q, &sc, &tcc, &ma);
+    int x = clamp_i((int)epr_floor(0.5f * (sc / ma + 1.0f) * (float)res), 0, res - 1);
+    int y = clamp_i((int)epr_floor(0.5f * (tcc / ma + 1.0f) * (float)res), 0, res - 1);
+    float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
+#if EPR_VIR_EDGE_TEST
+    /* write only if the texel's center ray sees this point's triangle: a point from a
+     * silhouette triangle then cannot overwrite the farther surface the texel shows; the
+     * surface it shows has its own point in the texel (VIR's spacing guarantees one) */
+    float3 e[3];
+    triangle_planes(ta - ck, tb - ck, tc - ck, e);
+    if (dot3(d, e[0]) > 0.0f || dot3(d, e[1]) > 0.0f || dot3(d, e[2]) > 0.0f)
+        return written;
+#endif
+    /* the distance where the texel's center ray meets the point's plane (what a ray cast
+     * of the surface gives); the point's own distance if that ray misses the plane */
+    float nd = dot3(n, d);
+    float dist = nd < 0.0f ? nq / nd * len3(d) : len3(q);
+    splat_texel(atlas, p.n_texels, m.y + (uint)f * (uint)(res * res) + (uint)(y * res + x), dist, c.color);
+    ++written;
+#endif
+    return written;
+}
+
+#if EPR_TECHNIQUE_EPR
+EPR_INLINE float8 fabs8(float8 x) { return as_float8(as_uint8(x) & 0x7fffffffu); }
+EPR_INLINE float8 max8(float8 a, float8 b) { return a > b ? a : b; }
+EPR_INLINE int8 min8i(int8 a, int8 b) { return a < b ? a : b; }
+EPR_INLINE int8 max8i(int8 a, int8 b) { return a > b ? a : b; }
+EPR_INLINE int any8(int8 m)
+{
+    int4 a = m.lo | m.hi;
+    int2 b = a.lo | a.hi;
+    return (b.x | b.y) != 0;
+}
+typedef union { float8 v; float a[8]; } f8_t;
+typedef union { int8 v; int a[8]; } i8_t;
+EPR_INLINE float8 sqrt8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_sqrt(u.a[l]); return u.v; }
+EPR_INLINE float8 ceil8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_ceil(u.a[l]); return u.v; }
+EPR_INLINE float8 floor8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_floor(u.a[l]); return u.v; }
+
+/* axis_face_coords lane by lane: the axis as two masks (axis 0, axis 1; else 2), neg a mask */
+EPR_INLINE void face_coords8(int8 is0, int8 is1, int8 neg, float8 x, float8 y, float8 z, float8 *fs, float8 *ft,
+                             float8 *fm)
+{
+    *fs = is0 ? (neg ? z : -z) : (is1 ? x : (neg ? -x : x));
+    *ft = is1 ? (neg ? -z : z) : -y;
+    float8 m = is0 ? x : (is1 ? y : z);
+    *fm = neg ? -m : m;
+}
+
+/* EPR: splat one point into every cube map its triangle's reach mask holds, eight maps at a time:
+ * the common case (the cell's box path on one face, at most 2x2 texel centers) lane by lane in
+ * vectors with the scalar code's own expressions (the same bits), every other (map) lane by
+ * splat_map. Returns the texels written. */
+EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc, global const uint *mask,
+                                  global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
+{
+    const points_params p = *pp;
+    const splat_ctx_t c = *pc;
+    float3 P = c.P, n = c.n, ta = c.ta, tb = c.tb, tc = c.tc, u = c.u, v = c.v;
+    float half_s = c.half_s;
+    const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+    uint written = 0;
+    for (uint k0 = 0; k0 < p.n_reflectors; k0 += 8) {
+        uint bits = (mask[k0 >> 5] >> (k0 & 31u)) & 0xFFu;
+        if (p.n_reflectors - k0 < 8)
+            bits &= (1u << (p.n_reflectors - k0)) - 1u;
+        if (!bits)
+            continue;
+        f8_t cx, cy, cz;
+        i8_t rs, off;
+        for (int l = 0; l < 8; ++l) {
+            uint k = k0 + (uint)l < p.n_reflectors ? k0 + (uint)l : p.n_reflectors - 1u;
+            float4 r = refl[k];
+            uint4 m = meta[k];
+            cx.a[l] = r.x; cy.a[l] = r.y; cz.a[l] = r.z; rs.a[l] = (int)m.x; off.a[l] = (int)m.y;
+        }
+        int8 on = -(((int8)((int)bits) >> lane) & 1);
+        float8 qx = P.x - cx.v, qy = P.y - cy.v, qz = P.z - cz.v;
+        float8 ax = ta.x - cx.v, ay = ta.y - cy.v, az = ta.z - cz.v;
+        float8 nq = n.x * ax + n.y * ay + n.z * az;
+        int8 front = on & (nq < 0.0f);
+        if (!any8(front))
+            continue;
+        float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
+        float8 ma = max8(aqx, max8(aqy, aqz));
+        float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
+        float8 hs = half_s + 1e-6f * lq;
+        float8 rho = 1.41421356f * hs;
+        int8 box = ma > 4.0f * rho;
+        float8 rch = ma - 1.5f * rho;
+        int8 rx = aqx >= rch, ry = aqy >= rch, rz = aqz >= rch;
+        int8 one_face = (rx + ry + rz) == -1;
+        int8 is0 = rx, is1 = ~rx & ry;
+        float8 qa = is0 ? qx : (is1 ? qy : qz);
+        int8 neg = qa < 0.0f;
+        float8 fs, ft, fm, us, ut, um, vs, vt, vm;
+        face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
+        face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
+        face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
+        float8 resf = __builtin_convertvector(rs.v, float8);
+        float8 inv = 2.0f / resf;
+        float8 x0 = fs / fm, y0 = ft / fm;
+        float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
+        float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
+        float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
+        float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
+        int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
+        int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), rs.v - 1);
+        int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
+        int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), rs.v - 1);
+        int8 vec = front & box & one_face & (i1 - i0 <= 1) & (j1 - j0 <= 1);
+        i8_t fall = {front & ~vec};
+        for (int l = 0; l < 8; ++l)
+            if (fall.a[l])
+                written += splat_map(&p, &c, k0 + (uint)l, refl, meta, atlas);
+        if (!any8(vec))
+            continue;
+        /* the triangle's edge planes through each cube's center */
+        float8 bx = tb.x - cx.v, by = tb.y - cy.v, bz = tb.z - cz.v;
+        float8 gx = tc.x - cx.v, gy = tc.y - cy.v, gz = tc.z - cz.v;
+        float8 e0x = ay * bz - az * by, e0y = az * bx - ax * bz, e0z = ax * by - ay * bx;
+        float8 e1x = by * gz - bz * gy, e1y = bz * gx - bx * gz, e1z = bx * gy - by * gx;
+        float8 e2x = gy * az - gz * ay, e2y = gz * ax - gx * az, e2z = gx * ay - gy * ax;
+        float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
+        i8_t base = {off.v + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs.v * rs.v};
+        for (int oy = 0; oy < 2; ++oy)
+            for (int ox = 0; ox < 2; ++ox) {
+                int8 xi = i0 + ox, yi = j0 + oy;
+                int8 valid = vec & (xi <= i1) & (yi <= j1);
+                if (!any8(valid))
+                    continue;
+                float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+                float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
+                float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
+                float8 dy = is0 ? -ty : (is1 ? one : -ty);
+                float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
+                float8 nd = n.x * dx + n.y * dy + n.z * dz;
+                float8 tt = nq / nd;
+                float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
+                float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
+                i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
+                           & (dx * e0x + dy * e0y + dz * e0z <= 0.0f) & (dx * e1x + dy * e1y + dz * e1z <= 0.0f)
+                           & (dx * e2x + dy * e2y + dz * e2z <= 0.0f)};
+                if (!any8(in.v))
+                    continue;
+                f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
+                i8_t idx = {base.v + yi * rs.v + xi};
+#if EPR_EARLY_Z && EPR_ATOMICS64
+                /* every lane's texel read first, so their cache misses overlap */
+                ulong have[8];
+                for (int l = 0; l < 8; ++l)
+                    have[l] = in.a[l] ? atlas[idx.a[l]] : 0ul;
+#endif
+                for (int l = 0; l < 8; ++l) {
+                    if (!in.a[l])
+                        continue;
+                    ++written;
+#if EPR_EARLY_Z && EPR_ATOMICS64
+                    if (have[l] <= pack_texel(dist.a[l], c.color))
+                        continue;
+#endif
+                    texel_min(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], c.color);
+                }
+            }
+    }
+    return written;
+}
+#endif
 
 /* Splat one point into every cube map its triangle's reach mask holds; returns the texels it wrote. */
 EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
                             global const float4 *refl, global const uint4 *meta, global const uint *reach,
                             TEXEL_BUF atlas)
 {
-    const points_params p = *pp;
-    float3 P = pt.pos.xyz, n = pt.normal.xyz;
+    splat_ctx_t c = splat_context(pt, pos, tris);
+    global const uint *mask = reach + pt.entry * pp->mask_words;
+#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8
+    return splat_point_lanes(pp, &c, mask, refl, meta, atlas);
+#else
     uint written = 0;
-#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
-    uint4 tri = tris[pt.triangle];
-    float3 ta = pos[tri.x].xyz, tb = pos[tri.y].xyz, tc = pos[tri.z].xyz;
-#endif
-#if EPR_TECHNIQUE_EPR
-    float s = pt.pos.w;
-    float3 u = pt.axis_u.xyz, v = cross3(n, u);
-    /* cells are inflated by a relative hair so neighbors overlap instead of cracking */
-    float half_s = 0.5f * s * (1.0f + EPR_FOOTPRINT_SLACK);
-#endif
-    global const uint *mask = reach + pt.entry * p.mask_words;
-    for (uint k = 0; k < p.n_reflectors; ++k) {
-        if (!serves(mask, k))
-            continue;
-        uint4 m = meta[k];
-        float3 ck = refl[k].xyz;
-        float3 q = P - ck;
-#if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
-        /* the plane's offset from a vertex, not from the point: points are frame-relative (to
-         * the eye) in float32, so a lattice point carries ~ulp(|P|) of rounding, which for
-         * geometry near a center far from the eye is a large fraction of the distance */
-        float nq = dot3(n, ta - ck);
-#else
-        float nq = dot3(n, q);
-#endif
-        if (nq >= 0.0f) /* faces away from this cube's center */
-            continue;
-        int res = (int)m.x;
-        float inv = 2.0f / (float)res;
-#if EPR_TECHNIQUE_EPR
-        /* The footprint is the cell square clipped to the triangle: a texel is covered when its
-         * center ray passes inside both, and its distance is where that ray meets the plane,
-         * t = nq / dot3(n, d). */
-        float ma = epr_fmax(epr_fabs(q.x), epr_fmax(epr_fabs(q.y), epr_fabs(q.z))); /* the major axis' coordinate */
-        float lq = len3(q);
-        /* cells overlap by a hair of their size and of the rounding of their distance */
-        float hs = half_s + 1e-6f * lq;
-        float rho = 1.41421356f * hs;
-        /* The faces it can reach: face b (axis b, the sign of q_b) only if some point of the
-         * cell's bounding sphere has |p_b| >= |p_a| for the major axis a, i.e. |q_a| - |q_b| <=
-         * sqrt(2) rho (1.5 rho here, a margin for rounding): the major face, and near a seam
-         * or corner its one or two neighbors. Each is done with a box of its texel centers
-         * (below), which needs the whole cell in front of that face's plane: cells too large
-         * for their distance (ma <= 4 rho) take the general path after this. */
-        if (ma > 4.0f * rho) {
-            float3 fu_w = hs * u, fv_w = hs * v;
-            float reach = ma - 1.5f * rho;
-            /* one call per axis, so the axis is a constant in each (the face switches fold) */
-            if (epr_fabs(q.x) >= reach)
-                written += splat_face_box(0, q.x < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
-                                          tc - ck, pt.color, atlas, p.n_texels);
-            if (epr_fabs(q.y) >= reach)
-                written += splat_face_box(1, q.y < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
-                                          tc - ck, pt.color, atlas, p.n_texels);
-            if (epr_fabs(q.z) >= reach)
-                written += splat_face_box(2, q.z < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
-                                          tc - ck, pt.color, atlas, p.n_texels);
-            continue;
-        }
-        /* across face seams: clip the cell's corners to each face, and test each texel center
-         * against the 4 square planes and 3 triangle planes through the cube center */
-        float3 hu = hs * u, hv = hs * v;
-        float3 corner[4] = {q - hu - hv, q + hu - hv, q + hu + hv, q - hu + hv};
-        int have_planes = 0;
-        float3 e[7];
-        for (int f = 0; f < 6; ++f) {
-            float3 fc[4];
-            for (int j = 0; j < 4; ++j)
-                fc[j] = face_coords(f, corner[j]);
-            int4 r;
-            if (!face_rect(fc, res, 1e-6f * s, &r))
-                continue;
-            if (!have_planes) {
-                e[0] = cross3(corner[0], corner[1]); e[1] = cross3(corner[1], corner[2]);
-                e[2] = cross3(corner[2], corner[3]); e[3] = cross3(corner[3], corner[0]);
-                triangle_planes(ta - ck, tb - ck, tc - ck, e + 4);
-                have_planes = 1;
-            }
-            /* the planes and the normal in face f's frame (an orthonormal map keeps dot products) */
-            float3 ef[7];
-            for (int j = 0; j < 7; ++j)
-                ef[j] = face_coords(f, e[j]);
-            float3 nf = face_coords(f, n);
-            uint base = m.y + (uint)f * (uint)(res * res);
-            for (int y = r.z; y <= r.w; ++y) {
-                float ty = ((float)y + 0.5f) * inv - 1.0f;
-                for (int x = r.x; x <= r.y; ++x) {
-                    float tx = ((float)x + 0.5f) * inv - 1.0f;
-                    float3 d = (float3)(tx, ty, 1.0f); /* the texel's center ray, face coords */
-                    int inside = 1;
-                    for (int j = 0; j < 7; ++j)
-                        inside &= dot3(d, ef[j]) <= 0.0f;
-                    float nd = dot3(nf, d);
-                    if (!inside || nd >= 0.0f)
-                        continue;
-                    float dl = sqrt(tx * tx + ty * ty + 1.0f);
-                    splat_texel(atlas, p.n_texels, base + (uint)(y * res + x), nq / nd * dl, pt.color);
-                    ++written;
-                }
-            }
-        }
-#else
-        /* VIR: the one texel under the point */
-        float sc, tcc, ma;
-        int f = cube_face(q, &sc, &tcc, &ma);
-        int x = clamp_i((int)epr_floor(0.5f * (sc / ma + 1.0f) * (float)res), 0, res - 1);
-        int y = clamp_i((int)epr_floor(0.5f * (tcc / ma + 1.0f) * (float)res), 0, res - 1);
-        float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
-#if EPR_VIR_EDGE_TEST
-        /* write only if the texel's center ray sees this point's triangle: a point from a
-         * silhouette triangle then cannot overwrite the farther surface the texel shows; the
-         * surface it shows has its own point in the texel (VIR's spacing guarantees one) */
-        float3 e[3];
-        triangle_planes(ta - ck, tb - ck, tc - ck, e);
-        if (dot3(d, e[0]) > 0.0f || dot3(d, e[1]) > 0.0f || dot3(d, e[2]) > 0.0f)
-            continue;
-#endif
-        /* the distance where the texel's center ray meets the point's plane (what a ray cast
-         * of the surface gives); the point's own distance if that ray misses the plane */
-        float nd = dot3(n, d);
-        float dist = nd < 0.0f ? nq / nd * len3(d) : len3(q);
-        splat_texel(atlas, p.n_texels, m.y + (uint)f * (uint)(res * res) + (uint)(y * res + x), dist, pt.color);
-        ++written;
-#endif
-    }
+    for (uint k = 0; k < pp->n_reflectors; ++k)
+        if (serves(mask, k))
+            written += splat_map(pp, &c, k, refl, meta, atlas);
     return written;
+#endif
 }
 
 kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,

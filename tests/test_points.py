@@ -576,6 +576,21 @@ def test_reach_cull_keeps_coverage_and_distances(device, name, res):
     assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
 
 
+@pytest.mark.parametrize("fused", [False, True], ids=["three-kernel", "fused"])
+@pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("points_wall", 32), ("points_shell", 64),
+                                      ("room", 16), ("inside", 32), ("outside", 64), ("mirrored", 32)])
+def test_splat_lanes_agree_bitwise(device, name, res, fused):
+    """EPR's vector splat (eight cube maps a pass, the scalar code's expressions lane by lane, the
+    rest of the cases handed to the scalar code) writes exactly what the scalar loop does."""
+    if name != "default" and not (SCENES / f"{name}.toml").exists():
+        pytest.skip(f"{name}.toml not there")
+    _, one = render(device, name, "epr", res, splat_lanes=1, fused=fused)
+    _, eight = render(device, name, "epr", res, splat_lanes=8, fused=fused)
+    assert one.stats["texels_written"] == eight.stats["texels_written"] > 0
+    for a, b in zip(one.cubemaps, eight.cubemaps):
+        assert np.array_equal(a, b)
+
+
 ALL_SCENES = [("default", 0), ("default", 7), ("points_wall", 0), ("points_wall", 3), ("points_shell", 0),
               ("room", 0), ("room", 2), ("inside", 1), ("outside", 0), ("mirrored", 0)]
 

@@ -27,6 +27,7 @@ VARIANTS = [
      "points also go to (and are spaced for) maps in which no texel center sees their triangle"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
+    ("epr", "splat_lanes 1", {"splat_lanes": 1}, "the splat's scalar loop over cube maps instead of eight maps a vector pass"),
     ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
     ("vir", "default", {}, "all kept options on"),
     ("vir", "lod off", {"lod": False}, "every triangle of the full meshes sampled, however coarse the cube map"),

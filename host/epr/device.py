@@ -124,6 +124,13 @@ class Device:
         slower, see bench/RESULTS.md), 0 (the driver's choice) elsewhere."""
         return min(64, self.caps.max_work_group_size) if self.caps.kind == "cpu" else 0
 
+    @property
+    def default_splat_lanes(self) -> int:
+        """The EPR splat's cube maps per vector pass that splat_lanes=None means here: 8 on CPU
+        devices (the float8 path is 1.5x faster on PoCL, see bench/RESULTS.md), 1 elsewhere (a
+        GPU already runs one point per thread; untested there with 8)."""
+        return 8 if self.caps.kind == "cpu" else 1
+
     def program(self, filename: str, options: tuple[str, ...] = ()) -> cl.Program:
         """Build `kernels/<filename>` with `-I kernels` and `options`; cached per (device, options)."""
         key = (filename, tuple(options))

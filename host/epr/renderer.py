@@ -77,6 +77,8 @@ class Renderer:
         dev = self.device
         if self.config.work_group is None:  # resolved per device, so stats and benches say what ran
             self.config = self.config.with_(work_group=dev.default_work_group)
+        if self.config.splat_lanes is None:
+            self.config = self.config.with_(splat_lanes=dev.default_splat_lanes)
         _check_layouts_once(dev, self.config)
         self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
                                       local_size=self.config.work_group,
