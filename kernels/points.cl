@@ -36,8 +36,8 @@
 #endif
 /* EPR: a triangle's points skip every cube map in which no texel center ray can pass inside the
  * triangle (every EPR write needs one), found once per (triangle, map) by count_points. */
-/* EPR splat: cube maps per vector pass, 8 (float8 lanes: what CPUs want) or 1 (a scalar loop over
- * the maps); the same bits either way. */
+/* EPR splat: cube maps per vector pass, 8 (float8 lanes: what CPUs want; only with
+ * EPR_VECTOR_EXACT, else the scalar loop) or 1 (a scalar loop over the maps); the same bits. */
 #ifndef EPR_SPLAT_LANES
 #define EPR_SPLAT_LANES 1
 #endif
@@ -651,7 +651,7 @@ EPR_INLINE uint splat_map(const points_params *pp, const splat_ctx_t *pc, uint k
     return written;
 }
 
-#if EPR_TECHNIQUE_EPR
+#if EPR_TECHNIQUE_EPR && EPR_VECTOR_EXACT
 EPR_INLINE float8 fabs8(float8 x) { return as_float8(as_uint8(x) & 0x7fffffffu); }
 EPR_INLINE float8 max8(float8 a, float8 b) { return a > b ? a : b; }
 EPR_INLINE int8 min8i(int8 a, int8 b) { return a < b ? a : b; }
@@ -805,7 +805,7 @@ EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const fl
 {
     splat_ctx_t c = splat_context(pt, pos, tris);
     global const uint *mask = reach + pt.entry * pp->mask_words;
-#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8
+#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8 && EPR_VECTOR_EXACT
     return splat_point_lanes(pp, &c, mask, refl, meta, atlas);
 #else
     uint written = 0;

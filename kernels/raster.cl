@@ -10,6 +10,14 @@
 #define MAX_CLIP 9
 #define SUB ((long)1 << EPR_SUBPIXEL_BITS)
 
+/* Triangles per work item: 8 (each kernel first decides in float8 lanes which of its eight
+ * triangles can draw a pixel at all, with raster_triangle's own expressions, and rasterizes only
+ * those: what CPUs want, where most triangles are back-facing or cover no pixel center; without
+ * EPR_VECTOR_EXACT it rasterizes all eight) or 1. The host launches n/8 work items for 8. */
+#ifndef EPR_RASTER_LANES
+#define EPR_RASTER_LANES 1
+#endif
+
 EPR_INLINE long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
 /* Signed distance of q to clip plane k (>= 0 is inside). Linear in q, so clipping q linearly
@@ -186,19 +194,127 @@ EPR_INLINE void raster_triangle(const view_params *v, uint t, global const float
         raster_subtriangle(v, out, t, use_id, s[0], s[i], s[i + 1], q[0], q[i], q[i + 1], c[0], c[i], c[i + 1]);
 }
 
+#if EPR_RASTER_LANES == 8 && EPR_VECTOR_EXACT
+typedef union { float8 v; float a[8]; } rf8_t;
+typedef union { int8 v; int a[8]; } ri8_t;
+
+EPR_INLINE int8 rmin8(int8 a, int8 b) { return a < b ? a : b; }
+EPR_INLINE int8 rmax8(int8 a, int8 b) { return a > b ? a : b; }
+
+/* Which of triangles t0 .. t0+7 raster_triangle would draw anything for (nonzero lanes): not the
+ * skipped object, front-facing, not outside one viewport plane, and either clipped (those are
+ * left to it) or with a pixel center inside their snapped bounding box. Lane by lane the same
+ * expressions, so a triangle dropped here is one it would draw nothing for. The snapped
+ * coordinates of an unclipped triangle lie within the guard band, |x| < 2^23, so the box is
+ * exact in 32-bit integers (raster_triangle uses 64). */
+EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 *pos, global const uint4 *tris)
+{
+    rf8_t ax, ay, az, bx, by, bz, cx, cy, cz;
+    ri8_t obj;
+    for (int l = 0; l < 8; ++l) {
+        uint t = t0 + (uint)l < v->n_triangles ? t0 + (uint)l : v->n_triangles - 1u;
+        uint4 tri = tris[t];
+        float4 a = pos[tri.x], b = pos[tri.y], c = pos[tri.z];
+        ax.a[l] = a.x; ay.a[l] = a.y; az.a[l] = a.z;
+        bx.a[l] = b.x; by.a[l] = b.y; bz.a[l] = b.z;
+        cx.a[l] = c.x; cy.a[l] = c.y; cz.a[l] = c.z;
+        obj.a[l] = (int)tri.w;
+    }
+    int8 live = ((int8)(0, 1, 2, 3, 4, 5, 6, 7) < (int8)((int)(v->n_triangles - t0))) & (obj.v != (int8)((int)v->skip_object));
+    float3 o = v->origin.xyz;
+    float8 q0x = ax.v - o.x, q0y = ay.v - o.y, q0z = az.v - o.z;
+    float8 q1x = bx.v - o.x, q1y = by.v - o.y, q1z = bz.v - o.z;
+    float8 q2x = cx.v - o.x, q2y = cy.v - o.y, q2z = cz.v - o.z;
+#if EPR_CULL_BACKFACES
+    float8 e1x = q1x - q0x, e1y = q1y - q0y, e1z = q1z - q0z, e2x = q2x - q0x, e2y = q2y - q0y, e2z = q2z - q0z;
+    float8 crx = e1y * e2z - e1z * e2y, cry = e1z * e2x - e1x * e2z, crz = e1x * e2y - e1y * e2x;
+    live &= ~(crx * q0x + cry * q0y + crz * q0z >= 0.0f);
+#endif
+    float3 rx = v->row_x.xyz, ry = v->row_y.xyz, rw = v->row_w.xyz;
+    float8 X0 = rx.x * q0x + rx.y * q0y + rx.z * q0z, Y0 = ry.x * q0x + ry.y * q0y + ry.z * q0z,
+           W0 = rw.x * q0x + rw.y * q0y + rw.z * q0z;
+    float8 X1 = rx.x * q1x + rx.y * q1y + rx.z * q1z, Y1 = ry.x * q1x + ry.y * q1y + ry.z * q1z,
+           W1 = rw.x * q1x + rw.y * q1y + rw.z * q1z;
+    float8 X2 = rx.x * q2x + rx.y * q2y + rx.z * q2z, Y2 = ry.x * q2x + ry.y * q2y + ry.z * q2z,
+           W2 = rw.x * q2x + rw.y * q2y + rw.z * q2z;
+    float fw = (float)v->width, fh = (float)v->height, near = v->near;
+    int8 outside = ((W0 < near) & (W1 < near) & (W2 < near)) | ((X0 < 0.0f) & (X1 < 0.0f) & (X2 < 0.0f))
+                   | ((X0 > fw * W0) & (X1 > fw * W1) & (X2 > fw * W2)) | ((Y0 < 0.0f) & (Y1 < 0.0f) & (Y2 < 0.0f))
+                   | ((Y0 > fh * W0) & (Y1 > fh * W1) & (Y2 > fh * W2));
+    live &= ~outside;
+#define RCLIPPED(X, Y, W) ((W - near < 0.0f) | (X + EPR_GUARD_PX * W < 0.0f) | ((fw + EPR_GUARD_PX) * W - X < 0.0f) \
+                           | (Y + EPR_GUARD_PX * W < 0.0f) | ((fh + EPR_GUARD_PX) * W - Y < 0.0f))
+    int8 clipped = RCLIPPED(X0, Y0, W0) | RCLIPPED(X1, Y1, W1) | RCLIPPED(X2, Y2, W2);
+#undef RCLIPPED
+    /* snapped coordinates, as raster_triangle's; clipped lanes get 0 (their box is not used) */
+    rf8_t sx[3], sy[3];
+    sx[0].v = X0 / W0; sy[0].v = Y0 / W0;
+    sx[1].v = X1 / W1; sy[1].v = Y1 / W1;
+    sx[2].v = X2 / W2; sy[2].v = Y2 / W2;
+    ri8_t cl = {clipped};
+    ri8_t ix[3], iy[3];
+    for (int i = 0; i < 3; ++i)
+        for (int l = 0; l < 8; ++l) {
+            ix[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sx[i].a[l] * (float)SUB);
+            iy[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sy[i].a[l] * (float)SUB);
+        }
+    const int sub = 1 << EPR_SUBPIXEL_BITS;
+    int8 minx = rmin8(ix[0].v, rmin8(ix[1].v, ix[2].v)), maxx = rmax8(ix[0].v, rmax8(ix[1].v, ix[2].v));
+    int8 miny = rmin8(iy[0].v, rmin8(iy[1].v, iy[2].v)), maxy = rmax8(iy[0].v, rmax8(iy[1].v, iy[2].v));
+    /* floor_div by a power of two is an arithmetic shift */
+    int8 x0 = rmax8(-((-(minx - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
+    int8 x1 = rmin8((maxx - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->width - 1));
+    int8 y0 = rmax8(-((-(miny - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
+    int8 y1 = rmin8((maxy - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->height - 1));
+    return live & (clipped | ((x0 <= x1) & (y0 <= y1)));
+}
+#endif
+
 /* Cube faces: the payload is the interpolated shaded color (RGBA8). */
 kernel void raster_color(view_params v, global const float4 *pos, global const float4 *color,
                          global const uint4 *tris, TEXEL_BUF out)
 {
+#if EPR_RASTER_LANES == 8
+    uint t0 = 8u * get_global_id(0);
+    if (t0 >= v.n_triangles)
+        return;
+#if EPR_VECTOR_EXACT
+    ri8_t live = {raster_live8(&v, t0, pos, tris)};
+#endif
+    for (int l = 0; l < 8 && t0 + (uint)l < v.n_triangles; ++l) {
+#if EPR_VECTOR_EXACT
+        if (!live.a[l])
+            continue;
+#endif
+        raster_triangle(&v, t0 + (uint)l, pos, color, tris, out, 0);
+    }
+#else
     uint t = get_global_id(0);
     if (t < v.n_triangles)
         raster_triangle(&v, t, pos, color, tris, out, 0);
+#endif
 }
 
 /* The eye's view: the payload is the triangle id (shading is deferred to the composite). */
 kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out)
 {
+#if EPR_RASTER_LANES == 8
+    uint t0 = 8u * get_global_id(0);
+    if (t0 >= v.n_triangles)
+        return;
+#if EPR_VECTOR_EXACT
+    ri8_t live = {raster_live8(&v, t0, pos, tris)};
+#endif
+    for (int l = 0; l < 8 && t0 + (uint)l < v.n_triangles; ++l) {
+#if EPR_VECTOR_EXACT
+        if (!live.a[l])
+            continue;
+#endif
+        raster_triangle(&v, t0 + (uint)l, pos, pos, tris, out, 1);
+    }
+#else
     uint t = get_global_id(0);
     if (t < v.n_triangles)
         raster_triangle(&v, t, pos, pos, tris, out, 1);
+#endif
 }

@@ -302,3 +302,19 @@ def test_back_face_culled_toward_center(device, tmp_path):
     bk = epr.Renderer(_tri_scene(tmp_path, "back", back), "mvr", 16, device=device, size=(8, 8)).render(0)
     assert (fr.cubemaps[0] != epr.cubemap.EMPTY).any()
     assert (bk.cubemaps[0] == epr.cubemap.EMPTY).all()
+
+
+@pytest.mark.parametrize("name", ["room", "outside", "inside"])
+def test_raster_lanes_agree_bitwise(device, load_test_scene, name):
+    """The rasterizer's vector cull (eight triangles a work item) drops only triangles that draw
+    nothing: MVR's cube maps and the eye buffer are the same bits as one triangle a work item,
+    here at an eye large enough to have triangles inside, beside and behind the view."""
+    outs = []
+    for lanes in (1, 8):
+        r = epr.Renderer(load_test_scene(name), "mvr", 32, device=device, size=(96, 64), raster_lanes=lanes)
+        outs.append(r.render(1))
+    a, b = outs
+    assert np.isfinite(epr.decode(a.eye_words)[0]).any()
+    np.testing.assert_array_equal(a.eye_words, b.eye_words)
+    for x, y in zip(a.cubemaps, b.cubemaps):
+        np.testing.assert_array_equal(x, y)

@@ -28,6 +28,7 @@ VARIANTS = [
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
     ("epr", "splat_lanes 1", {"splat_lanes": 1}, "the splat's scalar loop over cube maps instead of eight maps a vector pass"),
+    ("epr", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
     ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
     ("vir", "default", {}, "all kept options on"),
     ("vir", "lod off", {"lod": False}, "every triangle of the full meshes sampled, however coarse the cube map"),
@@ -37,6 +38,7 @@ VARIANTS = [
     ("vir", "early_z off", {"early_z": False}, "an atomic for every point"),
     ("vir", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("vir", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
+    ("vir", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
     ("vir", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
 ]
 

@@ -33,6 +33,7 @@ class RenderConfig:
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
     work_group: int | None = None  # work-group size of every launch; None: per device (64 on CPUs), 0: the driver's
     splat_lanes: int | None = None  # EPR splat: cube maps per vector pass, 1 or 8; None: per device (8 on CPUs)
+    raster_lanes: int | None = None  # rasterizer: triangles per work item, culled in vectors, 1 or 8; None: per device
     memory_budget: int | None = None  # bytes a frame's point cloud may use (None: from the device)
 
     def validated(self) -> "RenderConfig":
@@ -53,8 +54,9 @@ class RenderConfig:
         if self.work_group is not None and (not isinstance(self.work_group, int) or isinstance(self.work_group, bool)
                                             or not 0 <= self.work_group <= 1024):
             raise InputError("work_group", f"must be None or an integer in [0, 1024], got {self.work_group!r}")
-        if self.splat_lanes not in (None, 1, 8) or isinstance(self.splat_lanes, bool):
-            raise InputError("splat_lanes", f"must be None, 1 or 8, got {self.splat_lanes!r}")
+        for name in ("splat_lanes", "raster_lanes"):
+            if getattr(self, name) not in (None, 1, 8) or isinstance(getattr(self, name), bool):
+                raise InputError(name, f"must be None, 1 or 8, got {getattr(self, name)!r}")
         if self.memory_budget is not None and (not isinstance(self.memory_budget, int) or self.memory_budget < 1):
             raise InputError("--memory-budget", f"must be a positive number of bytes, got {self.memory_budget!r}")
         if not (isinstance(self.lod_tolerance, (int, float)) and not isinstance(self.lod_tolerance, bool)
@@ -73,10 +75,16 @@ class RenderConfig:
         opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}",
                 f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}", f"-DEPR_EARLY_Z={int(self.early_z)}",
                 f"-DEPR_VIR_EDGE_TEST={int(self.vir_edge_test)}", f"-DEPR_INLINE_MATH={int(self.inline_math)}",
-                f"-DEPR_REACH_CULL={int(self.reach_cull)}", f"-DEPR_SPLAT_LANES={self.splat_lanes or 1}"]
+                f"-DEPR_REACH_CULL={int(self.reach_cull)}", f"-DEPR_SPLAT_LANES={self.splat_lanes or 1}",
+                f"-DEPR_RASTER_LANES={self.raster_lanes or 1}"]
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")
         return tuple(opts)
+
+    def raster_items(self, n_triangles: int) -> int:
+        """Work items of a raster launch over n triangles (raster_lanes of them each)."""
+        lanes = self.raster_lanes or 1
+        return (int(n_triangles) + lanes - 1) // lanes
 
     def use_atomics64(self, int64_atomics: bool) -> bool:
         if self.atomics == "64" and not int64_atomics:

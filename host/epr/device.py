@@ -125,6 +125,12 @@ class Device:
         return min(64, self.caps.max_work_group_size) if self.caps.kind == "cpu" else 0
 
     @property
+    def default_raster_lanes(self) -> int:
+        """Triangles per rasterizer work item that raster_lanes=None means here: 8 on CPU devices
+        (their cull in float8 lanes; see bench/RESULTS.md), 1 elsewhere."""
+        return 8 if self.caps.kind == "cpu" else 1
+
+    @property
     def default_splat_lanes(self) -> int:
         """The EPR splat's cube maps per vector pass that splat_lanes=None means here: 8 on CPU
         devices (the float8 path is 1.5x faster on PoCL, see bench/RESULTS.md), 1 elsewhere (a

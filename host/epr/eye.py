@@ -64,7 +64,8 @@ class EyeStage:
         ls = self.config.work_group
         if g.n_triangles:
             for kern in self._raster:
-                ev.append(self.device.launch(kern, g.n_triangles, v, g.pos, g.tris, t.draw_buffer, local_size=ls))
+                ev.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v, g.pos, g.tris,
+                                             t.draw_buffer, local_size=ls))
         ev += t.finish()
         return event_ms(ev)
 

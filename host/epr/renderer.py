@@ -79,6 +79,8 @@ class Renderer:
             self.config = self.config.with_(work_group=dev.default_work_group)
         if self.config.splat_lanes is None:
             self.config = self.config.with_(splat_lanes=dev.default_splat_lanes)
+        if self.config.raster_lanes is None:
+            self.config = self.config.with_(raster_lanes=dev.default_raster_lanes)
         _check_layouts_once(dev, self.config)
         self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
                                       local_size=self.config.work_group,
