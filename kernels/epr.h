@@ -56,10 +56,12 @@ EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
 /* Vector code (the float8 lanes of the splat and the rasterizer's cull) spells out the scalar
  * helpers' arithmetic lane by lane; that is the same bits only when the helpers are the inline
  * ones above, so the lanes are used only then. */
+#ifndef EPR_VECTOR_EXACT /* -DEPR_VECTOR_EXACT=0 forces the scalar code (tests compare the two) */
 #if EPR_INLINE_MATH && defined(__clang__)
 #define EPR_VECTOR_EXACT 1
 #else
 #define EPR_VECTOR_EXACT 0
+#endif
 #endif
 /* fmin/fmax order: a NaN x clamps to lo */
 EPR_INLINE float clampf(float x, float lo, float hi) { return epr_fmin(epr_fmax(x, lo), hi); }

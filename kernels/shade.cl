@@ -28,7 +28,64 @@ EPR_INLINE void shade_vertex(const shade_params *pp, uint i, global const float4
     out_color[i] = (float4)(c, 1.0f);
 }
 
-/* Vertices 0 .. n_vertices - 1 (every full mesh). */
+#if EPR_VECTOR_EXACT
+typedef union { float8 v; float a[8]; } sf8_t;
+
+EPR_INLINE float8 sqrt8s(float8 x) { sf8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_sqrt(u.a[l]); return u.v; }
+
+/* Eight float4s (xyzw each) as four float8s of their x, y, z and w. */
+EPR_INLINE void load_soa8(global const float4 *p, float8 *x, float8 *y, float8 *z)
+{
+    float16 a = *(global const float16 *)p, b = *(global const float16 *)(p + 4);
+    *x = (float8)(a.s048c, b.s048c);
+    *y = (float8)(a.s159d, b.s159d);
+    *z = (float8)(a.s26ae, b.s26ae);
+}
+
+EPR_INLINE void store_aos8(global float4 *p, float8 x, float8 y, float8 z, float w)
+{
+    *(global float16 *)p = (float16)(x.s0, y.s0, z.s0, w, x.s1, y.s1, z.s1, w, x.s2, y.s2, z.s2, w,
+                                     x.s3, y.s3, z.s3, w);
+    *(global float16 *)(p + 4) = (float16)(x.s4, y.s4, z.s4, w, x.s5, y.s5, z.s5, w, x.s6, y.s6, z.s6, w,
+                                           x.s7, y.s7, z.s7, w);
+}
+
+/* shade_vertex for vertices i0 .. i0+7 of one object o, in float8 lanes with its expressions
+ * lane by lane (the same bits): its divisions and square roots are most of its time. */
+EPR_INLINE void shade_vertices8(const shade_params *pp, uint i0, uint o, global const float4 *local_pos,
+                                global const float4 *local_nrm, global const float4 *xform,
+                                global const float4 *nxform, global const float4 *albedo, global float4 *out_pos,
+                                global float4 *out_nrm, global float4 *out_color)
+{
+    const shade_params p = *pp;
+    float8 vx, vy, vz, nx, ny, nz;
+    load_soa8(local_pos + i0, &vx, &vy, &vz);
+    load_soa8(local_nrm + i0, &nx, &ny, &nz);
+    /* dot4(row, (v, 1)) and dot4(row, (n, 0)), summed in dot4's order */
+    float8 wp[3], wn[3];
+    for (int r = 0; r < 3; ++r) {
+        float4 m = xform[3 * o + r], w = nxform[3 * o + r];
+        wp[r] = m.x * vx + m.y * vy + m.z * vz + m.w * 1.0f;
+        wn[r] = w.x * nx + w.y * ny + w.z * nz + w.w * 0.0f;
+    }
+    float8 len = sqrt8s(wn[0] * wn[0] + wn[1] * wn[1] + wn[2] * wn[2]);
+    int8 pos_len = len > 0.0f;
+    float8 n0 = pos_len ? wn[0] / len : (float8)(0.0f), n1 = pos_len ? wn[1] / len : (float8)(0.0f),
+           n2 = pos_len ? wn[2] / len : (float8)(0.0f);
+    float8 l0 = p.light_pos.x - wp[0], l1 = p.light_pos.y - wp[1], l2 = p.light_pos.z - wp[2];
+    float8 ll = sqrt8s(l0 * l0 + l1 * l1 + l2 * l2);
+    float8 dl = n0 * (l0 / ll) + n1 * (l1 / ll) + n2 * (l2 / ll);
+    float8 lambert = ll > 0.0f ? (dl > 0.0f ? dl : (float8)(0.0f)) : (float8)(0.0f);
+    float8 shade = p.ambient + (1.0f - p.ambient) * lambert;
+    float4 al = albedo[o];
+    store_aos8(out_pos + i0, wp[0], wp[1], wp[2], 1.0f);
+    store_aos8(out_nrm + i0, n0, n1, n2, 0.0f);
+    store_aos8(out_color + i0, al.x * p.light_color.x * shade, al.y * p.light_color.y * shade,
+               al.z * p.light_color.z * shade, 1.0f);
+}
+#endif
+
+/* Vertices 0 .. n_vertices - 1 (every full mesh), eight a work item. */
 kernel void transform_shade(shade_params p,
                             global const float4 *local_pos,   /* xyz object-local position */
                             global const float4 *local_nrm,   /* xyz object-local unit normal */
@@ -40,8 +97,21 @@ kernel void transform_shade(shade_params p,
                             global float4 *out_nrm,           /* xyz unit world normal */
                             global float4 *out_color)         /* rgb shaded linear color */
 {
-    uint i = get_global_id(0);
-    if (i < p.n_vertices)
+    uint i0 = 8u * get_global_id(0);
+    if (i0 >= p.n_vertices)
+        return;
+#if EPR_VECTOR_EXACT
+    /* vertices are stored object by object: eight of one object share its matrices */
+    uint8 objs = p.n_vertices - i0 >= 8u ? *(global const uint8 *)(vertex_object + i0) : (uint8)(0u);
+    int8 same = objs == (uint8)(objs.s0);
+    int4 s4 = same.lo & same.hi;
+    if (p.n_vertices - i0 >= 8u && (s4.x & s4.y & s4.z & s4.w)) {
+        shade_vertices8(&p, i0, vertex_object[i0], local_pos, local_nrm, xform, nxform, albedo, out_pos, out_nrm,
+                        out_color);
+        return;
+    }
+#endif
+    for (uint i = i0; i < i0 + 8u && i < p.n_vertices; ++i)
         shade_vertex(&p, i, local_pos, local_nrm, vertex_object, xform, nxform, albedo, out_pos, out_nrm, out_color);
 }
 

@@ -90,3 +90,26 @@ def test_fused_kernel_matches_the_three_kernel_path(device, load_test_scene, tec
         for key in ("points", "texels_written", "capped_triangles", "triangles_sampled"):
             assert a.stats[key] == b.stats[key], key
         assert a.stats["points"] > 0 and b.stats["pointgen_ms"] == 0.0
+
+
+@pytest.mark.parametrize("name", ["room", "outside"])
+def test_shading_lanes_match_the_scalar_code(device, load_test_scene, name):
+    """transform_shade's float8 lanes (eight vertices a work item) write the same bits as its
+    scalar code, forced with -DEPR_VECTOR_EXACT=0, for every vertex including a partial tail."""
+    import pyopencl as cl
+
+    r = epr.Renderer(load_test_scene(name), "mvr", 16, device=device, size=(16, 12))
+    r.render(1)
+    g = r.geometry
+    n = g.n_full_vertices
+    assert n % 8 != 0 or n > 8  # a tail or several full work items
+    opts = r.config.build_options(device.caps.int64_atomics)
+    scalar = device.kernel("shade.cl", "transform_shade", (*opts, "-DEPR_VECTOR_EXACT=0"))
+    outs = [cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 16 * n) for _ in range(3)]
+    device.launch(scalar, (n + 7) // 8, g._shade, g.local_pos, g.local_nrm, g.vertex_object, g.xform, g.nxform,
+                  g.albedo, *outs, local_size=r.config.work_group)
+    for lanes_buf, scalar_buf in zip((g.pos, g.nrm, g.color), outs):
+        a, b = np.empty((n, 4), np.float32), np.empty((n, 4), np.float32)
+        cl.enqueue_copy(device.queue, a, lanes_buf)
+        cl.enqueue_copy(device.queue, b, scalar_buf)
+        assert np.array_equal(a.view(np.uint32), b.view(np.uint32))
