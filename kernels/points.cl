@@ -359,6 +359,88 @@ EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, con
     return pt;
 }
 
+#if EPR_VECTOR_EXACT
+typedef union { float8 v; float a[8]; } ef8_t;
+typedef union { uint8 v; uint a[8]; } eu8_t;
+
+/* clampf(x, 0, 1) lane by lane: NaN to 0 (fmin/fmax order) */
+EPR_INLINE float8 clamp01_8(float8 x) { float8 y = x > 0.0f ? x : (float8)(0.0f); return y < 1.0f ? y : (float8)(1.0f); }
+
+EPR_INLINE uint8 pack_rgba8_8(float8 r, float8 g, float8 b)
+{
+    ef8_t ur = {clamp01_8(r) * 255.0f}, ug = {clamp01_8(g) * 255.0f}, ub = {clamp01_8(b) * 255.0f};
+    eu8_t out;
+    for (int l = 0; l < 8; ++l)
+        out.a[l] = (uint)epr_rint(ur.a[l]) | ((uint)epr_rint(ug.a[l]) << 8) | ((uint)epr_rint(ub.a[l]) << 16)
+                   | (255u << 24);
+    return out.v;
+}
+
+/* clamp_to_triangle for eight points (x, y) of one row, lane by lane its expressions: inside, the
+ * point; else the nearest of the three edges' closest points, the first on ties. */
+EPR_INLINE void clamp_to_triangle8(float8 qx, float y, float L, float h, float cu, float8 *ox, float8 *oy)
+{
+    float2 A = (float2)(0.0f, 0.0f), B = (float2)(L, 0.0f), C = (float2)(cu, h);
+    float8 qy = (float8)(y);
+    float8 eb = (B.x - A.x) * (qy - A.y) - (B.y - A.y) * (qx - A.x);
+    float8 ec = (C.x - B.x) * (qy - B.y) - (C.y - B.y) * (qx - B.x);
+    float8 ea = (A.x - C.x) * (qy - C.y) - (A.y - C.y) * (qx - C.x);
+    int8 inside = (eb >= 0.0f) & (ec >= 0.0f) & (ea >= 0.0f);
+    float2 P[3] = {A, B, C};
+    float8 bx = (float8)(A.x), by = (float8)(A.y), bd = (float8)(INFINITY);
+    for (int e = 0; e < 3; ++e) {
+        float2 p0 = P[e], d = P[(e + 1) % 3] - p0;
+        float dd0 = epr_fmax(dot2(d, d), 1e-30f);
+        float8 tt = clamp01_8(((qx - p0.x) * d.x + (qy - p0.y) * d.y) / dd0);
+        float8 cx = p0.x + tt * d.x, cy = p0.y + tt * d.y;
+        float8 dx = qx - cx, dy = qy - cy;
+        float8 dd = dx * dx + dy * dy;
+        int8 better = dd < bd;
+        bd = better ? dd : bd; bx = better ? cx : bx; by = better ? cy : by;
+    }
+    *ox = inside ? qx : bx;
+    *oy = inside ? qy : by;
+}
+
+/* The points of cells i0 .. i0+n-1 of row j, eight at a time: lattice_point lane by lane (the same
+ * bits). */
+EPR_INLINE void emit_row8(const lattice_t *f, float s, int i0, uint n, uint j, const color_ramp_t *ramp, uint object,
+                          uint t, uint entry, global point_t *out)
+{
+    const float8 lane = (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f);
+    float y = ((float)j + 0.5f) * s;
+    for (uint i = 0; i < n; i += 8) {
+        /* (float)(i0 + i + l) is exact: lattice indices stay far below 2^24 (the point cap) */
+        float8 x = (((float8)((float)(i0 + (int)i)) + lane) + 0.5f) * s;
+        float8 cx, cy;
+        clamp_to_triangle8(x, y, f->L, f->h, f->cu, &cx, &cy);
+        float8 r = ramp->ca.x + cx * ramp->gx.x + cy * ramp->gy.x;
+        float8 g = ramp->ca.y + cx * ramp->gx.y + cy * ramp->gy.y;
+        float8 b = ramp->ca.z + cx * ramp->gx.z + cy * ramp->gy.z;
+        eu8_t col = {pack_rgba8_8(r, g, b)};
+#if EPR_TECHNIQUE_EPR
+        float8 atx = x, aty = (float8)(y);
+#else
+        float8 atx = cx, aty = cy;
+#endif
+        ef8_t px = {f->A.x + atx * f->u.x + aty * f->v.x}, py = {f->A.y + atx * f->u.y + aty * f->v.y},
+              pz = {f->A.z + atx * f->u.z + aty * f->v.z};
+        uint m = n - i < 8u ? n - i : 8u;
+        for (uint l = 0; l < m; ++l) {
+            point_t pt;
+            pt.pos = (float4)(px.a[l], py.a[l], pz.a[l], s);
+            pt.axis_u = (float4)(f->u, 0.0f);
+            pt.normal = (float4)(f->n, 0.0f);
+            pt.color = col.a[l];
+            pt.object = object;
+            pt.triangle = t;
+            pt.entry = entry;
+            out[i + l] = pt;
+        }
+    }
+}
+#endif
+
 kernel void emit_points(points_params p, global const uint2 *tri_list, global const float4 *pos,
                         global const float4 *color, global const uint4 *tris, global const uint *offsets,
                         global const float *spacing, global point_t *points)
@@ -380,8 +462,13 @@ kernel void emit_points(points_params p, global const uint2 *tri_list, global co
     for (uint j = 0; j < rows; ++j) {
         int i0;
         uint n = row_cells(&f, s, j, &i0);
+#if EPR_VECTOR_EXACT
+        emit_row8(&f, s, i0, n, j, &ramp, tri.w, t, e, points + out);
+        out += n;
+#else
         for (uint i = 0; i < n; ++i)
             points[out++] = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, e);
+#endif
     }
 }
 

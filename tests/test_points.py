@@ -65,9 +65,10 @@ class Batch:
                        else np.ascontiguousarray(colors, F32))
         self.reach = {}  # per technique: count_points' reach masks of the last run
 
-    def run(self, device, is_epr, emit=True):
+    def run(self, device, is_epr, emit=True, extra=()):
         ctx, q = device.ctx, device.queue
-        opts = (*RenderConfig().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}")
+        opts = (*RenderConfig().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
+                *extra)
         n = len(self.tris)
 
         def buf(a, flags=MF.READ_ONLY):
@@ -230,6 +231,17 @@ def test_counts_match_reference(batches, is_epr):
     assert borderline <= 0.05 * n, f"{borderline} borderline of {n}"
     # capped triangles: the kernel's counter agrees with the port (no borderline in this batch's caps)
     assert capped == int(capped_ref.sum())
+
+
+@TECH
+def test_emit_lanes_match_the_scalar_code(device, batches, is_epr):
+    """emit_points' rows in float8 lanes write the same points, bit for bit, as lattice_point one
+    cell at a time (forced with -DEPR_VECTOR_EXACT=0), on the random batch."""
+    b = batches[0]
+    lanes = b.run(device, is_epr)[4]
+    scalar = b.run(device, is_epr, extra=("-DEPR_VECTOR_EXACT=0",))[4]
+    assert len(lanes) > 1000
+    assert np.array_equal(lanes.view(np.uint8), scalar.view(np.uint8))
 
 
 @TECH
