@@ -34,13 +34,13 @@
 #ifndef EPR_VIR_EDGE_TEST
 #define EPR_VIR_EDGE_TEST 1
 #endif
-/* EPR: a triangle's points skip every cube map in which no texel center ray can pass inside the
- * triangle (every EPR write needs one), found once per (triangle, map) by count_points. */
 /* EPR splat: cube maps per vector pass, 8 (float8 lanes: what CPUs want; only with
  * EPR_VECTOR_EXACT, else the scalar loop) or 1 (a scalar loop over the maps); the same bits. */
 #ifndef EPR_SPLAT_LANES
 #define EPR_SPLAT_LANES 1
 #endif
+/* EPR: a triangle's points skip every cube map in which no texel center ray can pass inside the
+ * triangle (every EPR write needs one), found once per (triangle, map) by count_points. */
 #ifndef EPR_REACH_CULL
 #define EPR_REACH_CULL 1
 #endif
@@ -386,6 +386,11 @@ EPR_INLINE void clamp_to_triangle8(float8 qx, float y, float L, float h, float c
     float8 ec = (C.x - B.x) * (qy - B.y) - (C.y - B.y) * (qx - B.x);
     float8 ea = (A.x - C.x) * (qy - C.y) - (A.y - C.y) * (qx - C.x);
     int8 inside = (eb >= 0.0f) & (ec >= 0.0f) & (ea >= 0.0f);
+    int4 in4 = inside.lo & inside.hi;
+    if (in4.x & in4.y & in4.z & in4.w) { /* a row's interior: no edge to clamp to */
+        *ox = qx; *oy = qy;
+        return;
+    }
     float2 P[3] = {A, B, C};
     float8 bx = (float8)(A.x), by = (float8)(A.y), bd = (float8)(INFINITY);
     for (int e = 0; e < 3; ++e) {

@@ -1,1 +1,1 @@
-{"command": "epr bench ablation --size 0.1 --resolution 512x288 --frames 8 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 38.56691527366638, "date": "2026-12-15T00:12:09+00:00"}
+{"command": "epr bench ablation --size 0.1 --resolution 512x288 --frames 8 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 49.64908838272095, "date": "2026-12-15T01:44:30+00:00"}

@@ -1,1 +1,1 @@
-{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 34.83331847190857, "date": "2026-12-14T23:56:46+00:00"}
+{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 27.079490423202515, "date": "2026-12-15T01:44:57+00:00"}

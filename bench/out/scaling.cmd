@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 85.55386304855347, "date": "2026-12-15T00:07:34+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 91.937335729599, "date": "2026-12-15T01:47:59+00:00"}

@@ -1,1 +1,1 @@
-{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 0, "seconds": 79.63824248313904, "date": "2026-12-15T00:03:41+00:00"}
+{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 1, "seconds": 88.80384659767151, "date": "2026-12-15T01:51:41+00:00"}

@@ -1,1 +1,1 @@
-{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 110.63991022109985, "date": "2026-12-14T23:58:37+00:00"}
+{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 89.8209478855133, "date": "2026-12-15T01:46:27+00:00"}
