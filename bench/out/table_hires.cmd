@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 46.67533278465271, "date": "2026-12-15T01:43:40+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 33.76078414916992, "date": "2026-12-15T01:56:44+00:00"}
