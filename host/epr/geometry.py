@@ -130,9 +130,9 @@ class SceneGeometry:
                                    light_color=light.color, ambient=light.ambient, n_vertices=self.n_full_vertices)
         if self.n_full_vertices == 0:
             return 0.0
+        # eight vertices a work item (shade.cl)
         ev = self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, self._shade, self.local_pos,
-                                self.local_nrm,
-                                self.vertex_object, self.xform, self.nxform, self.albedo,
+                                self.local_nrm, self.vertex_object, self.xform, self.nxform, self.albedo,
                                 self.pos, self.nrm, self.color, local_size=self.local_size)
         return event_ms([ev])
 
