@@ -771,9 +771,10 @@ EPR_INLINE void face_coords8(int8 is0, int8 is1, int8 neg, float8 x, float8 y, f
 }
 
 /* EPR: splat one point into every cube map its triangle's reach mask holds, eight maps at a time:
- * the common case (the cell's box path on one face, at most 2x2 texel centers) lane by lane in
- * vectors with the scalar code's own expressions (the same bits), every other (map) lane by
- * splat_map. Returns the texels written. */
+ * the cell's box path lane by lane in vectors with the scalar code's own expressions (the same
+ * bits), one reachable face a pass (a cell near a seam takes two or three), a 2x2 window of
+ * texel centers; a larger box goes to splat_face_box for that lane and face, a cell too large
+ * for its distance to splat_map. Returns the texels written. */
 EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc, global const uint *mask,
                                   global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
 {
@@ -811,80 +812,107 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
         float8 rho = 1.41421356f * hs;
         int8 box = ma > 4.0f * rho;
         float8 rch = ma - 1.5f * rho;
-        int8 rx = aqx >= rch, ry = aqy >= rch, rz = aqz >= rch;
-        int8 one_face = (rx + ry + rz) == -1;
-        int8 is0 = rx, is1 = ~rx & ry;
-        float8 qa = is0 ? qx : (is1 ? qy : qz);
-        int8 neg = qa < 0.0f;
-        float8 fs, ft, fm, us, ut, um, vs, vt, vm;
-        face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
-        face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
-        face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
+        /* cells too large for their distance: the scalar code's general path */
+        i8_t general = {front & ~box};
+        for (int l = 0; l < 8; ++l)
+            if (general.a[l])
+                written += splat_map(&p, &c, k0 + (uint)l, refl, meta, atlas);
+        int8 boxed = front & box;
+        if (!any8(boxed))
+            continue;
+        /* the faces each cell reaches (as the scalar code's per-axis calls), one face a pass: the
+         * first reachable axis left, in x, y, z order */
+        int8 remx = boxed & (aqx >= rch), remy = boxed & (aqy >= rch), remz = boxed & (aqz >= rch);
         float8 resf = __builtin_convertvector(rs.v, float8);
         float8 inv = 2.0f / resf;
-        float8 x0 = fs / fm, y0 = ft / fm;
-        float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
-        float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
-        float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
-        float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
-        int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
-        int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), rs.v - 1);
-        int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
-        int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), rs.v - 1);
-        int8 vec = front & box & one_face & (i1 - i0 <= 1) & (j1 - j0 <= 1);
-        i8_t fall = {front & ~vec};
-        for (int l = 0; l < 8; ++l)
-            if (fall.a[l])
-                written += splat_map(&p, &c, k0 + (uint)l, refl, meta, atlas);
-        if (!any8(vec))
-            continue;
         /* the triangle's edge planes through each cube's center */
         float8 bx = tb.x - cx.v, by = tb.y - cy.v, bz = tb.z - cz.v;
         float8 gx = tc.x - cx.v, gy = tc.y - cy.v, gz = tc.z - cz.v;
         float8 e0x = ay * bz - az * by, e0y = az * bx - ax * bz, e0z = ax * by - ay * bx;
         float8 e1x = by * gz - bz * gy, e1y = bz * gx - bx * gz, e1z = bx * gy - by * gx;
         float8 e2x = gy * az - gz * ay, e2y = gz * ax - gx * az, e2z = gx * ay - gy * ax;
-        float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
-        i8_t base = {off.v + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs.v * rs.v};
-        for (int oy = 0; oy < 2; ++oy)
-            for (int ox = 0; ox < 2; ++ox) {
-                int8 xi = i0 + ox, yi = j0 + oy;
-                int8 valid = vec & (xi <= i1) & (yi <= j1);
-                if (!any8(valid))
-                    continue;
-                float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
-                float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
-                float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
-                float8 dy = is0 ? -ty : (is1 ? one : -ty);
-                float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
-                float8 nd = n.x * dx + n.y * dy + n.z * dz;
-                float8 tt = nq / nd;
-                float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
-                float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
-                i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
-                           & (dx * e0x + dy * e0y + dz * e0z <= 0.0f) & (dx * e1x + dy * e1y + dz * e1z <= 0.0f)
-                           & (dx * e2x + dy * e2y + dz * e2z <= 0.0f)};
-                if (!any8(in.v))
-                    continue;
-                f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
-                i8_t idx = {base.v + yi * rs.v + xi};
-#if EPR_EARLY_Z && EPR_ATOMICS64
-                /* every lane's texel read first, so their cache misses overlap */
-                ulong have[8];
-                for (int l = 0; l < 8; ++l)
-                    have[l] = in.a[l] ? atlas[idx.a[l]] : 0ul;
-#endif
+        for (int pass = 0; pass < 3; ++pass) {
+            int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
+            int8 act = is0 | is1 | is2;
+            if (!any8(act))
+                break;
+            remx &= ~is0; remy &= ~is1; remz &= ~is2;
+            float8 qa = is0 ? qx : (is1 ? qy : qz);
+            int8 neg = qa < 0.0f;
+            float8 fs, ft, fm, us, ut, um, vs, vt, vm;
+            face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
+            face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
+            face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
+            float8 x0 = fs / fm, y0 = ft / fm;
+            float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
+            float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
+            float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
+            float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
+            int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
+            int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), rs.v - 1);
+            int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
+            int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), rs.v - 1);
+            int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
+            /* a box of more than 2x2 centers: splat_face_box for that lane and face */
+            int8 big = act & ~vec;
+            if (any8(big)) {
+                i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
+                f8_t qx8 = {qx}, qy8 = {qy}, qz8 = {qz}, hs8 = {hs}, nq8 = {nq};
+                f8_t a0 = {ax}, a1 = {ay}, a2 = {az}, b0 = {bx}, b1 = {by}, b2 = {bz}, c0 = {gx}, c1 = {gy}, c2 = {gz};
                 for (int l = 0; l < 8; ++l) {
-                    if (!in.a[l])
+                    if (!bg.a[l])
                         continue;
-                    ++written;
-#if EPR_EARLY_Z && EPR_ATOMICS64
-                    if (have[l] <= pack_texel(dist.a[l], c.color))
-                        continue;
-#endif
-                    texel_min(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], c.color);
+                    float h = hs8.a[l];
+                    written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
+                                              h * v, n, u, v, h, nq8.a[l], rs.a[l], (uint)off.a[l],
+                                              (float3)(a0.a[l], a1.a[l], a2.a[l]), (float3)(b0.a[l], b1.a[l], b2.a[l]),
+                                              (float3)(c0.a[l], c1.a[l], c2.a[l]), c.color, atlas, p.n_texels);
                 }
             }
+            if (!any8(vec))
+                continue;
+            float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
+            i8_t base = {off.v + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs.v * rs.v};
+            for (int oy = 0; oy < 2; ++oy)
+                for (int ox = 0; ox < 2; ++ox) {
+                    int8 xi = i0 + ox, yi = j0 + oy;
+                    int8 valid = vec & (xi <= i1) & (yi <= j1);
+                    if (!any8(valid))
+                        continue;
+                    float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+                    float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
+                    float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
+                    float8 dy = is0 ? -ty : (is1 ? one : -ty);
+                    float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
+                    float8 nd = n.x * dx + n.y * dy + n.z * dz;
+                    float8 tt = nq / nd;
+                    float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
+                    float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
+                    i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
+                               & (dx * e0x + dy * e0y + dz * e0z <= 0.0f) & (dx * e1x + dy * e1y + dz * e1z <= 0.0f)
+                               & (dx * e2x + dy * e2y + dz * e2z <= 0.0f)};
+                    if (!any8(in.v))
+                        continue;
+                    f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
+                    i8_t idx = {base.v + yi * rs.v + xi};
+#if EPR_EARLY_Z && EPR_ATOMICS64
+                    /* every lane's texel read first, so their cache misses overlap */
+                    ulong have[8];
+                    for (int l = 0; l < 8; ++l)
+                        have[l] = in.a[l] ? atlas[idx.a[l]] : 0ul;
+#endif
+                    for (int l = 0; l < 8; ++l) {
+                        if (!in.a[l])
+                            continue;
+                        ++written;
+#if EPR_EARLY_Z && EPR_ATOMICS64
+                        if (have[l] <= pack_texel(dist.a[l], c.color))
+                            continue;
+#endif
+                        texel_min(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], c.color);
+                    }
+                }
+        }
     }
     return written;
 }
