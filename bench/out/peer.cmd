@@ -1,1 +1,1 @@
-{"command": "epr bench peer --size 0.1 --reflectors 20 --res 256 --frames 4 --out-dir bench/out", "rc": 0, "seconds": 49.55631351470947, "date": "2026-12-15T02:01:11+00:00"}
+{"command": "epr bench peer --size 0.1 --reflectors 20 --res 256 --frames 4 --out-dir bench/out", "rc": 0, "seconds": 52.22911024093628, "date": "2026-12-15T02:24:25+00:00"}

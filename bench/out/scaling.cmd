@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 75.70492601394653, "date": "2026-12-15T02:00:22+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 87.14045190811157, "date": "2026-12-15T02:23:32+00:00"}
