@@ -63,6 +63,27 @@ EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
 #define EPR_VECTOR_EXACT 0
 #endif
 #endif
+#if EPR_VECTOR_EXACT
+/* Eight lanes and their elements (vectors go to scalar code lane by lane through these). */
+typedef union { float8 v; float a[8]; } f8_t;
+typedef union { int8 v; int a[8]; } i8_t;
+typedef union { uint8 v; uint a[8]; } u8_t;
+/* Lane-wise helpers with the scalar ones' results (comparisons give -1 / 0 lanes; the
+ * OpenCL builtins would be out-of-line calls in PoCL). */
+EPR_INLINE float8 fabs8(float8 x) { return as_float8(as_uint8(x) & 0x7fffffffu); }
+EPR_INLINE float8 max8(float8 a, float8 b) { return a > b ? a : b; } /* epr_fmax for non-NaN lanes */
+EPR_INLINE int8 min8i(int8 a, int8 b) { return a < b ? a : b; }
+EPR_INLINE int8 max8i(int8 a, int8 b) { return a > b ? a : b; }
+EPR_INLINE int any8(int8 m)
+{
+    int4 a = m.lo | m.hi;
+    int2 b = a.lo | a.hi;
+    return (b.x | b.y) != 0;
+}
+EPR_INLINE float8 sqrt8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_sqrt(u.a[l]); return u.v; }
+EPR_INLINE float8 ceil8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_ceil(u.a[l]); return u.v; }
+EPR_INLINE float8 floor8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_floor(u.a[l]); return u.v; }
+#endif
 /* fmin/fmax order: a NaN x clamps to lo */
 EPR_INLINE float clampf(float x, float lo, float hi) { return epr_fmin(epr_fmax(x, lo), hi); }
 EPR_INLINE int min_i(int a, int b) { return a < b ? a : b; }

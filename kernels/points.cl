@@ -360,16 +360,14 @@ EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, con
 }
 
 #if EPR_VECTOR_EXACT
-typedef union { float8 v; float a[8]; } ef8_t;
-typedef union { uint8 v; uint a[8]; } eu8_t;
 
 /* clampf(x, 0, 1) lane by lane: NaN to 0 (fmin/fmax order) */
 EPR_INLINE float8 clamp01_8(float8 x) { float8 y = x > 0.0f ? x : (float8)(0.0f); return y < 1.0f ? y : (float8)(1.0f); }
 
 EPR_INLINE uint8 pack_rgba8_8(float8 r, float8 g, float8 b)
 {
-    ef8_t ur = {clamp01_8(r) * 255.0f}, ug = {clamp01_8(g) * 255.0f}, ub = {clamp01_8(b) * 255.0f};
-    eu8_t out;
+    f8_t ur = {clamp01_8(r) * 255.0f}, ug = {clamp01_8(g) * 255.0f}, ub = {clamp01_8(b) * 255.0f};
+    u8_t out;
     for (int l = 0; l < 8; ++l)
         out.a[l] = (uint)epr_rint(ur.a[l]) | ((uint)epr_rint(ug.a[l]) << 8) | ((uint)epr_rint(ub.a[l]) << 16)
                    | (255u << 24);
@@ -422,13 +420,13 @@ EPR_INLINE void emit_row8(const lattice_t *f, float s, int i0, uint n, uint j, c
         float8 r = ramp->ca.x + cx * ramp->gx.x + cy * ramp->gy.x;
         float8 g = ramp->ca.y + cx * ramp->gx.y + cy * ramp->gy.y;
         float8 b = ramp->ca.z + cx * ramp->gx.z + cy * ramp->gy.z;
-        eu8_t col = {pack_rgba8_8(r, g, b)};
+        u8_t col = {pack_rgba8_8(r, g, b)};
 #if EPR_TECHNIQUE_EPR
         float8 atx = x, aty = (float8)(y);
 #else
         float8 atx = cx, aty = cy;
 #endif
-        ef8_t px = {f->A.x + atx * f->u.x + aty * f->v.x}, py = {f->A.y + atx * f->u.y + aty * f->v.y},
+        f8_t px = {f->A.x + atx * f->u.x + aty * f->v.x}, py = {f->A.y + atx * f->u.y + aty * f->v.y},
               pz = {f->A.z + atx * f->u.z + aty * f->v.z};
         uint m = n - i < 8u ? n - i : 8u;
         for (uint l = 0; l < m; ++l) {
@@ -744,21 +742,6 @@ EPR_INLINE uint splat_map(const points_params *pp, const splat_ctx_t *pc, uint k
 }
 
 #if EPR_TECHNIQUE_EPR && EPR_VECTOR_EXACT
-EPR_INLINE float8 fabs8(float8 x) { return as_float8(as_uint8(x) & 0x7fffffffu); }
-EPR_INLINE float8 max8(float8 a, float8 b) { return a > b ? a : b; }
-EPR_INLINE int8 min8i(int8 a, int8 b) { return a < b ? a : b; }
-EPR_INLINE int8 max8i(int8 a, int8 b) { return a > b ? a : b; }
-EPR_INLINE int any8(int8 m)
-{
-    int4 a = m.lo | m.hi;
-    int2 b = a.lo | a.hi;
-    return (b.x | b.y) != 0;
-}
-typedef union { float8 v; float a[8]; } f8_t;
-typedef union { int8 v; int a[8]; } i8_t;
-EPR_INLINE float8 sqrt8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_sqrt(u.a[l]); return u.v; }
-EPR_INLINE float8 ceil8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_ceil(u.a[l]); return u.v; }
-EPR_INLINE float8 floor8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_floor(u.a[l]); return u.v; }
 
 /* axis_face_coords lane by lane: the axis as two masks (axis 0, axis 1; else 2), neg a mask */
 EPR_INLINE void face_coords8(int8 is0, int8 is1, int8 neg, float8 x, float8 y, float8 z, float8 *fs, float8 *ft,

@@ -195,12 +195,6 @@ EPR_INLINE void raster_triangle(const view_params *v, uint t, global const float
 }
 
 #if EPR_RASTER_LANES == 8 && EPR_VECTOR_EXACT
-typedef union { float8 v; float a[8]; } rf8_t;
-typedef union { int8 v; int a[8]; } ri8_t;
-
-EPR_INLINE int8 rmin8(int8 a, int8 b) { return a < b ? a : b; }
-EPR_INLINE int8 rmax8(int8 a, int8 b) { return a > b ? a : b; }
-
 /* Which of triangles t0 .. t0+7 raster_triangle would draw anything for (nonzero lanes): not the
  * skipped object, front-facing, not outside one viewport plane, and either clipped (those are
  * left to it) or with a pixel center inside their snapped bounding box. Lane by lane the same
@@ -209,8 +203,8 @@ EPR_INLINE int8 rmax8(int8 a, int8 b) { return a > b ? a : b; }
  * exact in 32-bit integers (raster_triangle uses 64). */
 EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 *pos, global const uint4 *tris)
 {
-    rf8_t ax, ay, az, bx, by, bz, cx, cy, cz;
-    ri8_t obj;
+    f8_t ax, ay, az, bx, by, bz, cx, cy, cz;
+    i8_t obj;
     for (int l = 0; l < 8; ++l) {
         uint t = t0 + (uint)l < v->n_triangles ? t0 + (uint)l : v->n_triangles - 1u;
         uint4 tri = tris[t];
@@ -247,74 +241,63 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
     int8 clipped = RCLIPPED(X0, Y0, W0) | RCLIPPED(X1, Y1, W1) | RCLIPPED(X2, Y2, W2);
 #undef RCLIPPED
     /* snapped coordinates, as raster_triangle's; clipped lanes get 0 (their box is not used) */
-    rf8_t sx[3], sy[3];
+    f8_t sx[3], sy[3];
     sx[0].v = X0 / W0; sy[0].v = Y0 / W0;
     sx[1].v = X1 / W1; sy[1].v = Y1 / W1;
     sx[2].v = X2 / W2; sy[2].v = Y2 / W2;
-    ri8_t cl = {clipped};
-    ri8_t ix[3], iy[3];
+    i8_t cl = {clipped};
+    i8_t ix[3], iy[3];
     for (int i = 0; i < 3; ++i)
         for (int l = 0; l < 8; ++l) {
             ix[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sx[i].a[l] * (float)SUB);
             iy[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sy[i].a[l] * (float)SUB);
         }
     const int sub = 1 << EPR_SUBPIXEL_BITS;
-    int8 minx = rmin8(ix[0].v, rmin8(ix[1].v, ix[2].v)), maxx = rmax8(ix[0].v, rmax8(ix[1].v, ix[2].v));
-    int8 miny = rmin8(iy[0].v, rmin8(iy[1].v, iy[2].v)), maxy = rmax8(iy[0].v, rmax8(iy[1].v, iy[2].v));
+    int8 minx = min8i(ix[0].v, min8i(ix[1].v, ix[2].v)), maxx = max8i(ix[0].v, max8i(ix[1].v, ix[2].v));
+    int8 miny = min8i(iy[0].v, min8i(iy[1].v, iy[2].v)), maxy = max8i(iy[0].v, max8i(iy[1].v, iy[2].v));
     /* floor_div by a power of two is an arithmetic shift */
-    int8 x0 = rmax8(-((-(minx - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
-    int8 x1 = rmin8((maxx - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->width - 1));
-    int8 y0 = rmax8(-((-(miny - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
-    int8 y1 = rmin8((maxy - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->height - 1));
+    int8 x0 = max8i(-((-(minx - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
+    int8 x1 = min8i((maxx - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->width - 1));
+    int8 y0 = max8i(-((-(miny - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
+    int8 y1 = min8i((maxy - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->height - 1));
     return live & (clipped | ((x0 <= x1) & (y0 <= y1)));
 }
 #endif
+
+/* One work item's triangles: EPR_RASTER_LANES of them (8: those raster_live8 keeps). */
+EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos, global const float4 *color,
+                                 global const uint4 *tris, TEXEL_BUF out, int use_id)
+{
+#if EPR_RASTER_LANES == 8
+    uint t0 = 8u * get_global_id(0);
+    if (t0 >= v->n_triangles)
+        return;
+#if EPR_VECTOR_EXACT
+    i8_t live = {raster_live8(v, t0, pos, tris)};
+#endif
+    for (int l = 0; l < 8 && t0 + (uint)l < v->n_triangles; ++l) {
+#if EPR_VECTOR_EXACT
+        if (!live.a[l])
+            continue;
+#endif
+        raster_triangle(v, t0 + (uint)l, pos, color, tris, out, use_id);
+    }
+#else
+    uint t = get_global_id(0);
+    if (t < v->n_triangles)
+        raster_triangle(v, t, pos, color, tris, out, use_id);
+#endif
+}
 
 /* Cube faces: the payload is the interpolated shaded color (RGBA8). */
 kernel void raster_color(view_params v, global const float4 *pos, global const float4 *color,
                          global const uint4 *tris, TEXEL_BUF out)
 {
-#if EPR_RASTER_LANES == 8
-    uint t0 = 8u * get_global_id(0);
-    if (t0 >= v.n_triangles)
-        return;
-#if EPR_VECTOR_EXACT
-    ri8_t live = {raster_live8(&v, t0, pos, tris)};
-#endif
-    for (int l = 0; l < 8 && t0 + (uint)l < v.n_triangles; ++l) {
-#if EPR_VECTOR_EXACT
-        if (!live.a[l])
-            continue;
-#endif
-        raster_triangle(&v, t0 + (uint)l, pos, color, tris, out, 0);
-    }
-#else
-    uint t = get_global_id(0);
-    if (t < v.n_triangles)
-        raster_triangle(&v, t, pos, color, tris, out, 0);
-#endif
+    raster_work_item(&v, pos, color, tris, out, 0);
 }
 
 /* The eye's view: the payload is the triangle id (shading is deferred to the composite). */
 kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out)
 {
-#if EPR_RASTER_LANES == 8
-    uint t0 = 8u * get_global_id(0);
-    if (t0 >= v.n_triangles)
-        return;
-#if EPR_VECTOR_EXACT
-    ri8_t live = {raster_live8(&v, t0, pos, tris)};
-#endif
-    for (int l = 0; l < 8 && t0 + (uint)l < v.n_triangles; ++l) {
-#if EPR_VECTOR_EXACT
-        if (!live.a[l])
-            continue;
-#endif
-        raster_triangle(&v, t0 + (uint)l, pos, pos, tris, out, 1);
-    }
-#else
-    uint t = get_global_id(0);
-    if (t < v.n_triangles)
-        raster_triangle(&v, t, pos, pos, tris, out, 1);
-#endif
+    raster_work_item(&v, pos, pos, tris, out, 1);
 }

@@ -29,10 +29,6 @@ EPR_INLINE void shade_vertex(const shade_params *pp, uint i, global const float4
 }
 
 #if EPR_VECTOR_EXACT
-typedef union { float8 v; float a[8]; } sf8_t;
-
-EPR_INLINE float8 sqrt8s(float8 x) { sf8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_sqrt(u.a[l]); return u.v; }
-
 /* Eight float4s (xyzw each) as four float8s of their x, y, z and w. */
 EPR_INLINE void load_soa8(global const float4 *p, float8 *x, float8 *y, float8 *z)
 {
@@ -68,12 +64,12 @@ EPR_INLINE void shade_vertices8(const shade_params *pp, uint i0, uint o, global 
         wp[r] = m.x * vx + m.y * vy + m.z * vz + m.w * 1.0f;
         wn[r] = w.x * nx + w.y * ny + w.z * nz + w.w * 0.0f;
     }
-    float8 len = sqrt8s(wn[0] * wn[0] + wn[1] * wn[1] + wn[2] * wn[2]);
+    float8 len = sqrt8(wn[0] * wn[0] + wn[1] * wn[1] + wn[2] * wn[2]);
     int8 pos_len = len > 0.0f;
     float8 n0 = pos_len ? wn[0] / len : (float8)(0.0f), n1 = pos_len ? wn[1] / len : (float8)(0.0f),
            n2 = pos_len ? wn[2] / len : (float8)(0.0f);
     float8 l0 = p.light_pos.x - wp[0], l1 = p.light_pos.y - wp[1], l2 = p.light_pos.z - wp[2];
-    float8 ll = sqrt8s(l0 * l0 + l1 * l1 + l2 * l2);
+    float8 ll = sqrt8(l0 * l0 + l1 * l1 + l2 * l2);
     float8 dl = n0 * (l0 / ll) + n1 * (l1 / ll) + n2 * (l2 / ll);
     float8 lambert = ll > 0.0f ? (dl > 0.0f ? dl : (float8)(0.0f)) : (float8)(0.0f);
     float8 shade = p.ambient + (1.0f - p.ambient) * lambert;
