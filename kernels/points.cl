@@ -796,10 +796,12 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
         int8 box = ma > 4.0f * rho;
         float8 rch = ma - 1.5f * rho;
         /* cells too large for their distance: the scalar code's general path */
-        i8_t general = {front & ~box};
-        for (int l = 0; l < 8; ++l)
-            if (general.a[l])
-                written += splat_map(&p, &c, k0 + (uint)l, refl, meta, atlas);
+        if (any8(front & ~box)) {
+            i8_t general = {front & ~box};
+            for (int l = 0; l < 8; ++l)
+                if (general.a[l])
+                    written += splat_map(&p, &c, k0 + (uint)l, refl, meta, atlas);
+        }
         int8 boxed = front & box;
         if (!any8(boxed))
             continue;
@@ -878,22 +880,11 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
                         continue;
                     f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
                     i8_t idx = {base.v + yi * rs.v + xi};
-#if EPR_EARLY_Z && EPR_ATOMICS64
-                    /* every lane's texel read first, so their cache misses overlap */
-                    ulong have[8];
                     for (int l = 0; l < 8; ++l)
-                        have[l] = in.a[l] ? atlas[idx.a[l]] : 0ul;
-#endif
-                    for (int l = 0; l < 8; ++l) {
-                        if (!in.a[l])
-                            continue;
-                        ++written;
-#if EPR_EARLY_Z && EPR_ATOMICS64
-                        if (have[l] <= pack_texel(dist.a[l], c.color))
-                            continue;
-#endif
-                        texel_min(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], c.color);
-                    }
+                        if (in.a[l]) {
+                            splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], c.color);
+                            ++written;
+                        }
                 }
         }
     }

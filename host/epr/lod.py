@@ -169,7 +169,7 @@ class LodTable:
         smallest texels of that map at the object's nearest approach to its center; with
         `per_map` False every map an object reaches takes the finest of those, so one level
         serves them all. Tolerance 0 means the full meshes."""
-        n, k = len(self.errors), len(layout.objects)
+        n = len(self.errors)
         reach = (layout.res[None, :] > 0) & (np.arange(n)[:, None] != layout.objects[None, :])
         choice = np.where(reach, 0, -1)
         if n == 0 or not reach.any() or tolerance <= 0:
