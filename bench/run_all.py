@@ -195,6 +195,16 @@ def _other_targets(out):
                 lines.append(f"- splat kernel ≥ half the atomic ceiling ({ln['technique'].upper()}, breakfast case): "
                              f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s"
                              f" — {mark(ln['frac_atomic'] >= 0.5)}{_gap(0.5, ln['frac_atomic'])}")
+                # EPR's count writes some pairs' texels itself: the same target read over every write
+                count = [c for c in k["lines"] if c["kernel"] == "count_points" and c["case"] == "breakfast"
+                         and c["technique"] == ln["technique"] and c.get("atomics_per_s")]
+                if count:
+                    c = count[0]
+                    n = c["atomics_per_s"] * c["ms"] + ln["atomics_per_s"] * ln["ms"]
+                    frac = n / (c["ms"] + ln["ms"]) * 1e3 / k["ceilings"]["atomics_per_s"]
+                    lines.append(f"- the same over all its texel writes (count_points' own and the splat's, over both "
+                                 f"kernels' time; {ln['technique'].upper()}, breakfast case): {100 * frac:.0f}%"
+                                 f" — {mark(frac >= 0.5)}{_gap(0.5, frac)}")
     s = _load(out, "scaling", "json")
     if s and "slopes" in s:
         e, m = s["slopes"].get("reflectors/epr"), s["slopes"].get("reflectors/mvr")

@@ -12,7 +12,8 @@
  * detail) in use, with the mask of the reflector slots whose cube maps it serves (a slot is never
  * the object's own, nor one without a map this frame). count_points narrows that mask per listed
  * triangle (its reach mask: EPR drops the maps none of whose texel centers can see the
- * triangle), and points are splatted by their triangle's reach mask.
+ * triangle, and those few enough of whose centers can that it writes their texels itself), and
+ * points are splatted by their triangle's reach mask.
  * The lattice lies in the triangle's plane with its u axis along the longest edge, cells of side
  * s. Every cell overlapping the triangle yields one point, so the cells tile the triangle: the
  * cloud is watertight for its spacing, and a sliver costs about area/s^2 + length/s + rows
@@ -43,6 +44,12 @@
  * triangle (every EPR write needs one), found once per (triangle, map) by count_points. */
 #ifndef EPR_REACH_CULL
 #define EPR_REACH_CULL 1
+#endif
+/* EPR: a (triangle, cube map) pair whose texel centers fit a box of at most this many is written
+ * by count_points itself (ray-tested, colored at the hit), and its points skip that map: a small
+ * triangle then costs no pairs of points that mostly write nothing. 0: points do every pair. */
+#ifndef EPR_DIRECT_CENTERS
+#define EPR_DIRECT_CENTERS 64
 #endif
 /* Read a texel before its atomic and skip when it already holds something nearer. */
 #ifndef EPR_EARLY_Z
@@ -116,20 +123,36 @@ EPR_INLINE int2 center_range(float x0, float x1, float h, float eps, int res)
                   min_i((int)epr_floor((x1 + 1.0f) * h - 0.5f + eps), res - 1));
 }
 
-#if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
+/* Keep the nearer word; with early-z, skip the atomic when the texel already holds a word at
+ * least as near (reading first is cheap, and the result is the same). */
+EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, uint color)
+{
+#if EPR_EARLY_Z && EPR_ATOMICS64
+    if (atlas[idx] <= pack_texel(dist, color))
+        return;
+#endif
+    texel_min(atlas, n_texels, idx, dist, color);
+}
+
+#if EPR_TECHNIQUE_EPR
 /* Largest box of texel centers the reach test walks; a larger triangle is taken to reach. */
 #define REACH_MAX_CENTERS 4
-/* Bounding-sphere diameter, in texels, above which the test is not even run. */
-#define REACH_BIG_TEXELS 4.0f
+/* Bounding-sphere diameter, in texels, above which neither the reach test nor a direct write is
+ * tried (a heuristic: keeping a map is always safe); direct boxes may be longer than 4 texels. */
+#define REACH_BIG_TEXELS (4.0f + 0.25f * (float)EPR_DIRECT_CENTERS)
 
-/* Whether some texel center of a res^2 cube map may see triangle abc (vertices relative to the
- * cube's center), conservatively: 0 only when none can. An EPR write needs a center ray inside
- * the triangle's three edge planes (the splat's own test, planes from the same vertices, so the
- * same bits), so 0 means its points write nothing there. When all three vertices share a major
- * face, the triangle's directions lie in that face's cone (convex) and its centers can only be in
- * the box of the projected vertices; each center in a small box is tested against the planes
- * with a margin far above the rounding of any order of summing the dot products. */
-EPR_INLINE int triangle_reaches_texel(float3 a, float3 b, float3 c, int res)
+/* What a (triangle, cube map) pair leaves to the points, from its vertices a, b, c relative to the
+ * cube's center: 0 when count_points has done it, 1 when the points must. When all three vertices
+ * share a major face, the triangle's directions lie in that face's cone (convex) and the centers
+ * that can see it lie in the box of the projected vertices (widened for their rounding); no other
+ * face's center can. A box of at most EPR_DIRECT_CENTERS centers is written here: each center ray
+ * inside the three edge planes (the splat's own test, from the same planes, so a neighbor splatted
+ * by points meets it without a crack) at the splat's distance nq / dot3(n, d) |d|, colored by the
+ * vertex colors at the hit (the edge-plane values are its barycentrics). Else, with the reach
+ * cull, a box of at most REACH_MAX_CENTERS is tested with a margin far above the rounding of any
+ * order of summing the dot products, and dropped (0) only when no center's ray passes inside. */
+EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq, int res, uint map_offset,
+                               float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, uint *written)
 {
     float sa, ta, ma, sb, tb, mb, sc, tc, mc;
     int f = cube_face(a, &sa, &ta, &ma);
@@ -143,16 +166,39 @@ EPR_INLINE int triangle_reaches_texel(float3 a, float3 b, float3 c, int res)
     int2 ry = center_range(epr_fmin(ya, epr_fmin(yb, yc)), epr_fmax(ya, epr_fmax(yb, yc)), h, eps, res);
     if (rx.x > rx.y || ry.x > ry.y)
         return 0;
-    if ((rx.y - rx.x + 1) * (ry.y - ry.x + 1) > REACH_MAX_CENTERS)
-        return 1;
+    int centers = (rx.y - rx.x + 1) * (ry.y - ry.x + 1);
     float3 e[3];
     triangle_planes(a, b, c, e);
+    float inv = 2.0f / (float)res;
+    if (centers <= EPR_DIRECT_CENTERS) {
+        if (nq >= 0.0f) /* the splat's facing test: its points would write nothing here */
+            return 0;
+        uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
+        for (int y = ry.x; y <= ry.y; ++y)
+            for (int x = rx.x; x <= rx.y; ++x) {
+                float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
+                float nd = dot3(n, d);
+                float w0 = dot3(d, e[0]), w1 = dot3(d, e[1]), w2 = dot3(d, e[2]);
+                if (!((nd < 0.0f) & (w0 <= 0.0f) & (w1 <= 0.0f) & (w2 <= 0.0f)))
+                    continue;
+                /* dot3(d, cross3(a, b)) is det(a, b, c) times the hit's barycentric of c (and so on);
+                 * a ray through a vertex has two zeros, never three (the triangle is not degenerate) */
+                float sum = w0 + w1 + w2;
+                float3 col = sum < 0.0f ? (w1 * ca + w2 * cb + w0 * cc) / sum : (ca + cb + cc) * (1.0f / 3.0f);
+                splat_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), pack_rgba8(col));
+                ++w;
+            }
+        *written += w;
+        return 0;
+    }
+#if EPR_REACH_CULL
+    if (centers > REACH_MAX_CENTERS)
+        return 1;
     /* |d_i| <= 1 for a face direction, so any order of summing dot3(d, e) rounds by less than
      * 4 ulp of the L1 norm of e */
     float m0 = 1e-5f * (epr_fabs(e[0].x) + epr_fabs(e[0].y) + epr_fabs(e[0].z));
     float m1 = 1e-5f * (epr_fabs(e[1].x) + epr_fabs(e[1].y) + epr_fabs(e[1].z));
     float m2 = 1e-5f * (epr_fabs(e[2].x) + epr_fabs(e[2].y) + epr_fabs(e[2].z));
-    float inv = 2.0f / (float)res;
     for (int y = ry.x; y <= ry.y; ++y)
         for (int x = rx.x; x <= rx.y; ++x) {
             float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
@@ -160,24 +206,34 @@ EPR_INLINE int triangle_reaches_texel(float3 a, float3 b, float3 c, int res)
                 return 1;
         }
     return 0;
+#else
+    return 1;
+#endif
 }
 #endif
 
+#define EPR_PAIR_TEST (EPR_TECHNIQUE_EPR && (EPR_REACH_CULL || EPR_DIRECT_CENTERS > 0))
+
 /* The sampling spacing of a triangle over every cube map its group serves, or 0 if it reaches
  * none (it faces away from all their centers). Writes the triangle's reach mask: the group's
- * slots, less (EPR) those whose texel centers provably cannot see it. */
-EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, float3 a, float3 b, float3 c,
-                                  global const uint *mask, global const float4 *refl, global const uint4 *meta,
-                                  global uint *reach)
+ * slots, less (EPR) those whose texel centers provably cannot see it and those whose texels it
+ * wrote itself (pair_for_points; their count added to *direct). */
+EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, uint4 tri, global const float4 *pos,
+                                  global const float4 *color, global const uint *mask, global const float4 *refl,
+                                  global const uint4 *meta, global uint *reach, TEXEL_BUF atlas,
+                                  global uint *direct)
 {
+    float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, c = pos[tri.z].xyz;
     float s_vir = INFINITY, s_epr = INFINITY;
     for (uint w = 0; w < p->mask_words; ++w)
         reach[w] = mask[w];
-#if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
-    /* the triangle's bounding sphere (about its centroid), for skipping the reach test where it
+#if EPR_PAIR_TEST
+    /* the triangle's bounding sphere (about its centroid), for skipping the pair test where it
      * spans many texels (keeping a map is always safe) */
     float3 mid = (a + b + c) * (1.0f / 3.0f);
     float r2 = epr_fmax(dot3(a - mid, a - mid), epr_fmax(dot3(b - mid, b - mid), dot3(c - mid, c - mid)));
+    float3 ca = color[tri.x].xyz, cb = color[tri.y].xyz, cc = color[tri.z].xyz;
+    uint written = 0;
 #endif
     for (uint k = 0; k < p->n_reflectors; ++k) {
         if (!serves(mask, k))
@@ -189,13 +245,15 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, fl
          * calls back-facing stay in the reach mask */
         if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
             continue;
-#if EPR_TECHNIQUE_EPR && EPR_REACH_CULL
+#if EPR_PAIR_TEST
         /* a sphere wider than REACH_BIG_TEXELS of the map's largest texels (2/res at a face
-         * center) at its distance: some center is almost surely inside */
+         * center) at its distance: the points do it */
         float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
-        if (r2 * big * big <= dot3(mid - ck, mid - ck) && !triangle_reaches_texel(a - ck, b - ck, c - ck, (int)m.x)) {
+        if (r2 * big * big <= dot3(mid - ck, mid - ck)
+            && !pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x, m.y, ca, cb, cc, atlas,
+                                p->n_texels, &written)) {
             reach[k >> 5] &= ~(1u << (k & 31u));
-            continue; /* nothing of it lands in this map: no spacing for it either */
+            continue; /* nothing of it left for points in this map: no spacing for it either */
         }
 #endif
         float d = len3(closest_on_triangle(ck, a, b, c) - ck);
@@ -210,6 +268,10 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, fl
 #endif
         s_epr = epr_fmin(s_epr, s_eye);
     }
+#if EPR_PAIR_TEST
+    if (written)
+        atomic_add(direct, written);
+#endif
     if (s_vir == INFINITY)
         return 0.0f;
 #if EPR_TECHNIQUE_EPR
@@ -255,13 +317,14 @@ EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
 }
 
 /* A triangle's lattice frame and spacing (0: no points), the cap applied (and counted). */
-EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, uint4 tri, global const uint *mask,
-                                 global const float4 *refl, global const uint4 *meta, global uint *capped, lattice_t *f,
-                                 global uint *reach)
+EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, global const float4 *color, uint4 tri,
+                                 global const uint *mask, global const float4 *refl, global const uint4 *meta,
+                                 global uint *capped, global uint *direct, lattice_t *f, global uint *reach,
+                                 TEXEL_BUF atlas)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
-    float s = triangle_spacing(p, f, pos[tri.x].xyz, pos[tri.y].xyz, pos[tri.z].xyz, mask, refl, meta, reach);
+    float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct);
     if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
         atomic_inc(capped);
     return s;
@@ -270,12 +333,14 @@ EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *po
 /* Both run over this frame's list of triangles to sample (tri_list: triangle, sampling group);
  * counts, spacing, offsets and reach masks are per list entry. */
 kernel void count_points(points_params p, global const uint2 *tri_list, global const float4 *pos,
-                         global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
+                         global const float4 *color, global const uint4 *tris, global const float4 *refl,
+                         global const uint4 *meta,
                          global const uint *group_masks, /* mask_words per group */
                          global uint *counts,   /* per listed triangle */
                          global float *spacing, /* per listed triangle: s (0: no points) */
                          global uint *reach,    /* per listed triangle: mask_words, the slots its points splat into */
-                         global uint *capped)   /* [0]: triangles whose spacing hit the cap */
+                         TEXEL_BUF atlas,       /* EPR: the texels of the pairs it writes itself */
+                         global uint *counters) /* [0]: triangles whose spacing hit the cap; [1]: texels written */
 {
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
@@ -283,8 +348,8 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
     uint2 entry = tri_list[t];
     uint4 tri = tris[entry.x];
     lattice_t f;
-    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, capped, &f,
-                              reach + t * p.mask_words);
+    float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
+                              counters + 1, &f, reach + t * p.mask_words, atlas);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);
@@ -511,17 +576,6 @@ EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
     return 1;
 }
 #endif
-
-/* Keep the nearer word; with early-z, skip the atomic when the texel already holds a word at
- * least as near (reading first is cheap, and the result is the same). */
-EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, uint color)
-{
-#if EPR_EARLY_Z && EPR_ATOMICS64
-    if (atlas[idx] <= pack_texel(dist, color))
-        return;
-#endif
-    texel_min(atlas, n_texels, idx, dist, color);
-}
 
 /* face_coords / face_direction of face 2 axis + neg, written per axis (the same expressions, so
  * the same bits) for callers where the axis is a constant. */
@@ -924,7 +978,8 @@ kernel void splat_points(points_params p, global const point_t *points, global c
 
 /* fused: count, emit and splat in one kernel, one work item per listed triangle; the cloud never
  * goes through memory (the same points as the three-kernel path, so the same cube maps).
- * counters: [0] capped triangles, [1] points, [2] texels written. */
+ * counters: [0] capped triangles, [1] points, [2] texels written by points, [3] by the pairs it wrote
+ * itself (pair_for_points). */
 kernel void generate_splat(points_params p, global const uint2 *tri_list, global const float4 *pos,
                            global const float4 *color, global const uint4 *tris, global const float4 *refl,
                            global const uint4 *meta, global const uint *group_masks, global uint *reach,
@@ -937,8 +992,8 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     uint t = entry.x;
     uint4 tri = tris[t];
     lattice_t f;
-    float s = lattice_spacing(&p, pos, tri, group_masks + entry.y * p.mask_words, refl, meta, counters, &f,
-                              reach + j0 * p.mask_words);
+    float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
+                              counters + 3, &f, reach + j0 * p.mask_words, atlas);
     if (!(s > 0.0f))
         return;
     color_ramp_t ramp = color_ramp(&f, color);

@@ -1,7 +1,7 @@
 """float64 numpy reference of kernels/points.cl's sampling: a literal port, function by function.
 
 Names follow the kernels with a leading underscore (gsplat's convention): `_closest_on_triangle`,
-`_lattice_frame`, `_triangle_reaches_texel`, `_triangle_spacing`, `_cap_spacing`, `_row_cells`, `_lattice_rows`,
+`_lattice_frame`, `_pair_for_points`, `_triangle_spacing`, `_cap_spacing`, `_row_cells`, `_lattice_rows`,
 `_count_points`, `_clamp_to_triangle`, `_emit_points`. Everything is scalar Python on float64
 numbers (the float32 inputs are widened first), written to be read next to the kernel, not fast.
 
@@ -35,7 +35,14 @@ PLANE_REL = 1e-5          # facing test: |n . (c - A)| within 1e-5 |c - A|
 SEAM_REL = 1e-5           # reach test: a vertex's two largest |coordinates| within 1e-5 relative
 REACH_EDGE_REL = 1e-5     # reach test: dot(d, e) within 1e-5 (|e|_1 + |p_i| |p_i+1|) of its threshold
 REACH_MAX_CENTERS = 4     # points.cl: the largest box of centers the reach test walks
-REACH_BIG_TEXELS = 4.0    # points.cl: bounding-sphere diameter (texels) above which it is not run
+DIRECT_CENTERS = 64       # RenderConfig.direct_centers: boxes of at most this many centers written by the count
+
+
+def reach_big_texels(direct_centers):
+    """points.cl's REACH_BIG_TEXELS: bounding-sphere diameter (texels) above which no pair test runs."""
+    return 4.0 + 0.25 * direct_centers
+
+
 BIG_REL = 1e-4            # that size test: within 1e-4 relative of the threshold
 
 
@@ -160,11 +167,27 @@ def _face_direction(f, sc, tc):
                      (-sc, -tc, -1.0)][f])
 
 
-def _triangle_reaches_texel(a, b, c, res, margin: Margin | None = None):
-    """Whether the reach test keeps a cube map (vertices relative to its center): False only when
-    all three vertices share a major face, the box of their projections holds at most
-    REACH_MAX_CENTERS texel centers, and no center's ray passes inside the three edge planes
-    within the kernel's margin."""
+@dataclass
+class DirectTexel:
+    """A texel count_points writes itself: atlas index, distance, linear color (before RGBA8);
+    not `sure` when its center ray passes within tolerance of an edge plane or the triangle's plane
+    passes within tolerance of the center (float32 may decide it either way: then it may be written
+    or not, and is listed either way)."""
+
+    index: int
+    dist: float
+    color: np.ndarray
+    sure: bool = True
+
+
+def _pair_for_points(a, b, c, res, n=None, nq=0.0, colors=None, offset=0, margin: Margin | None = None,
+                     reach_cull=True, direct_centers=DIRECT_CENTERS, direct=None):
+    """Whether a (triangle, cube map) pair is left to the points (vertices relative to the map's
+    center). False when all three vertices share a major face and the box of their projections
+    holds no texel center; or at most `direct_centers` of them (the count writes those itself:
+    appended to `direct` as DirectTexels, each center whose ray passes inside the three edge
+    planes of a triangle facing the center, nq = n . (a - center) < 0); or, with the reach cull,
+    at most REACH_MAX_CENTERS and no center's ray passes inside within the kernel's margin."""
     faces = [_cube_face(p, margin) for p in (a, b, c)]
     if len({fc[0] for fc in faces}) != 1 or not all(fc[3] > 0.0 for fc in faces):
         return True
@@ -183,37 +206,56 @@ def _triangle_reaches_texel(a, b, c, res, margin: Margin | None = None):
     j0, j1 = centers(min(ys), max(ys), "reach: box y")
     if i0 > i1 or j0 > j1:
         return False
-    if (i1 - i0 + 1) * (j1 - j0 + 1) > REACH_MAX_CENTERS:
-        return True
     verts = (a, b, c)
     planes = [np.cross(verts[i], verts[(i + 1) % 3]) for i in range(3)]
-    thresh = [1e-5 * float(np.abs(e).sum()) for e in planes]
     tols = [REACH_EDGE_REL * (float(np.abs(e).sum()) + _length(verts[i]) * _length(verts[(i + 1) % 3]))
             for i, e in enumerate(planes)]
     inv = 2.0 / res
-    hit = False
-    for y in range(j0, j1 + 1):
-        for x in range(i0, i1 + 1):
-            d = _face_direction(f, (x + 0.5) * inv - 1.0, (y + 0.5) * inv - 1.0)
+    box = [(x, y, _face_direction(f, (x + 0.5) * inv - 1.0, (y + 0.5) * inv - 1.0))
+           for y in range(j0, j1 + 1) for x in range(i0, i1 + 1)]
+    if len(box) <= direct_centers:
+        plane_sure = abs(nq) >= PLANE_REL * _length(a) * _length(n)
+        if not nq < 0.0 and plane_sure:
+            return False
+        for x, y, d in box:
+            if direct is None:
+                break
             dots = [float(np.dot(d, e)) for e in planes]
-            if margin is not None:
-                for dt, m, tol in zip(dots, thresh, tols):
-                    margin.note(abs(dt - m) / tol, "reach: center ray at an edge plane")
-            if all(dt <= m for dt, m in zip(dots, thresh)):
-                hit = True
+            sure = plane_sure and all(abs(dt) >= tol for dt, tol in zip(dots, tols))
+            if all(dt <= 0.0 for dt in dots) or not sure:
+                w0, w1, w2 = dots  # each the hit's barycentric of the vertex opposite its edge, times det
+                wsum = w0 + w1 + w2
+                col = (w1 * colors[0] + w2 * colors[1] + w0 * colors[2]) / wsum if wsum != 0 else np.zeros(3)
+                nd = float(np.dot(n, d))
+                direct.append(DirectTexel(offset + f * res * res + y * res + x,
+                                          nq / nd * _length(d) if nd != 0 else math.inf, col, sure))
+        return False
+    if not reach_cull or len(box) > REACH_MAX_CENTERS:
+        return True
+    thresh = [1e-5 * float(np.abs(e).sum()) for e in planes]
+    hit = False
+    for _, _, d in box:
+        dots = [float(np.dot(d, e)) for e in planes]
+        if margin is not None:
+            for dt, m, tol in zip(dots, thresh, tols):
+                margin.note(abs(dt - m) / tol, "reach: center ray at an edge plane")
+        if all(dt <= m for dt, m in zip(dots, thresh)):
+            hit = True
     return hit
 
 
 def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, density_scale, epr,
-                      margin: Margin | None = None, texel_clamp=True, reach_cull=True, reach=None):
-    """Spacing over every cube map the triangle can reach; 0 if none. With EPR's reach cull, maps
-    none of whose texel centers can see the triangle do not count (and, if `reach` is a list,
-    the slots the kernel's reach mask keeps are appended to it)."""
+                      margin: Margin | None = None, texel_clamp=True, reach_cull=True, reach=None,
+                      direct_centers=DIRECT_CENTERS, colors=None, direct=None):
+    """Spacing over every cube map the triangle can reach; 0 if none. With EPR's pair tests, maps
+    none of whose texel centers can see the triangle, or whose texels the count writes itself
+    (appended to `direct`), do not count (and, if `reach` is a list, the slots the kernel's reach
+    mask keeps are appended to it)."""
     s_vir, s_epr = math.inf, math.inf
     mid = (a + b + c) / 3.0
     r2 = max(float(np.dot(p - mid, p - mid)) for p in (a, b, c))
     for k in range(len(meta)):
-        res, _, robj = int(meta[k][0]), int(meta[k][1]), int(meta[k][2])
+        res, offset, robj = int(meta[k][0]), int(meta[k][1]), int(meta[k][2])
         if res == 0 or robj == int(obj):
             continue
         ck, rk = _v(refl[k]), float(refl[k][3])
@@ -224,12 +266,13 @@ def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, dens
             if reach is not None:
                 reach.append(k)
             continue
-        if epr and reach_cull:
+        if epr and (reach_cull or direct_centers > 0):
             # the test is skipped (the map kept) for a bounding sphere wider than REACH_BIG_TEXELS
-            lhs, rhs = r2 * (res / REACH_BIG_TEXELS) ** 2, float(np.dot(mid - ck, mid - ck))
+            lhs, rhs = r2 * (res / reach_big_texels(direct_centers)) ** 2, float(np.dot(mid - ck, mid - ck))
             if margin is not None and rhs > 0:
                 margin.note(abs(lhs / rhs - 1.0) / BIG_REL, "reach: size test")
-            if lhs <= rhs and not _triangle_reaches_texel(a - ck, b - ck, c - ck, res, margin):
+            if lhs <= rhs and not _pair_for_points(a - ck, b - ck, c - ck, res, f.n, float(np.dot(f.n, a - ck)),
+                                                   colors, offset, margin, reach_cull, direct_centers, direct):
                 continue
         if reach is not None:
             reach.append(k)
@@ -286,10 +329,11 @@ class Sampled:
     lattice: Lattice | None = None
     margin: Margin = field(default_factory=Margin)
     reach: list | None = None  # the slots count_points' reach mask keeps (None: degenerate, not written)
+    direct: list = field(default_factory=list)  # EPR: the DirectTexels count_points writes itself
 
 
 def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_points, epr, spacing=None,
-                  texel_clamp=True, reach_cull=True):
+                  texel_clamp=True, reach_cull=True, direct_centers=DIRECT_CENTERS, color=None):
     """count_points for one triangle (tri: 3 vertex indices + object id).
 
     With `spacing` given (e.g. the kernel's own float32 spacing), the spacing and cap steps are
@@ -304,8 +348,9 @@ def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_point
     if spacing is None:
         a, b, c = (_v(pos[int(i)]) for i in tri[:3])
         out.reach = []
+        colors = [_v(color[int(i)]) if color is not None else np.zeros(3) for i in tri[:3]]
         s = _triangle_spacing(f, a, b, c, tri[3], refl, meta, eye, eye_angle, density_scale, epr, out.margin,
-                              texel_clamp, reach_cull, out.reach)
+                              texel_clamp, reach_cull, out.reach, direct_centers, colors, out.direct)
         if s > 0.0:
             s, out.capped = _cap_spacing(f.L, f.h, max_points, s, out.margin, scale)
     else:

@@ -748,10 +748,12 @@ def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, techniqu
 # memory budget
 # ---------------------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("atomics", ["auto", "fallback"])
 @pytest.mark.parametrize("technique", ["vir", "epr"])
-def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, technique):
+def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, technique, atomics):
     """A budget of ~1/7 of the cloud: the frame is emitted and splatted in chunks whose cube
-    maps, eye buffer and image are bitwise those of the one-chunk frame."""
+    maps, eye buffer and image are bitwise those of the one-chunk frame; also in the two-pass
+    fallback, where every chunk's distances must land before any chunk's payload pass."""
     scene = load_test_scene("outside")
     rw, whole = render(scene, technique, 16, device, frame=1, fused=False)  # chunks of the cloud in memory
     assert whole.stats["chunks"] == 1
@@ -759,7 +761,7 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
     biggest = int(np.diff(offs.astype(np.int64)).max())
     budget = max(whole.stats["points"] // 7, biggest) * epr.points.POINT.itemsize
     assert budget < whole.stats["points"] * epr.points.POINT.itemsize // 2
-    r, parts = render(scene, technique, 16, device, frame=1, memory_budget=budget, fused=False)
+    r, parts = render(scene, technique, 16, device, frame=1, memory_budget=budget, fused=False, atomics=atomics)
     offs, _ = r.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     assert biggest * epr.points.POINT.itemsize <= budget, "test setup: every triangle must fit"

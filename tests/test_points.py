@@ -64,6 +64,12 @@ class Batch:
         self.colors = (np.full((len(self.pos), 3), 0.5, F32) if colors is None
                        else np.ascontiguousarray(colors, F32))
         self.reach = {}  # per technique: count_points' reach masks of the last run
+        self.atlas = {}  # per technique: count_points' direct texel writes (a cube map per slot, poisoned)
+        self.direct = {}  # per technique: the texels it counted as written
+        # the kernel's own atlas offsets (the tables' are all 0: one cube map after another here)
+        sizes = 6 * self.meta[:, 0].astype(np.int64) ** 2
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)])[:-1]
+        self.n_texels = int(sizes.sum())
 
     def run(self, device, is_epr, emit=True, extra=()):
         ctx, q = device.ctx, device.queue
@@ -81,7 +87,7 @@ class Batch:
         bpos, bcol, btri, brefl, bmeta = buf(p4), buf(c4), buf(self.tris), buf(self.refl), buf(self.meta)
         counts = np.zeros(n, np.uint32)
         spacing = np.zeros(n, F32)
-        capped = np.zeros(2, np.uint32)
+        capped = np.zeros(4, np.uint32)
         bcount, bsp, bcap = (buf(a, MF.READ_WRITE) for a in (counts, spacing, capped))
         # every triangle in order, each in its object's sampling group, which serves every cube map
         # this frame but the object's own (as the renderer makes them without LOD); the reference
@@ -96,15 +102,23 @@ class Batch:
         entries[:n, 1] = objs
         params = structs.make(POINTS_PARAMS, eye=self.eye, eye_angle=self.eye_angle, density_scale=self.density,
                               n_triangles=n, n_reflectors=len(self.meta), max_points=self.max_points,
-                              mask_words=masks.shape[1])
+                              mask_words=masks.shape[1], n_texels=self.n_texels)
         blist, bmasks = buf(entries), buf(masks)
+        meta = self.meta.copy()
+        meta[:, 1] = self.offsets
+        bmeta = buf(meta)
+        # poisoned: every texel the kernel does not write stays empty (all ones)
+        atlas = np.full(self.n_texels, np.iinfo(np.uint64).max, np.uint64)
+        batlas = buf(atlas, MF.READ_WRITE)
         k = device.kernel("points.cl", "count_points", opts)
         breach = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1) * masks.shape[1])
-        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, btri, brefl, bmeta, bmasks, bcount, bsp, breach, bcap)
+        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, brefl, bmeta, bmasks, bcount, bsp, breach,
+          batlas, bcap)
         reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
-        for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach)):
+        for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach), (atlas, batlas)):
             cl.enqueue_copy(q, host, dev)
         self.reach[is_epr] = reach[:n]
+        self.atlas[is_epr], self.direct[is_epr] = atlas, int(capped[1])
         offsets = np.concatenate([[0], np.cumsum(counts, dtype=np.int64)])
         total = int(offsets[-1]) if emit else 0
         points = np.zeros(total, POINT)
@@ -117,10 +131,13 @@ class Batch:
         return counts, spacing, int(capped[0]), offsets, points
 
     def reference(self, t, is_epr, spacing=None):
-        return R._count_points(self.pos, self.tris[t], self.refl, self.meta, self.eye, self.eye_angle,
+        meta = self.meta.astype(np.int64)
+        meta[:, 1] = self.offsets
+        cfg = RenderConfig()  # as run() builds the kernels
+        return R._count_points(self.pos, self.tris[t], self.refl, meta, self.eye, self.eye_angle,
                                self.density, self.max_points, bool(is_epr), spacing=spacing,
-                               texel_clamp=RenderConfig().texel_clamp,  # as run() builds the kernels
-                               reach_cull=RenderConfig().reach_cull)
+                               texel_clamp=cfg.texel_clamp, reach_cull=cfg.reach_cull,
+                               direct_centers=cfg.direct_centers, color=self.colors)
 
 
 # The reflectors of the random batches: objects 100..103 (103 disabled this frame: res 0).
@@ -266,6 +283,52 @@ def test_reach_masks_match_reference(batches, is_epr):
     assert (dropped > 0) == bool(is_epr and RenderConfig().reach_cull)
 
 
+def test_direct_texels_match_reference(batches):
+    """The texels EPR's count_points writes itself (pairs within a box of direct_centers texel
+    centers): exactly the float64 port's set wherever no triangle touching a texel was borderline,
+    at its distance (relative 1e-5) and its color at the hit (one 8-bit step, float32 rounding of
+    the barycentrics); nothing else in the poisoned atlas is written. VIR writes nothing here."""
+    b, kinds, out = batches
+    refs = out[1][1]
+    assert b.direct[0] == 0 and np.all(b.atlas[0] == np.iinfo(np.uint64).max)
+    best: dict = {}   # texel -> (dist, color) of the nearest reference write
+    unsure = set()    # texels a borderline triangle may or may not write
+    for t, r in enumerate(refs):
+        if r.margin.value < 1:  # the kernel may take other pairs for direct ones: any box may be written
+            meta = b.meta.astype(np.int64)
+            meta[:, 1] = b.offsets
+            every = R._count_points(b.pos, b.tris[t], b.refl, meta, b.eye, b.eye_angle, b.density, b.max_points,
+                                    True, direct_centers=1 << 30, color=b.colors)
+            unsure.update(dt.index for dt in every.direct)
+        for dt in r.direct:
+            if not dt.sure or r.margin.value < 1:
+                unsure.add(dt.index)
+            elif dt.index not in best or dt.dist < best[dt.index][0]:
+                best[dt.index] = (dt.dist, dt.color, best.get(dt.index, (np.inf,))[0])
+            else:
+                best[dt.index] = (*best[dt.index][:2], min(best[dt.index][2], dt.dist))
+    atlas = b.atlas[1]
+    written = np.nonzero(atlas != np.iinfo(np.uint64).max)[0]
+    assert len(best) >= 50, "the batch must exercise the direct writes"
+    assert b.direct[1] >= len(written)  # every write counted (a texel may be written more than once)
+    got = set(written.tolist()) - unsure
+    assert got == set(best) - unsure, (sorted(got ^ (set(best) - unsure))[:10])
+    dist = (atlas[written] >> np.uint64(32)).astype(np.uint32).view(np.float32)
+    color = (atlas[written] & np.uint64(0xFFFFFFFF)).astype(np.uint32)
+    checked = 0
+    for i, d, c in zip(written.tolist(), dist, color):
+        if i in unsure:
+            continue
+        ref_d, ref_c, second = best[i]
+        assert abs(float(d) - ref_d) <= 1e-5 * ref_d, (i, float(d), ref_d)
+        if second - ref_d > 1e-4 * ref_d:  # the nearest surface is not in doubt: its color
+            q = np.rint(np.clip(ref_c, 0, 1) * 255)
+            got_c = np.array([c & 255, (c >> 8) & 255, (c >> 16) & 255], float)
+            assert np.abs(got_c - q).max() <= 1, (i, got_c, q)
+            checked += 1
+    assert checked >= 0.9 * len(best)
+
+
 @TECH
 def test_spacing_matches_reference(batches, is_epr):
     b, kinds, out = batches
@@ -348,13 +411,18 @@ def test_own_and_facing_away_triangles_get_no_points(device, batches, is_epr):
     # the same triangles wound the other way face every center: they get points
     T2 = T.copy()
     T2[:, [1, 2]] = T[:, [2, 1]]
-    c2, s2, *_ = Batch(P, T2, REFL, META).run(device, is_epr, emit=False)
-    assert np.all(c2 > 0)
-    # the object of the nearest reflector only: skipped for it, sampled for the others
+    b2 = Batch(P, T2, REFL, META)
+    c2, s2, *_ = b2.run(device, is_epr, emit=False)
+    # (EPR: or the count wrote every map's texels itself, leaving no map to its points)
+    assert np.all((c2 > 0) | (is_epr & (b2.reach[is_epr] == 0).all(axis=1)))
+    assert np.mean(c2 > 0) > 0.5
+    # the object of the nearest reflector only: skipped for it, sampled for the others (EPR: or
+    # not at all, when the count writes every other map's texels itself)
     own = T2.copy()
     own[:, 3] = 100
     c3, s3, *_ = Batch(P, own, REFL, META).run(device, is_epr, emit=False)
-    assert np.all(s3 >= s2)
+    assert np.all((s3 >= s2) | (is_epr & (s3 == 0)))
+    assert np.mean(s3 > 0) > 0.5
 
 
 @TECH
@@ -419,7 +487,7 @@ def test_epr_footprints_tile_the_triangle(batches):
         nrm = out[1][2][t].lattice.n
         assert np.abs((pts["pos"][:, :3] - a) @ nrm).max() <= tol + 1e-6 * s
         checked += 1
-    assert checked > 100
+    assert checked > 80  # triangles the count writes wholly itself have no points
 
 
 def test_vir_points_lie_on_their_triangle(batches):
@@ -584,6 +652,35 @@ def test_reach_cull_keeps_coverage_and_distances(device, name, res):
         err["on"].append(np.abs(cb[both].astype(float) - cm[both]).ravel())
     assert covered > 0
     assert moved <= 0.02 * covered, f"{moved} of {covered} texels changed color"
+    e_off, e_on = (float(np.concatenate(v).mean()) for v in (err["off"], err["on"]))
+    assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
+
+
+@pytest.mark.parametrize("fused", [False, True], ids=["three-kernel", "fused"])
+@pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("room", 16), ("outside", 32)])
+def test_direct_texels_keep_coverage_and_distances(device, name, res, fused):
+    """The pairs count_points writes itself (direct_centers) cover the texels the points would,
+    at bit-identical distances (the high words); their colors are the vertex colors at the hit
+    instead of at a cell's point, so no farther from MVR's on average. Some texels must move."""
+    _, mvr = render(device, name, "mvr", res)
+    _, off = render(device, name, "epr", res, direct_centers=0, fused=fused)
+    _, on = render(device, name, "epr", res, fused=fused)  # the default: on
+    assert off.stats["texels_direct"] == 0 < on.stats["texels_direct"]
+    assert on.stats["points"] < off.stats["points"]
+    moved = covered = 0
+    err = {"off": [], "on": []}
+    for m, a, b in zip(mvr.cubemaps, off.cubemaps, on.cubemaps):
+        assert np.array_equal(a >> np.uint64(32), b >> np.uint64(32))
+        dm, cm = decode(m)
+        da, ca = decode(a)
+        _, cb = decode(b)
+        seen = np.isfinite(da)
+        covered += int(seen.sum())
+        moved += int((ca[seen] != cb[seen]).any(axis=-1).sum())
+        both = seen & np.isfinite(dm)
+        err["off"].append(np.abs(ca[both].astype(float) - cm[both]).ravel())
+        err["on"].append(np.abs(cb[both].astype(float) - cm[both]).ravel())
+    assert covered > 0 and moved > 0
     e_off, e_on = (float(np.concatenate(v).mean()) for v in (err["off"], err["on"]))
     assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
 

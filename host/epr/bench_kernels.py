@@ -296,7 +296,8 @@ def kernel_lines(cname, what, tech, r, per, stats) -> list[dict]:
     g = r.geometry
     med = {k: bc.median(v) for k, v in per.items()}
     st = {k: bc.median([s.get(k, 0) for s in stats])
-          for k in ("points", "texels_written", "texels", "views", "triangles_sampled", "level_vertices")}
+          for k in ("points", "texels_written", "texels_direct", "texels", "views", "triangles_sampled",
+                    "level_vertices")}
     n_px = r.width * r.height
     out = []
     for kname, ms in sorted(med.items()):
@@ -309,14 +310,14 @@ def kernel_lines(cname, what, tech, r, per, stats) -> list[dict]:
             items, unit = g.n_triangles * st["views"], "triangle-views/s"
         elif kname == "raster_id":
             items, unit = g.n_triangles, "triangles/s"
-        elif kname == "count_points":
-            items, unit = st["triangles_sampled"], "triangles/s"
+        elif kname == "count_points":  # EPR: also the texels of the pairs it writes itself
+            items, unit, atomics = st["triangles_sampled"], "triangles/s", st["texels_direct"]
         elif kname == "scan":
             items, unit, nbytes = st["triangles_sampled"] + 1, "elements/s", (st["triangles_sampled"] + 1) * 8
         elif kname == "emit_points":
             items, unit, nbytes = st["points"], "points/s", st["points"] * 64
         elif kname == "splat_points":
-            items, unit, atomics = st["points"], "points/s", st["texels_written"]
+            items, unit, atomics = st["points"], "points/s", st["texels_written"] - st["texels_direct"]
         elif kname == "composite":
             items, unit = n_px, "pixels/s"
         elif kname == "clear (fill_buffer)":

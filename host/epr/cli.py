@@ -158,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--reach-cull", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: a triangle's points skip the cube maps none of whose texel centers sees "
                         "the triangle, and its spacing ignores them (default: on)")
+    r.add_argument("--direct-centers", type=_int_option("direct-centers"), default=64, metavar="N",
+                   help="EPR: a triangle whose texel centers in a cube map fit a box of N or fewer is "
+                        "written there directly, ray-tested, instead of by its points (default: 64; 0: off)")
     r.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,
                    help="VIR/EPR: sample each object's coarsest level of detail the cube maps allow "
                         "(default: on; the eye's view always shows the full meshes)")
@@ -231,7 +234,8 @@ def plan_render(args) -> RenderPlan:
                               memory_budget=args.memory_budget, work_group=args.work_group,
                               texel_clamp=args.texel_clamp, lod=args.lod,
                               lod_tolerance=args.lod_tolerance, lod_per_map=args.lod_per_map,
-                              fused=args.fused, reach_cull=args.reach_cull).validated()
+                              fused=args.fused, reach_cull=args.reach_cull,
+                              direct_centers=args.direct_centers).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

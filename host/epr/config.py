@@ -26,6 +26,8 @@ class RenderConfig:
     fused: bool = False            # point techniques: generate and splat in one kernel (no point cloud in memory)
     early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
     reach_cull: bool = True        # EPR: a triangle's points skip the cube maps no texel center of which sees it
+    direct_centers: int = 64       # EPR: a (triangle, map) pair within a box of this many texel centers is written
+                                   # by count_points itself, not by points (0: off)
     inline_math: bool = True       # kernels use epr.h's inline arithmetic, not the driver's builtin calls
     vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
@@ -54,6 +56,9 @@ class RenderConfig:
         if self.work_group is not None and (not isinstance(self.work_group, int) or isinstance(self.work_group, bool)
                                             or not 0 <= self.work_group <= 1024):
             raise InputError("work_group", f"must be None or an integer in [0, 1024], got {self.work_group!r}")
+        if (not isinstance(self.direct_centers, int) or isinstance(self.direct_centers, bool)
+                or not 0 <= self.direct_centers <= 1024):
+            raise InputError("--direct-centers", f"must be an integer in [0, 1024], got {self.direct_centers!r}")
         for name in ("splat_lanes", "raster_lanes"):
             if getattr(self, name) not in (None, 1, 8) or isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be None, 1 or 8, got {getattr(self, name)!r}")
@@ -75,7 +80,8 @@ class RenderConfig:
         opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}",
                 f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}", f"-DEPR_EARLY_Z={int(self.early_z)}",
                 f"-DEPR_VIR_EDGE_TEST={int(self.vir_edge_test)}", f"-DEPR_INLINE_MATH={int(self.inline_math)}",
-                f"-DEPR_REACH_CULL={int(self.reach_cull)}", f"-DEPR_SPLAT_LANES={self.splat_lanes or 1}",
+                f"-DEPR_REACH_CULL={int(self.reach_cull)}", f"-DEPR_DIRECT_CENTERS={self.direct_centers}",
+                f"-DEPR_SPLAT_LANES={self.splat_lanes or 1}",
                 f"-DEPR_RASTER_LANES={self.raster_lanes or 1}"]
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")

@@ -56,6 +56,7 @@ class PointTechnique(Technique):
         self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
         self.spacing = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 16)
+        self._recount = None        # the fallback's later passes: count_points' outputs, thrown away
         self._upload = Uploads(device)
         self.refl = self.meta = None  # this frame's reflector tables (see _tables)
         self.points = None
@@ -126,7 +127,7 @@ class PointTechnique(Technique):
         ls = self.config.work_group
         layout = state.layout
         stats = {"points": 0, "level_shade_ms": 0.0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0,
-                 "capped_triangles": 0, "chunks": 0}
+                 "texels_direct": 0, "capped_triangles": 0, "chunks": 0}
         if g.n_triangles == 0 or len(layout.active) == 0:
             return stats
         self._tables(layout)
@@ -143,51 +144,74 @@ class PointTechnique(Technique):
             return self._render_fused(params, target, stats)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
               cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (n_tri + 1))]
-        count = dev.kernel("points.cl", "count_points", base)
+        # EPR's count writes the texels of the pairs it keeps from the points: in the fallback it
+        # runs again in each later pass (its other outputs then thrown away)
+        recount = self.is_epr and self.config.direct_centers > 0
+        counts = [dev.kernel("points.cl", "count_points", self._options(target.options(p))) for p in target.passes]
         if n_tri:
-            ev.append(dev.launch(count, n_tri, params, self.tri_list, g.pos, g.tris, self.refl, self.meta,
-                                 self.group_masks, self.counts, self.spacing, self.reach, self.counters,
-                                 local_size=ls))
+            ev.append(self._count(counts[0], params, target, self.counts, self.spacing, self.reach, self.counters))
         # exclusive scan over n+1 entries: the last one is the total
-        counts = _array(q, self.counts, n_tri + 1)
+        offsets = _array(q, self.counts, n_tri + 1)
         # the scan is several kernels and reports no events: time it between two markers
         before = cl.enqueue_marker(q)
-        self.scan(counts, queue=q)
+        self.scan(offsets, queue=q)
         after = cl.enqueue_marker(q)
         total = np.empty(1, np.uint32)
         cl.enqueue_copy(q, total, self.counts, src_offset=4 * n_tri)
-        capped = np.empty(2, np.uint32)
-        cl.enqueue_copy(q, capped, self.counters)
+        counted = np.empty(2, np.uint32)
+        cl.enqueue_copy(q, counted, self.counters)
         gen_ms = event_ms(ev) + span_ms(before, after)
         n_points = int(total[0])
-        stats["capped_triangles"] = int(capped[0])
-        self._cap_warning(int(capped[0]))
+        stats["capped_triangles"] = int(counted[0])
+        self._cap_warning(int(counted[0]))
         stats["points"] = n_points
-        if n_points == 0:
-            stats["pointgen_ms"] = gen_ms
-            return stats
-        chunks = self._chunks(n_points)
-        self._ensure_points(max(p1 - p0 for _, _, p0, p1 in chunks))
+        stats["texels_direct"] = int(counted[1])
+        chunks = self._chunks(n_points) if n_points else []
+        if chunks:
+            self._ensure_points(max(p1 - p0 for _, _, p0, p1 in chunks))
         emit = dev.kernel("points.cl", "emit_points", base)
-        splats = [dev.kernel("points.cl", "splat_points", self._options(target.options(p))) for p in target.passes]
         splat_ms = 0.0
         cev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)]
-        for t0, t1, p0, p1 in chunks:
-            # the same cloud, a budget's worth at a time: atom_min makes the order irrelevant
-            params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
-            params["n_points"] = p1 - p0
-            gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
-                                           self.counts, self.spacing, self.points, local_size=ls)])
-            sev = [dev.launch(splat, p1 - p0, params, self.points, g.pos, g.tris, self.refl, self.meta,
-                              self.reach, target.draw_buffer, self.counters, local_size=ls)
-                   for splat in splats]
-            splat_ms += event_ms(sev)
+        # pass by pass (the fallback's payload pass needs every distance of the first): the chunks
+        # of one cloud, a budget's worth at a time (atom_min makes the order irrelevant); more than
+        # one chunk is emitted again in each pass
+        for i, p in enumerate(target.passes):
+            if i and recount and n_tri:
+                gen_ms += event_ms([self._count(counts[i], params, target, *self._recount_buffers())])
+            splat = dev.kernel("points.cl", "splat_points", self._options(target.options(p)))
+            for t0, t1, p0, p1 in chunks:
+                params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
+                params["n_points"] = p1 - p0
+                if i == 0 or len(chunks) > 1:
+                    gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
+                                                   self.counts, self.spacing, self.points, local_size=ls)])
+                splat_ms += event_ms([dev.launch(splat, p1 - p0, params, self.points, g.pos, g.tris, self.refl,
+                                                 self.meta, self.reach, target.draw_buffer, self.counters,
+                                                 local_size=ls)])
+            params["first_triangle"], params["n_triangles"], params["first_point"] = 0, n_tri, 0
         written = np.empty(2, np.uint32)
         cl.enqueue_copy(q, written, self.counters)
         stats.update(pointgen_ms=gen_ms, splat_ms=splat_ms + event_ms(cev), chunks=len(chunks),
                      # in the fallback every texel write happens in both passes: report one frame's
-                     texels_written=int(written[0]) // len(target.passes))
+                     texels_written=int(written[0]) // len(target.passes) + int(counted[1]))
         return stats
+
+    def _count(self, kernel, params, target, counts, spacing, reach, counters):
+        g = self.geometry
+        return self.device.launch(kernel, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
+                                  self.meta, self.group_masks, counts, spacing, reach, target.draw_buffer, counters,
+                                  local_size=self.config.work_group)
+
+    def _recount_buffers(self):
+        """Scratch outputs for count_points' runs in the fallback's later passes (only its texel
+        writes matter there)."""
+        n = max(len(self.geometry.tris_host), 1)
+        if self._recount is None or self._recount[0] < self.reach_words:
+            ctx = self.device.ctx
+            self._recount = (self.reach_words, cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1)),
+                             cl.Buffer(ctx, MF.READ_WRITE, 4 * n), cl.Buffer(ctx, MF.READ_WRITE, 4 * self.reach_words),
+                             cl.Buffer(ctx, MF.READ_WRITE, 16))
+        return self._recount[1:]
 
     def _render_fused(self, params, target, stats):
         """One kernel per texel pass makes every point and splats it at once: no cloud in memory,
@@ -205,7 +229,8 @@ class PointTechnique(Technique):
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
         self._cap_warning(int(written[0]))
-        stats.update(points=int(written[1]), capped_triangles=int(written[0]), texels_written=int(written[2]),
+        stats.update(points=int(written[1]), capped_triangles=int(written[0]),
+                     texels_written=int(written[2]) + int(written[3]), texels_direct=int(written[3]),
                      splat_ms=splat_ms, chunks=1 if written[1] else 0)
         return stats
 
