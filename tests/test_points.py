@@ -73,6 +73,7 @@ class Batch:
 
     def run(self, device, is_epr, emit=True, extra=()):
         ctx, q = device.ctx, device.queue
+        self.int64_atomics = device.caps.int64_atomics
         opts = (*RenderConfig().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
                 *extra)
         n = len(self.tris)
@@ -264,8 +265,9 @@ def test_emit_lanes_match_the_scalar_code(device, batches, is_epr):
 @TECH
 def test_reach_masks_match_reference(batches, is_epr):
     """count_points' reach mask per triangle: exactly the slots the float64 port keeps (the
-    group's, less, for EPR, those whose texel centers cannot see the triangle), where no decision
-    was borderline; and for EPR the cull has something to do in this batch."""
+    group's, less, for EPR, those whose texel centers cannot see the triangle and those the count
+    writes itself), where no decision was borderline; and for EPR the cull has something to do in
+    this batch."""
     b, kinds, out = batches
     refs = out[is_epr][1]
     checked = dropped = 0
@@ -280,7 +282,8 @@ def test_reach_masks_match_reference(batches, is_epr):
         dropped += len(served) - len(got)
         checked += 1
     assert checked >= 0.9 * len(written)
-    assert (dropped > 0) == bool(is_epr and RenderConfig().reach_cull)
+    cfg = RenderConfig()
+    assert (dropped > 0) == bool(is_epr and (cfg.reach_cull or cfg.direct_centers))
 
 
 def test_direct_texels_match_reference(batches):
@@ -288,7 +291,11 @@ def test_direct_texels_match_reference(batches):
     centers): exactly the float64 port's set wherever no triangle touching a texel was borderline,
     at its distance (relative 1e-5) and its color at the hit (one 8-bit step, float32 rounding of
     the barycentrics); nothing else in the poisoned atlas is written. VIR writes nothing here."""
+    if RenderConfig().direct_centers == 0:
+        pytest.skip("direct texels turned off for this run (--epr-config)")
     b, kinds, out = batches
+    if not RenderConfig().use_atomics64(b.int64_atomics):
+        pytest.skip("the batch's atlas holds 64-bit words (the fallback's planes are tested by the renders)")
     refs = out[1][1]
     assert b.direct[0] == 0 and np.all(b.atlas[0] == np.iinfo(np.uint64).max)
     best: dict = {}   # texel -> (dist, color) of the nearest reference write
@@ -664,7 +671,7 @@ def test_direct_texels_keep_coverage_and_distances(device, name, res, fused):
     instead of at a cell's point, so no farther from MVR's on average. Some texels must move."""
     _, mvr = render(device, name, "mvr", res)
     _, off = render(device, name, "epr", res, direct_centers=0, fused=fused)
-    _, on = render(device, name, "epr", res, fused=fused)  # the default: on
+    _, on = render(device, name, "epr", res, direct_centers=64, fused=fused)
     assert off.stats["texels_direct"] == 0 < on.stats["texels_direct"]
     assert on.stats["points"] < off.stats["points"]
     moved = covered = 0
@@ -717,7 +724,8 @@ def test_epr_never_more_points_than_vir(device, name, frame):
     _, se = re_.technique.read_counts()
     sampled = se > 0
     assert np.all(se[sampled] >= sv[sampled])  # per triangle: EPR's spacing is never finer
-    if re_.config.reach_cull:  # EPR also skips the triangles no texel center of any map sees
+    if re_.config.reach_cull or re_.config.direct_centers:
+        # EPR also skips the triangles no texel center of any map sees, or whose texels the count wrote
         assert np.all(sv[sampled] > 0)
     else:
         assert np.array_equal(sampled, sv > 0)
