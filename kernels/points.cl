@@ -35,8 +35,10 @@
 #ifndef EPR_VIR_EDGE_TEST
 #define EPR_VIR_EDGE_TEST 1
 #endif
-/* EPR splat: cube maps per vector pass, 8 (float8 lanes: what CPUs want; only with
- * EPR_VECTOR_EXACT, else the scalar loop) or 1 (a scalar loop over the maps); the same bits. */
+/* EPR splat: 8, a work item splats a run of eight points, in float8 lanes (what CPUs want; only
+ * with EPR_VECTOR_EXACT, else one after another): a triangle's points with its cube maps one after
+ * another, or a point with eight maps a pass where fewer than SPLAT_RUN_MIN of the run's points
+ * share their triangle; 1, one point a work item and a scalar loop over the maps. The same bits. */
 #ifndef EPR_SPLAT_LANES
 #define EPR_SPLAT_LANES 1
 #endif
@@ -946,6 +948,162 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
 }
 #endif
 
+#if EPR_TECHNIQUE_EPR && EPR_VECTOR_EXACT
+/* Points of one triangle a run needs for its points to take the lanes (measured: 2 to 4 alike on
+ * Table 1's frame and the kernel bench's, 8 and 1 slower on the first). */
+#define SPLAT_RUN_MIN 4
+
+/* EPR: splat a run of up to eight consecutive points (n of them) of the cloud, the points in lanes:
+ * those of one triangle (and list entry) at a time, its cube maps one after another with the map's
+ * and the triangle's constants computed once for all of them. Lane by lane the scalar code's own
+ * expressions (the same bits): the cell's box path, one reachable face a pass, a 2x2 window of
+ * texel centers; a larger box goes to splat_face_box for that lane and face, a cell too large for
+ * its distance to splat_map. Returns the texels written. */
+EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, uint n, global const float4 *pos,
+                           global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
+                           global const uint *reach, TEXEL_BUF atlas)
+{
+    const points_params p = *pp;
+    f8_t px, py, pz;
+    u8_t col;
+    uint tri_of[8], entry_of[8];
+    for (int l = 0; l < 8; ++l) {
+        point_t pt = pts[(uint)l < n ? (uint)l : n - 1u];
+        px.a[l] = pt.pos.x; py.a[l] = pt.pos.y; pz.a[l] = pt.pos.z; col.a[l] = pt.color;
+        tri_of[l] = pt.triangle; entry_of[l] = pt.entry;
+    }
+    const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+    uint todo = (1u << n) - 1u, written = 0;
+    while (todo) {
+        int l0 = (int)ctz(todo);
+        uint group = 0;
+        for (int l = l0; l < (int)n; ++l)
+            if (tri_of[l] == tri_of[l0] && entry_of[l] == entry_of[l0])
+                group |= 1u << l;
+        todo &= ~group;
+        int8 in_group = -(((int8)((int)group) >> lane) & 1);
+        /* the triangle's own values are the same bits in every point of it */
+        splat_ctx_t c = splat_context(pts[l0], pos, tris);
+        global const uint *mask = reach + entry_of[l0] * p.mask_words;
+        if (popcount(group) < SPLAT_RUN_MIN) { /* too few points to fill the lanes: the maps in lanes */
+            for (int l = l0; l < (int)n; ++l)
+                if ((group >> l) & 1u) {
+                    splat_ctx_t cl = c;
+                    cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
+                    written += splat_point_lanes(&p, &cl, mask, refl, meta, atlas);
+                }
+            continue;
+        }
+        float3 n3 = c.n, ta = c.ta, tb = c.tb, tc = c.tc, u = c.u, v = c.v;
+        float half_s = c.half_s;
+        for (uint k = 0; k < p.n_reflectors; ++k) {
+            if (!serves(mask, k))
+                continue;
+            uint4 m = meta[k];
+            float3 ck = refl[k].xyz;
+            float3 a = ta - ck, b = tb - ck, g = tc - ck;
+            float nq = dot3(n3, a);
+            if (nq >= 0.0f) /* faces away from this cube's center */
+                continue;
+            int res = (int)m.x;
+            float resf = (float)res, inv = 2.0f / resf;
+            float8 qx = px.v - ck.x, qy = py.v - ck.y, qz = pz.v - ck.z;
+            float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
+            float8 ma = max8(aqx, max8(aqy, aqz));
+            float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
+            float8 hs = half_s + 1e-6f * lq;
+            float8 rho = 1.41421356f * hs;
+            int8 box = ma > 4.0f * rho;
+            float8 rch = ma - 1.5f * rho;
+            if (any8(in_group & ~box)) { /* cells too large for their distance: the scalar code's general path */
+                i8_t general = {in_group & ~box};
+                for (int l = 0; l < 8; ++l)
+                    if (general.a[l]) {
+                        splat_ctx_t cl = c;
+                        cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
+                        written += splat_map(&p, &cl, k, refl, meta, atlas);
+                    }
+            }
+            int8 boxed = in_group & box;
+            if (!any8(boxed))
+                continue;
+            int8 remx = boxed & (aqx >= rch), remy = boxed & (aqy >= rch), remz = boxed & (aqz >= rch);
+            float3 e[3];
+            triangle_planes(a, b, g, e);
+            for (int pass = 0; pass < 3; ++pass) {
+                int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
+                int8 act = is0 | is1 | is2;
+                if (!any8(act))
+                    break;
+                remx &= ~is0; remy &= ~is1; remz &= ~is2;
+                float8 qa = is0 ? qx : (is1 ? qy : qz);
+                int8 neg = qa < 0.0f;
+                float8 fs, ft, fm, us, ut, um, vs, vt, vm;
+                face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
+                face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
+                face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
+                float8 x0 = fs / fm, y0 = ft / fm;
+                float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
+                float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
+                float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
+                float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
+                int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
+                int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), (int8)(res - 1));
+                int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
+                int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), (int8)(res - 1));
+                int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
+                int8 big = act & ~vec;
+                if (any8(big)) { /* a box of more than 2x2 centers: splat_face_box for that lane and face */
+                    i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
+                    f8_t hs8 = {hs}, qx8 = {qx}, qy8 = {qy}, qz8 = {qz};
+                    for (int l = 0; l < 8; ++l) {
+                        if (!bg.a[l])
+                            continue;
+                        float h = hs8.a[l];
+                        written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
+                                                  h * v, n3, u, v, h, nq, res, m.y, a, b, g, col.a[l], atlas, p.n_texels);
+                    }
+                }
+                if (!any8(vec))
+                    continue;
+                float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
+                i8_t base = {(int)m.y + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * (res * res)};
+                for (int oy = 0; oy < 2; ++oy)
+                    for (int ox = 0; ox < 2; ++ox) {
+                        int8 xi = i0 + ox, yi = j0 + oy;
+                        int8 valid = vec & (xi <= i1) & (yi <= j1);
+                        if (!any8(valid))
+                            continue;
+                        float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+                        float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
+                        float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
+                        float8 dy = is0 ? -ty : (is1 ? one : -ty);
+                        float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
+                        float8 nd = n3.x * dx + n3.y * dy + n3.z * dz;
+                        float8 tt = nq / nd;
+                        float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
+                        float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
+                        i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
+                                   & (dx * e[0].x + dy * e[0].y + dz * e[0].z <= 0.0f)
+                                   & (dx * e[1].x + dy * e[1].y + dz * e[1].z <= 0.0f)
+                                   & (dx * e[2].x + dy * e[2].y + dz * e[2].z <= 0.0f)};
+                        if (!any8(in.v))
+                            continue;
+                        f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
+                        i8_t idx = {base.v + yi * res + xi};
+                        for (int l = 0; l < 8; ++l)
+                            if (in.a[l]) {
+                                splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], col.a[l]);
+                                ++written;
+                            }
+                    }
+            }
+        }
+    }
+    return written;
+}
+#endif
+
 /* Splat one point into every cube map its triangle's reach mask holds; returns the texels it wrote. */
 EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
                             global const float4 *refl, global const uint4 *meta, global const uint *reach,
@@ -968,10 +1126,24 @@ kernel void splat_points(points_params p, global const point_t *points, global c
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
                          global const uint *reach, TEXEL_BUF atlas, global uint *texels_written)
 {
+#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8
+    uint i = get_global_id(0) * 8u;
+    if (i >= p.n_points)
+        return;
+    uint run = min(8u, p.n_points - i);
+#if EPR_VECTOR_EXACT
+    uint written = splat_run8(&p, points + i, run, pos, tris, refl, meta, reach, atlas);
+#else
+    uint written = 0;
+    for (uint j = 0; j < run; ++j)
+        written += splat_point(&p, points[i + j], pos, tris, refl, meta, reach, atlas);
+#endif
+#else
     uint i = get_global_id(0);
     if (i >= p.n_points)
         return;
     uint written = splat_point(&p, points[i], pos, tris, refl, meta, reach, atlas);
+#endif
     if (written)
         atomic_add(texels_written, written);
 }

@@ -30,7 +30,7 @@ VARIANTS = [
     ("epr", "direct_centers 1024", {"direct_centers": 1024}, "the count writes pairs of up to 1024 texel centers itself"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
-    ("epr", "splat_lanes 1", {"splat_lanes": 1}, "the splat's scalar loop over cube maps instead of eight maps a vector pass"),
+    ("epr", "splat_lanes 1", {"splat_lanes": 1}, "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes"),
     ("epr", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
     ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
     ("vir", "default", {}, "all kept options on"),

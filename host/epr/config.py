@@ -34,7 +34,8 @@ class RenderConfig:
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
     work_group: int | None = None  # work-group size of every launch; None: per device (64 on CPUs), 0: the driver's
-    splat_lanes: int | None = None  # EPR splat: cube maps per vector pass, 1 or 8; None: per device (8 on CPUs)
+    splat_lanes: int | None = None  # EPR splat: 8, runs of eight points a work item in vector lanes; 1, one point
+                                    # and a scalar loop over its maps; None: per device (8 on CPUs)
     raster_lanes: int | None = None  # rasterizer: triangles per work item, culled in vectors, 1 or 8; None: per device
     memory_budget: int | None = None  # bytes a frame's point cloud may use (None: from the device)
 
@@ -86,6 +87,11 @@ class RenderConfig:
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")
         return tuple(opts)
+
+    def splat_items(self, n_points: int) -> int:
+        """Work items of an EPR splat launch over n points (runs of splat_lanes of them)."""
+        lanes = self.splat_lanes or 1
+        return (int(n_points) + lanes - 1) // lanes
 
     def raster_items(self, n_triangles: int) -> int:
         """Work items of a raster launch over n triangles (raster_lanes of them each)."""
