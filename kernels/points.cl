@@ -959,20 +959,147 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
  * expressions (the same bits): the cell's box path, one reachable face a pass, a 2x2 window of
  * texel centers; a larger box goes to splat_face_box for that lane and face, a cell too large for
  * its distance to splat_map. Returns the texels written. */
+EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, global const uint *mask, f8_t px,
+                             f8_t py, f8_t pz, u8_t col, uint group, global const float4 *refl,
+                             global const uint4 *meta, TEXEL_BUF atlas)
+{
+    const points_params p = *pp;
+    const splat_ctx_t c = *pc;
+    uint written = 0;
+    if (popcount(group) < SPLAT_RUN_MIN) { /* too few points to fill the lanes: the maps in lanes */
+        for (int l = 0; l < 8; ++l)
+            if ((group >> l) & 1u) {
+                splat_ctx_t cl = c;
+                cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
+                written += splat_point_lanes(&p, &cl, mask, refl, meta, atlas);
+            }
+        return written;
+    }
+    const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+    int8 in_group = -(((int8)((int)group) >> lane) & 1);
+    float3 n3 = c.n, ta = c.ta, tb = c.tb, tc = c.tc, u = c.u, v = c.v;
+    float half_s = c.half_s;
+    for (uint k = 0; k < p.n_reflectors; ++k) {
+        if (!serves(mask, k))
+            continue;
+        uint4 m = meta[k];
+        float3 ck = refl[k].xyz;
+        float3 a = ta - ck, b = tb - ck, g = tc - ck;
+        float nq = dot3(n3, a);
+        if (nq >= 0.0f) /* faces away from this cube's center */
+            continue;
+        int res = (int)m.x;
+        float resf = (float)res, inv = 2.0f / resf;
+        float8 qx = px.v - ck.x, qy = py.v - ck.y, qz = pz.v - ck.z;
+        float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
+        float8 ma = max8(aqx, max8(aqy, aqz));
+        float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
+        float8 hs = half_s + 1e-6f * lq;
+        float8 rho = 1.41421356f * hs;
+        int8 box = ma > 4.0f * rho;
+        float8 rch = ma - 1.5f * rho;
+        if (any8(in_group & ~box)) { /* cells too large for their distance: the scalar code's general path */
+            i8_t general = {in_group & ~box};
+            for (int l = 0; l < 8; ++l)
+                if (general.a[l]) {
+                    splat_ctx_t cl = c;
+                    cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
+                    written += splat_map(&p, &cl, k, refl, meta, atlas);
+                }
+        }
+        int8 boxed = in_group & box;
+        if (!any8(boxed))
+            continue;
+        int8 remx = boxed & (aqx >= rch), remy = boxed & (aqy >= rch), remz = boxed & (aqz >= rch);
+        float3 e[3];
+        triangle_planes(a, b, g, e);
+        for (int pass = 0; pass < 3; ++pass) {
+            int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
+            int8 act = is0 | is1 | is2;
+            if (!any8(act))
+                break;
+            remx &= ~is0; remy &= ~is1; remz &= ~is2;
+            float8 qa = is0 ? qx : (is1 ? qy : qz);
+            int8 neg = qa < 0.0f;
+            float8 fs, ft, fm, us, ut, um, vs, vt, vm;
+            face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
+            face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
+            face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
+            float8 x0 = fs / fm, y0 = ft / fm;
+            float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
+            float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
+            float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
+            float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
+            int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
+            int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), (int8)(res - 1));
+            int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
+            int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), (int8)(res - 1));
+            int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
+            int8 big = act & ~vec;
+            if (any8(big)) { /* a box of more than 2x2 centers: splat_face_box for that lane and face */
+                i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
+                f8_t hs8 = {hs}, qx8 = {qx}, qy8 = {qy}, qz8 = {qz};
+                for (int l = 0; l < 8; ++l) {
+                    if (!bg.a[l])
+                        continue;
+                    float h = hs8.a[l];
+                    written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
+                                              h * v, n3, u, v, h, nq, res, m.y, a, b, g, col.a[l], atlas, p.n_texels);
+                }
+            }
+            if (!any8(vec))
+                continue;
+            float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
+            i8_t base = {(int)m.y + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * (res * res)};
+            for (int oy = 0; oy < 2; ++oy)
+                for (int ox = 0; ox < 2; ++ox) {
+                    int8 xi = i0 + ox, yi = j0 + oy;
+                    int8 valid = vec & (xi <= i1) & (yi <= j1);
+                    if (!any8(valid))
+                        continue;
+                    float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+                    float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
+                    float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
+                    float8 dy = is0 ? -ty : (is1 ? one : -ty);
+                    float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
+                    float8 nd = n3.x * dx + n3.y * dy + n3.z * dz;
+                    float8 tt = nq / nd;
+                    float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
+                    float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
+                    i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
+                               & (dx * e[0].x + dy * e[0].y + dz * e[0].z <= 0.0f)
+                               & (dx * e[1].x + dy * e[1].y + dz * e[1].z <= 0.0f)
+                               & (dx * e[2].x + dy * e[2].y + dz * e[2].z <= 0.0f)};
+                    if (!any8(in.v))
+                        continue;
+                    f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
+                    i8_t idx = {base.v + yi * res + xi};
+                    for (int l = 0; l < 8; ++l)
+                        if (in.a[l]) {
+                            splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], col.a[l]);
+                            ++written;
+                        }
+                }
+        }
+    }
+    return written;
+}
+
+/* A run of n <= 8 consecutive points of the cloud: its points of one triangle (and list entry) at a
+ * time, the triangle's values read from the first of them (the same bits in every point of it). */
 EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, uint n, global const float4 *pos,
                            global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
                            global const uint *reach, TEXEL_BUF atlas)
 {
-    const points_params p = *pp;
     f8_t px, py, pz;
     u8_t col;
     uint tri_of[8], entry_of[8];
     for (int l = 0; l < 8; ++l) {
-        point_t pt = pts[(uint)l < n ? (uint)l : n - 1u];
-        px.a[l] = pt.pos.x; py.a[l] = pt.pos.y; pz.a[l] = pt.pos.z; col.a[l] = pt.color;
-        tri_of[l] = pt.triangle; entry_of[l] = pt.entry;
+        global const point_t *pt = pts + ((uint)l < n ? (uint)l : n - 1u);
+        float4 at = pt->pos;
+        px.a[l] = at.x; py.a[l] = at.y; pz.a[l] = at.z; col.a[l] = pt->color;
+        tri_of[l] = pt->triangle; entry_of[l] = pt->entry;
     }
-    const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
     uint todo = (1u << n) - 1u, written = 0;
     while (todo) {
         int l0 = (int)ctz(todo);
@@ -981,124 +1108,9 @@ EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, u
             if (tri_of[l] == tri_of[l0] && entry_of[l] == entry_of[l0])
                 group |= 1u << l;
         todo &= ~group;
-        int8 in_group = -(((int8)((int)group) >> lane) & 1);
-        /* the triangle's own values are the same bits in every point of it */
         splat_ctx_t c = splat_context(pts[l0], pos, tris);
-        global const uint *mask = reach + entry_of[l0] * p.mask_words;
-        if (popcount(group) < SPLAT_RUN_MIN) { /* too few points to fill the lanes: the maps in lanes */
-            for (int l = l0; l < (int)n; ++l)
-                if ((group >> l) & 1u) {
-                    splat_ctx_t cl = c;
-                    cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
-                    written += splat_point_lanes(&p, &cl, mask, refl, meta, atlas);
-                }
-            continue;
-        }
-        float3 n3 = c.n, ta = c.ta, tb = c.tb, tc = c.tc, u = c.u, v = c.v;
-        float half_s = c.half_s;
-        for (uint k = 0; k < p.n_reflectors; ++k) {
-            if (!serves(mask, k))
-                continue;
-            uint4 m = meta[k];
-            float3 ck = refl[k].xyz;
-            float3 a = ta - ck, b = tb - ck, g = tc - ck;
-            float nq = dot3(n3, a);
-            if (nq >= 0.0f) /* faces away from this cube's center */
-                continue;
-            int res = (int)m.x;
-            float resf = (float)res, inv = 2.0f / resf;
-            float8 qx = px.v - ck.x, qy = py.v - ck.y, qz = pz.v - ck.z;
-            float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
-            float8 ma = max8(aqx, max8(aqy, aqz));
-            float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
-            float8 hs = half_s + 1e-6f * lq;
-            float8 rho = 1.41421356f * hs;
-            int8 box = ma > 4.0f * rho;
-            float8 rch = ma - 1.5f * rho;
-            if (any8(in_group & ~box)) { /* cells too large for their distance: the scalar code's general path */
-                i8_t general = {in_group & ~box};
-                for (int l = 0; l < 8; ++l)
-                    if (general.a[l]) {
-                        splat_ctx_t cl = c;
-                        cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
-                        written += splat_map(&p, &cl, k, refl, meta, atlas);
-                    }
-            }
-            int8 boxed = in_group & box;
-            if (!any8(boxed))
-                continue;
-            int8 remx = boxed & (aqx >= rch), remy = boxed & (aqy >= rch), remz = boxed & (aqz >= rch);
-            float3 e[3];
-            triangle_planes(a, b, g, e);
-            for (int pass = 0; pass < 3; ++pass) {
-                int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
-                int8 act = is0 | is1 | is2;
-                if (!any8(act))
-                    break;
-                remx &= ~is0; remy &= ~is1; remz &= ~is2;
-                float8 qa = is0 ? qx : (is1 ? qy : qz);
-                int8 neg = qa < 0.0f;
-                float8 fs, ft, fm, us, ut, um, vs, vt, vm;
-                face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
-                face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
-                face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
-                float8 x0 = fs / fm, y0 = ft / fm;
-                float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
-                float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
-                float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
-                float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
-                int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
-                int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), (int8)(res - 1));
-                int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
-                int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), (int8)(res - 1));
-                int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
-                int8 big = act & ~vec;
-                if (any8(big)) { /* a box of more than 2x2 centers: splat_face_box for that lane and face */
-                    i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
-                    f8_t hs8 = {hs}, qx8 = {qx}, qy8 = {qy}, qz8 = {qz};
-                    for (int l = 0; l < 8; ++l) {
-                        if (!bg.a[l])
-                            continue;
-                        float h = hs8.a[l];
-                        written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
-                                                  h * v, n3, u, v, h, nq, res, m.y, a, b, g, col.a[l], atlas, p.n_texels);
-                    }
-                }
-                if (!any8(vec))
-                    continue;
-                float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
-                i8_t base = {(int)m.y + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * (res * res)};
-                for (int oy = 0; oy < 2; ++oy)
-                    for (int ox = 0; ox < 2; ++ox) {
-                        int8 xi = i0 + ox, yi = j0 + oy;
-                        int8 valid = vec & (xi <= i1) & (yi <= j1);
-                        if (!any8(valid))
-                            continue;
-                        float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
-                        float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
-                        float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
-                        float8 dy = is0 ? -ty : (is1 ? one : -ty);
-                        float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
-                        float8 nd = n3.x * dx + n3.y * dy + n3.z * dz;
-                        float8 tt = nq / nd;
-                        float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
-                        float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
-                        i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
-                                   & (dx * e[0].x + dy * e[0].y + dz * e[0].z <= 0.0f)
-                                   & (dx * e[1].x + dy * e[1].y + dz * e[1].z <= 0.0f)
-                                   & (dx * e[2].x + dy * e[2].y + dz * e[2].z <= 0.0f)};
-                        if (!any8(in.v))
-                            continue;
-                        f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
-                        i8_t idx = {base.v + yi * res + xi};
-                        for (int l = 0; l < 8; ++l)
-                            if (in.a[l]) {
-                                splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], col.a[l]);
-                                ++written;
-                            }
-                    }
-            }
-        }
+        written += splat_group8(pp, &c, reach + entry_of[l0] * pp->mask_words, px, py, pz, col, group, refl, meta,
+                                atlas);
     }
     return written;
 }
@@ -1170,6 +1182,35 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
         return;
     color_ramp_t ramp = color_ramp(&f, color);
     uint rows = lattice_rows(&f, s), made = 0, written = 0;
+#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8 && EPR_VECTOR_EXACT
+    /* the points in runs of eight, as splat_points takes them (all of one triangle here) */
+    f8_t px, py, pz;
+    u8_t col;
+    splat_ctx_t c;
+    uint held = 0;
+    global const uint *mask = reach + j0 * p.mask_words;
+    for (uint j = 0; j < rows; ++j) {
+        int i0;
+        uint n = row_cells(&f, s, j, &i0);
+        for (uint i = 0; i < n; ++i) {
+            point_t pt = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, j0);
+            if (!made && !i && !held)
+                c = splat_context(pt, pos, tris);
+            px.a[held] = pt.pos.x; py.a[held] = pt.pos.y; pz.a[held] = pt.pos.z; col.a[held] = pt.color;
+            if (++held == 8) {
+                written += splat_group8(&p, &c, mask, px, py, pz, col, 0xFFu, refl, meta, atlas);
+                held = 0;
+            }
+        }
+        made += n;
+    }
+    if (held) {
+        for (uint l = held; l < 8; ++l) { /* idle lanes: copies of a live one */
+            px.a[l] = px.a[0]; py.a[l] = py.a[0]; pz.a[l] = pz.a[0]; col.a[l] = col.a[0];
+        }
+        written += splat_group8(&p, &c, mask, px, py, pz, col, (1u << held) - 1u, refl, meta, atlas);
+    }
+#else
     for (uint j = 0; j < rows; ++j) {
         int i0;
         uint n = row_cells(&f, s, j, &i0);
@@ -1178,6 +1219,7 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
                                    tris, refl, meta, reach, atlas);
         made += n;
     }
+#endif
     atomic_add(counters + 1, made);
     if (written)
         atomic_add(counters + 2, written);
