@@ -35,10 +35,11 @@
 #ifndef EPR_VIR_EDGE_TEST
 #define EPR_VIR_EDGE_TEST 1
 #endif
-/* EPR splat: 8, a work item splats a run of eight points, in float8 lanes (what CPUs want; only
+/* Point splats: 8, a work item splats a run of eight points, in float8 lanes (what CPUs want; only
  * with EPR_VECTOR_EXACT, else one after another): a triangle's points with its cube maps one after
- * another, or a point with eight maps a pass where fewer than SPLAT_RUN_MIN of the run's points
- * share their triangle; 1, one point a work item and a scalar loop over the maps. The same bits. */
+ * another, or, where fewer than SPLAT_RUN_MIN of the run's points share their triangle, one point
+ * at a time (EPR: eight maps a pass); 1, one point a work item and a scalar loop over the maps.
+ * The same bits. */
 #ifndef EPR_SPLAT_LANES
 #define EPR_SPLAT_LANES 1
 #endif
@@ -948,17 +949,17 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
 }
 #endif
 
-#if EPR_TECHNIQUE_EPR && EPR_VECTOR_EXACT
+#if EPR_VECTOR_EXACT
 /* Points of one triangle a run needs for its points to take the lanes (measured: 2 to 4 alike on
  * Table 1's frame and the kernel bench's, 8 and 1 slower on the first). */
 #define SPLAT_RUN_MIN 4
 
-/* EPR: splat a run of up to eight consecutive points (n of them) of the cloud, the points in lanes:
- * those of one triangle (and list entry) at a time, its cube maps one after another with the map's
- * and the triangle's constants computed once for all of them. Lane by lane the scalar code's own
- * expressions (the same bits): the cell's box path, one reachable face a pass, a 2x2 window of
- * texel centers; a larger box goes to splat_face_box for that lane and face, a cell too large for
- * its distance to splat_map. Returns the texels written. */
+/* Splat the points of one triangle (and list entry) in lanes `group` of a run (context c from any
+ * of them), its cube maps one after another, the map's and the triangle's values computed once for
+ * all of them. Lane by lane the scalar code's own expressions (the same bits): EPR, the cell's box
+ * path, one reachable face a pass, a 2x2 window of texel centers, a larger box to splat_face_box for
+ * that lane and face, a cell too large for its distance to splat_map; VIR, the texel under each
+ * point. Returns the texels written. */
 EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, global const uint *mask, f8_t px,
                              f8_t py, f8_t pz, u8_t col, uint group, global const float4 *refl,
                              global const uint4 *meta, TEXEL_BUF atlas)
@@ -966,17 +967,24 @@ EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, glo
     const points_params p = *pp;
     const splat_ctx_t c = *pc;
     uint written = 0;
-    if (popcount(group) < SPLAT_RUN_MIN) { /* too few points to fill the lanes: the maps in lanes */
+    if (popcount(group) < SPLAT_RUN_MIN) { /* too few points to fill the lanes: one at a time */
         for (int l = 0; l < 8; ++l)
             if ((group >> l) & 1u) {
                 splat_ctx_t cl = c;
                 cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
-                written += splat_point_lanes(&p, &cl, mask, refl, meta, atlas);
+#if EPR_TECHNIQUE_EPR
+                written += splat_point_lanes(&p, &cl, mask, refl, meta, atlas); /* the maps in lanes */
+#else
+                for (uint k = 0; k < p.n_reflectors; ++k)
+                    if (serves(mask, k))
+                        written += splat_map(&p, &cl, k, refl, meta, atlas);
+#endif
             }
         return written;
     }
     const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
     int8 in_group = -(((int8)((int)group) >> lane) & 1);
+#if EPR_TECHNIQUE_EPR
     float3 n3 = c.n, ta = c.ta, tb = c.tb, tc = c.tc, u = c.u, v = c.v;
     float half_s = c.half_s;
     for (uint k = 0; k < p.n_reflectors; ++k) {
@@ -1082,6 +1090,71 @@ EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, glo
                 }
         }
     }
+#else
+    /* VIR: the one texel under each point (splat_map's VIR path lane by lane) */
+    float3 n3 = c.n;
+#if EPR_VIR_EDGE_TEST
+    float3 ta = c.ta, tb = c.tb, tc = c.tc;
+#endif
+    for (uint k = 0; k < p.n_reflectors; ++k) {
+        if (!serves(mask, k))
+            continue;
+        uint4 m = meta[k];
+        float3 ck = refl[k].xyz;
+        float8 qx = px.v - ck.x, qy = py.v - ck.y, qz = pz.v - ck.z;
+#if EPR_VIR_EDGE_TEST
+        float3 a = ta - ck, b = tb - ck, g = tc - ck;
+        float nq1 = dot3(n3, a);
+        if (nq1 >= 0.0f) /* faces away from this cube's center */
+            continue;
+        float8 nq = (float8)(nq1);
+        int8 live = in_group;
+        float3 e[3];
+        triangle_planes(a, b, g, e);
+#else
+        float8 nq = n3.x * qx + n3.y * qy + n3.z * qz;
+        int8 live = in_group & ~(nq >= 0.0f);
+        if (!any8(live))
+            continue;
+#endif
+        int res = (int)m.x;
+        float resf = (float)res, inv = 2.0f / resf;
+        /* cube_face */
+        float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
+        int8 onx = (aqx >= aqy) & (aqx >= aqz), ony = ~onx & (aqy >= aqz);
+        int8 posx = qx >= 0.0f, posy = qy >= 0.0f, posz = qz >= 0.0f;
+        float8 sc = onx ? (posx ? -qz : qz) : (ony ? qx : (posz ? qx : -qx));
+        float8 tcc = onx ? -qy : (ony ? (posy ? qz : -qz) : -qy);
+        float8 ma = onx ? aqx : (ony ? aqy : aqz);
+        int8 f = onx ? (posx ? (int8)(0) : (int8)(1)) : (ony ? (posy ? (int8)(2) : (int8)(3))
+                                                            : (posz ? (int8)(4) : (int8)(5)));
+        int8 xi = min8i(max8i(__builtin_convertvector(floor8(0.5f * (sc / ma + 1.0f) * resf), int8), (int8)(0)),
+                        (int8)(res - 1));
+        int8 yi = min8i(max8i(__builtin_convertvector(floor8(0.5f * (tcc / ma + 1.0f) * resf), int8), (int8)(0)),
+                        (int8)(res - 1));
+        float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+        float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
+        /* face_direction(f, tx, ty) */
+        float8 dx = f == 0 ? (float8)(1.0f) : (f == 1 ? (float8)(-1.0f) : (f == 5 ? -tx : tx));
+        float8 dy = f == 2 ? (float8)(1.0f) : (f == 3 ? (float8)(-1.0f) : -ty);
+        float8 dz = f == 0 ? -tx : (f == 1 ? tx : (f == 2 ? ty : (f == 3 ? -ty : (f == 4 ? (float8)(1.0f)
+                                                                                              : (float8)(-1.0f)))));
+#if EPR_VIR_EDGE_TEST
+        live &= ~(dx * e[0].x + dy * e[0].y + dz * e[0].z > 0.0f) & ~(dx * e[1].x + dy * e[1].y + dz * e[1].z > 0.0f)
+                & ~(dx * e[2].x + dy * e[2].y + dz * e[2].z > 0.0f);
+        if (!any8(live))
+            continue;
+#endif
+        float8 nd = n3.x * dx + n3.y * dy + n3.z * dz;
+        f8_t dist = {nd < 0.0f ? nq / nd * sqrt8(dx * dx + dy * dy + dz * dz) : sqrt8(qx * qx + qy * qy + qz * qz)};
+        i8_t idx = {(int)m.y + f * (res * res) + yi * res + xi}, on = {live};
+        for (int l = 0; l < 8; ++l)
+            if (on.a[l]) {
+                splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], col.a[l]);
+                ++written;
+            }
+    }
+#endif
     return written;
 }
 
@@ -1138,7 +1211,7 @@ kernel void splat_points(points_params p, global const point_t *points, global c
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
                          global const uint *reach, TEXEL_BUF atlas, global uint *texels_written)
 {
-#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8
+#if EPR_SPLAT_LANES == 8
     uint i = get_global_id(0) * 8u;
     if (i >= p.n_points)
         return;
@@ -1182,7 +1255,7 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
         return;
     color_ramp_t ramp = color_ramp(&f, color);
     uint rows = lattice_rows(&f, s), made = 0, written = 0;
-#if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8 && EPR_VECTOR_EXACT
+#if EPR_SPLAT_LANES == 8 && EPR_VECTOR_EXACT
     /* the points in runs of eight, as splat_points takes them (all of one triangle here) */
     f8_t px, py, pz;
     u8_t col;

@@ -695,13 +695,16 @@ def test_direct_texels_keep_coverage_and_distances(device, name, res, fused):
 @pytest.mark.parametrize("fused", [False, True], ids=["three-kernel", "fused"])
 @pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("points_wall", 32), ("points_shell", 64),
                                       ("room", 16), ("inside", 32), ("outside", 64), ("mirrored", 32)])
-def test_splat_lanes_agree_bitwise(device, name, res, fused):
-    """EPR's vector splat (eight cube maps a pass, the scalar code's expressions lane by lane, the
-    rest of the cases handed to the scalar code) writes exactly what the scalar loop does."""
+@pytest.mark.parametrize("technique", ["epr", "vir"])
+def test_splat_lanes_agree_bitwise(device, name, res, fused, technique):
+    """The vector splat (runs of eight points in lanes: a triangle's points with its cube maps one
+    after another, or, EPR, a lone point with eight maps a pass; the scalar code's expressions lane
+    by lane, the rest of the cases handed to the scalar code) writes exactly what the scalar loop
+    does."""
     if name != "default" and not (SCENES / f"{name}.toml").exists():
         pytest.skip(f"{name}.toml not there")
-    _, one = render(device, name, "epr", res, splat_lanes=1, fused=fused)
-    _, eight = render(device, name, "epr", res, splat_lanes=8, fused=fused)
+    _, one = render(device, name, technique, res, splat_lanes=1, fused=fused)
+    _, eight = render(device, name, technique, res, splat_lanes=8, fused=fused)
     assert one.stats["texels_written"] == eight.stats["texels_written"] > 0
     for a, b in zip(one.cubemaps, eight.cubemaps):
         assert np.array_equal(a, b)

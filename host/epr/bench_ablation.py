@@ -41,6 +41,7 @@ VARIANTS = [
     ("vir", "early_z off", {"early_z": False}, "an atomic for every point"),
     ("vir", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("vir", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
+    ("vir", "splat_lanes 1", {"splat_lanes": 1}, "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes"),
     ("vir", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
     ("vir", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
 ]

@@ -34,8 +34,8 @@ class RenderConfig:
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
     work_group: int | None = None  # work-group size of every launch; None: per device (64 on CPUs), 0: the driver's
-    splat_lanes: int | None = None  # EPR splat: 8, runs of eight points a work item in vector lanes; 1, one point
-                                    # and a scalar loop over its maps; None: per device (8 on CPUs)
+    splat_lanes: int | None = None  # point splats: 8, runs of eight points a work item in vector lanes; 1, one
+                                    # point and a scalar loop over its maps; None: per device (8 on CPUs)
     raster_lanes: int | None = None  # rasterizer: triangles per work item, culled in vectors, 1 or 8; None: per device
     memory_budget: int | None = None  # bytes a frame's point cloud may use (None: from the device)
 
@@ -89,7 +89,7 @@ class RenderConfig:
         return tuple(opts)
 
     def splat_items(self, n_points: int) -> int:
-        """Work items of an EPR splat launch over n points (runs of splat_lanes of them)."""
+        """Work items of a point splat launch over n points (runs of splat_lanes of them)."""
         lanes = self.splat_lanes or 1
         return (int(n_points) + lanes - 1) // lanes
 

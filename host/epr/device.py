@@ -132,7 +132,7 @@ class Device:
 
     @property
     def default_splat_lanes(self) -> int:
-        """The EPR splat's points per work item (vector lanes) that splat_lanes=None means here: 8
+        """The point splats' points per work item (vector lanes) that splat_lanes=None means here: 8
         on CPU devices (the float8 runs are faster on PoCL, see bench/RESULTS.md), 1 elsewhere (a
         GPU already runs one point per thread; untested there with 8)."""
         return 8 if self.caps.kind == "cpu" else 1

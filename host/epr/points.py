@@ -185,7 +185,7 @@ class PointTechnique(Technique):
                 if i == 0 or len(chunks) > 1:
                     gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
                                                    self.counts, self.spacing, self.points, local_size=ls)])
-                items = self.config.splat_items(p1 - p0) if self.is_epr else p1 - p0
+                items = self.config.splat_items(p1 - p0)
                 splat_ms += event_ms([dev.launch(splat, items, params, self.points, g.pos, g.tris, self.refl,
                                                  self.meta, self.reach, target.draw_buffer, self.counters,
                                                  local_size=ls)])
