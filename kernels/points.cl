@@ -810,6 +810,109 @@ EPR_INLINE void face_coords8(int8 is0, int8 is1, int8 neg, float8 x, float8 y, f
     *fm = neg ? -m : m;
 }
 
+/* splat_map's sizing of a cell (center q relative to the cube's center, half side half_s) lane by
+ * lane: its inflated half side hs, the reach threshold of its faces rch, and whether it takes the box
+ * path (nonzero) rather than the general one. */
+EPR_INLINE int8 cell_box8(float8 qx, float8 qy, float8 qz, float half_s, float8 *hs, float8 *rch)
+{
+    float8 ma = max8(fabs8(qx), max8(fabs8(qy), fabs8(qz)));
+    float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
+    *hs = half_s + 1e-6f * lq;
+    float8 rho = 1.41421356f * *hs;
+    *rch = ma - 1.5f * rho;
+    return ma > 4.0f * rho;
+}
+
+/* The EPR box path of eight (point, cube map) pairs in lanes (`boxed`), the faces each cell reaches
+ * (as the scalar code's per-axis calls) one a pass, the first reachable axis left in x, y, z order:
+ * a 2x2 window of texel centers in vectors, a larger box to splat_face_box for that lane and face.
+ * Per lane: the cell's center q and half side hs, the map's resolution rs (as float, resf, and its
+ * texel step inv) and atlas offset, the triangle's plane offset nq, vertices (a, b, g) and edge
+ * planes (e0, e1, e2) relative to the map's center, the color; n, u, v are the triangle's. Lanes
+ * with one map and a triangle's points, or one point and eight maps, take the same expressions. */
+EPR_INLINE uint splat_boxes8(int8 boxed, float8 qx, float8 qy, float8 qz, float8 hs, float8 rch, float8 nq, int8 rs,
+                             float8 resf, float8 inv, int8 off, float8 ax, float8 ay, float8 az, float8 bx,
+                             float8 by, float8 bz, float8 gx, float8 gy, float8 gz, float8 e0x, float8 e0y,
+                             float8 e0z, float8 e1x, float8 e1y, float8 e1z, float8 e2x, float8 e2y, float8 e2z,
+                             u8_t col, float3 n, float3 u, float3 v, TEXEL_BUF atlas, uint n_texels)
+{
+    uint written = 0;
+    int8 remx = boxed & (fabs8(qx) >= rch), remy = boxed & (fabs8(qy) >= rch), remz = boxed & (fabs8(qz) >= rch);
+    for (int pass = 0; pass < 3; ++pass) {
+        int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
+        int8 act = is0 | is1 | is2;
+        if (!any8(act))
+            break;
+        remx &= ~is0; remy &= ~is1; remz &= ~is2;
+        float8 qa = is0 ? qx : (is1 ? qy : qz);
+        int8 neg = qa < 0.0f;
+        float8 fs, ft, fm, us, ut, um, vs, vt, vm;
+        face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
+        face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
+        face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
+        float8 x0 = fs / fm, y0 = ft / fm;
+        float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
+        float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
+        float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
+        float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
+        int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
+        int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), rs - 1);
+        int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
+        int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), rs - 1);
+        int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
+        /* a box of more than 2x2 centers: splat_face_box for that lane and face */
+        int8 big = act & ~vec;
+        if (any8(big)) {
+            i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
+            f8_t qx8 = {qx}, qy8 = {qy}, qz8 = {qz}, hs8 = {hs}, nq8 = {nq};
+            f8_t a0 = {ax}, a1 = {ay}, a2 = {az}, b0 = {bx}, b1 = {by}, b2 = {bz}, c0 = {gx}, c1 = {gy}, c2 = {gz};
+            i8_t rs8 = {rs}, off8 = {off};
+            for (int l = 0; l < 8; ++l) {
+                if (!bg.a[l])
+                    continue;
+                float h = hs8.a[l];
+                written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
+                                          h * v, n, u, v, h, nq8.a[l], rs8.a[l], (uint)off8.a[l],
+                                          (float3)(a0.a[l], a1.a[l], a2.a[l]), (float3)(b0.a[l], b1.a[l], b2.a[l]),
+                                          (float3)(c0.a[l], c1.a[l], c2.a[l]), col.a[l], atlas, n_texels);
+            }
+        }
+        if (!any8(vec))
+            continue;
+        float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
+        i8_t base = {off + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs * rs};
+        for (int oy = 0; oy < 2; ++oy)
+            for (int ox = 0; ox < 2; ++ox) {
+                int8 xi = i0 + ox, yi = j0 + oy;
+                int8 valid = vec & (xi <= i1) & (yi <= j1);
+                if (!any8(valid))
+                    continue;
+                float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+                float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
+                float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
+                float8 dy = is0 ? -ty : (is1 ? one : -ty);
+                float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
+                float8 nd = n.x * dx + n.y * dy + n.z * dz;
+                float8 tt = nq / nd;
+                float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
+                float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
+                i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
+                           & (dx * e0x + dy * e0y + dz * e0z <= 0.0f) & (dx * e1x + dy * e1y + dz * e1z <= 0.0f)
+                           & (dx * e2x + dy * e2y + dz * e2z <= 0.0f)};
+                if (!any8(in.v))
+                    continue;
+                f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
+                i8_t idx = {base.v + yi * rs + xi};
+                for (int l = 0; l < 8; ++l)
+                    if (in.a[l]) {
+                        splat_texel(atlas, n_texels, (uint)idx.a[l], dist.a[l], col.a[l]);
+                        ++written;
+                    }
+            }
+    }
+    return written;
+}
+
 /* EPR: splat one point into every cube map its triangle's reach mask holds, eight maps at a time:
  * the cell's box path lane by lane in vectors with the scalar code's own expressions (the same
  * bits), one reachable face a pass (a cell near a seam takes two or three), a 2x2 window of
@@ -845,13 +948,8 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
         int8 front = on & (nq < 0.0f);
         if (!any8(front))
             continue;
-        float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
-        float8 ma = max8(aqx, max8(aqy, aqz));
-        float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
-        float8 hs = half_s + 1e-6f * lq;
-        float8 rho = 1.41421356f * hs;
-        int8 box = ma > 4.0f * rho;
-        float8 rch = ma - 1.5f * rho;
+        float8 hs, rch;
+        int8 box = cell_box8(qx, qy, qz, half_s, &hs, &rch);
         /* cells too large for their distance: the scalar code's general path */
         if (any8(front & ~box)) {
             i8_t general = {front & ~box};
@@ -862,9 +960,6 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
         int8 boxed = front & box;
         if (!any8(boxed))
             continue;
-        /* the faces each cell reaches (as the scalar code's per-axis calls), one face a pass: the
-         * first reachable axis left, in x, y, z order */
-        int8 remx = boxed & (aqx >= rch), remy = boxed & (aqy >= rch), remz = boxed & (aqz >= rch);
         float8 resf = __builtin_convertvector(rs.v, float8);
         float8 inv = 2.0f / resf;
         /* the triangle's edge planes through each cube's center */
@@ -873,77 +968,9 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
         float8 e0x = ay * bz - az * by, e0y = az * bx - ax * bz, e0z = ax * by - ay * bx;
         float8 e1x = by * gz - bz * gy, e1y = bz * gx - bx * gz, e1z = bx * gy - by * gx;
         float8 e2x = gy * az - gz * ay, e2y = gz * ax - gx * az, e2z = gx * ay - gy * ax;
-        for (int pass = 0; pass < 3; ++pass) {
-            int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
-            int8 act = is0 | is1 | is2;
-            if (!any8(act))
-                break;
-            remx &= ~is0; remy &= ~is1; remz &= ~is2;
-            float8 qa = is0 ? qx : (is1 ? qy : qz);
-            int8 neg = qa < 0.0f;
-            float8 fs, ft, fm, us, ut, um, vs, vt, vm;
-            face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
-            face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
-            face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
-            float8 x0 = fs / fm, y0 = ft / fm;
-            float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
-            float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
-            float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
-            float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
-            int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
-            int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), rs.v - 1);
-            int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
-            int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), rs.v - 1);
-            int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
-            /* a box of more than 2x2 centers: splat_face_box for that lane and face */
-            int8 big = act & ~vec;
-            if (any8(big)) {
-                i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
-                f8_t qx8 = {qx}, qy8 = {qy}, qz8 = {qz}, hs8 = {hs}, nq8 = {nq};
-                f8_t a0 = {ax}, a1 = {ay}, a2 = {az}, b0 = {bx}, b1 = {by}, b2 = {bz}, c0 = {gx}, c1 = {gy}, c2 = {gz};
-                for (int l = 0; l < 8; ++l) {
-                    if (!bg.a[l])
-                        continue;
-                    float h = hs8.a[l];
-                    written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
-                                              h * v, n, u, v, h, nq8.a[l], rs.a[l], (uint)off.a[l],
-                                              (float3)(a0.a[l], a1.a[l], a2.a[l]), (float3)(b0.a[l], b1.a[l], b2.a[l]),
-                                              (float3)(c0.a[l], c1.a[l], c2.a[l]), c.color, atlas, p.n_texels);
-                }
-            }
-            if (!any8(vec))
-                continue;
-            float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
-            i8_t base = {off.v + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs.v * rs.v};
-            for (int oy = 0; oy < 2; ++oy)
-                for (int ox = 0; ox < 2; ++ox) {
-                    int8 xi = i0 + ox, yi = j0 + oy;
-                    int8 valid = vec & (xi <= i1) & (yi <= j1);
-                    if (!any8(valid))
-                        continue;
-                    float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
-                    float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
-                    float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
-                    float8 dy = is0 ? -ty : (is1 ? one : -ty);
-                    float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
-                    float8 nd = n.x * dx + n.y * dy + n.z * dz;
-                    float8 tt = nq / nd;
-                    float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
-                    float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
-                    i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
-                               & (dx * e0x + dy * e0y + dz * e0z <= 0.0f) & (dx * e1x + dy * e1y + dz * e1z <= 0.0f)
-                               & (dx * e2x + dy * e2y + dz * e2z <= 0.0f)};
-                    if (!any8(in.v))
-                        continue;
-                    f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
-                    i8_t idx = {base.v + yi * rs.v + xi};
-                    for (int l = 0; l < 8; ++l)
-                        if (in.a[l]) {
-                            splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], c.color);
-                            ++written;
-                        }
-                }
-        }
+        u8_t col = {(uint8)(c.color)};
+        written += splat_boxes8(boxed, qx, qy, qz, hs, rch, nq, rs.v, resf, inv, off.v, ax, ay, az, bx, by, bz, gx, gy,
+                                gz, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, col, n, u, v, atlas, p.n_texels);
     }
     return written;
 }
@@ -999,13 +1026,8 @@ EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, glo
         int res = (int)m.x;
         float resf = (float)res, inv = 2.0f / resf;
         float8 qx = px.v - ck.x, qy = py.v - ck.y, qz = pz.v - ck.z;
-        float8 aqx = fabs8(qx), aqy = fabs8(qy), aqz = fabs8(qz);
-        float8 ma = max8(aqx, max8(aqy, aqz));
-        float8 lq = sqrt8(qx * qx + qy * qy + qz * qz);
-        float8 hs = half_s + 1e-6f * lq;
-        float8 rho = 1.41421356f * hs;
-        int8 box = ma > 4.0f * rho;
-        float8 rch = ma - 1.5f * rho;
+        float8 hs, rch;
+        int8 box = cell_box8(qx, qy, qz, half_s, &hs, &rch);
         if (any8(in_group & ~box)) { /* cells too large for their distance: the scalar code's general path */
             i8_t general = {in_group & ~box};
             for (int l = 0; l < 8; ++l)
@@ -1018,77 +1040,14 @@ EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, glo
         int8 boxed = in_group & box;
         if (!any8(boxed))
             continue;
-        int8 remx = boxed & (aqx >= rch), remy = boxed & (aqy >= rch), remz = boxed & (aqz >= rch);
         float3 e[3];
         triangle_planes(a, b, g, e);
-        for (int pass = 0; pass < 3; ++pass) {
-            int8 is0 = remx, is1 = ~remx & remy, is2 = ~remx & ~remy & remz;
-            int8 act = is0 | is1 | is2;
-            if (!any8(act))
-                break;
-            remx &= ~is0; remy &= ~is1; remz &= ~is2;
-            float8 qa = is0 ? qx : (is1 ? qy : qz);
-            int8 neg = qa < 0.0f;
-            float8 fs, ft, fm, us, ut, um, vs, vt, vm;
-            face_coords8(is0, is1, neg, qx, qy, qz, &fs, &ft, &fm);
-            face_coords8(is0, is1, neg, hs * u.x, hs * u.y, hs * u.z, &us, &ut, &um);
-            face_coords8(is0, is1, neg, hs * v.x, hs * v.y, hs * v.z, &vs, &vt, &vm);
-            float8 x0 = fs / fm, y0 = ft / fm;
-            float8 den = 0.5f * resf / (fm - fabs8(um) - fabs8(vm));
-            float8 fx = 0.5f * (x0 + 1.0f) * resf, fy = 0.5f * (y0 + 1.0f) * resf;
-            float8 wx = (fabs8(us - x0 * um) + fabs8(vs - x0 * vm)) * den;
-            float8 wy = (fabs8(ut - y0 * um) + fabs8(vt - y0 * vm)) * den;
-            int8 i0 = max8i(__builtin_convertvector(ceil8(fx - wx - 0.5f), int8), (int8)(0));
-            int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), (int8)(res - 1));
-            int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
-            int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), (int8)(res - 1));
-            int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
-            int8 big = act & ~vec;
-            if (any8(big)) { /* a box of more than 2x2 centers: splat_face_box for that lane and face */
-                i8_t bg = {big}, ax8 = {is0 ? (int8)(0) : (is1 ? (int8)(1) : (int8)(2))}, ng = {neg};
-                f8_t hs8 = {hs}, qx8 = {qx}, qy8 = {qy}, qz8 = {qz};
-                for (int l = 0; l < 8; ++l) {
-                    if (!bg.a[l])
-                        continue;
-                    float h = hs8.a[l];
-                    written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
-                                              h * v, n3, u, v, h, nq, res, m.y, a, b, g, col.a[l], atlas, p.n_texels);
-                }
-            }
-            if (!any8(vec))
-                continue;
-            float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
-            i8_t base = {(int)m.y + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * (res * res)};
-            for (int oy = 0; oy < 2; ++oy)
-                for (int ox = 0; ox < 2; ++ox) {
-                    int8 xi = i0 + ox, yi = j0 + oy;
-                    int8 valid = vec & (xi <= i1) & (yi <= j1);
-                    if (!any8(valid))
-                        continue;
-                    float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
-                    float8 ty = (__builtin_convertvector(yi, float8) + 0.5f) * inv - 1.0f;
-                    float8 dx = is0 ? one : (is1 ? tx : (neg ? -tx : tx));
-                    float8 dy = is0 ? -ty : (is1 ? one : -ty);
-                    float8 dz = is0 ? (neg ? tx : -tx) : (is1 ? (neg ? -ty : ty) : one);
-                    float8 nd = n3.x * dx + n3.y * dy + n3.z * dz;
-                    float8 tt = nq / nd;
-                    float8 rlx = tt * dx - qx, rly = tt * dy - qy, rlz = tt * dz - qz;
-                    float8 cu = rlx * u.x + rly * u.y + rlz * u.z, cv = rlx * v.x + rly * v.y + rlz * v.z;
-                    i8_t in = {valid & (nd < 0.0f) & (fabs8(cu) <= hs) & (fabs8(cv) <= hs)
-                               & (dx * e[0].x + dy * e[0].y + dz * e[0].z <= 0.0f)
-                               & (dx * e[1].x + dy * e[1].y + dz * e[1].z <= 0.0f)
-                               & (dx * e[2].x + dy * e[2].y + dz * e[2].z <= 0.0f)};
-                    if (!any8(in.v))
-                        continue;
-                    f8_t dist = {tt * sqrt8(dx * dx + dy * dy + dz * dz)};
-                    i8_t idx = {base.v + yi * res + xi};
-                    for (int l = 0; l < 8; ++l)
-                        if (in.a[l]) {
-                            splat_texel(atlas, p.n_texels, (uint)idx.a[l], dist.a[l], col.a[l]);
-                            ++written;
-                        }
-                }
-        }
+        written += splat_boxes8(boxed, qx, qy, qz, hs, rch, (float8)(nq), (int8)(res), (float8)(resf), (float8)(inv),
+                                (int8)((int)m.y), (float8)(a.x), (float8)(a.y), (float8)(a.z), (float8)(b.x),
+                                (float8)(b.y), (float8)(b.z), (float8)(g.x), (float8)(g.y), (float8)(g.z),
+                                (float8)(e[0].x), (float8)(e[0].y), (float8)(e[0].z), (float8)(e[1].x),
+                                (float8)(e[1].y), (float8)(e[1].z), (float8)(e[2].x), (float8)(e[2].y),
+                                (float8)(e[2].z), col, n3, u, v, atlas, p.n_texels);
     }
 #else
     /* VIR: the one texel under each point (splat_map's VIR path lane by lane) */

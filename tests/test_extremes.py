@@ -776,8 +776,15 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
 @pytest.mark.parametrize("technique", ["vir", "epr"])
 def test_memory_budget_below_one_triangle_is_refused(device, load_test_scene, technique):
     scene = load_test_scene("outside")
-    r = epr.Renderer(scene, technique, 16, device=device, size=SIZE, fused=False,
-                     memory_budget=epr.points.POINT.itemsize)  # one point (fused keeps no cloud to budget)
+    for res in (16, 64):  # a cube-map size at which some triangle needs more than one point
+        rw, _ = render(scene, technique, res, device, frame=0, fused=False)
+        offs, _ = rw.technique.read_counts()
+        biggest = int(np.diff(offs.astype(np.int64)).max())
+        if biggest >= 2:
+            break
+    assert biggest >= 2, "test setup: some triangle must need two points"
+    r = epr.Renderer(scene, technique, res, device=device, size=SIZE, fused=False,  # fused keeps no cloud to budget
+                     memory_budget=(biggest - 1) * epr.points.POINT.itemsize)
     with pytest.raises(epr.InputError, match="--memory-budget") as e:
         r.render(0)
     assert "raise it to at least" in str(e.value)

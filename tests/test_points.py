@@ -635,15 +635,9 @@ def test_cube_maps_with_lod_match_mvr(device, name, res, technique):
         assert got.stats["reflective_pixels"] > 0
 
 
-@pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("room", 16), ("outside", 16)])
-def test_reach_cull_keeps_coverage_and_distances(device, name, res):
-    """EPR's reach cull only drops (triangle, map) pairs that write nothing, and the spacing those
-    maps asked for: the same texels are covered at bit-identical distances (the high words);
-    colors may move by the cell quantization of the coarser spacing, never away from MVR's."""
-    _, mvr = render(device, name, "mvr", res)
-    _, off = render(device, name, "epr", res, reach_cull=False)
-    _, on = render(device, name, "epr", res, reach_cull=True)
-    assert on.stats["points"] <= off.stats["points"]
+def same_distances_colors_moved(mvr, off, on):
+    """Two EPR frames that must cover the same texels at bit-identical distances (asserted): (texels
+    covered, texels whose color moved, mean 8-bit color error against MVR off, on)."""
     moved = covered = 0
     err = {"off": [], "on": []}
     for m, a, b in zip(mvr.cubemaps, off.cubemaps, on.cubemaps):
@@ -657,9 +651,22 @@ def test_reach_cull_keeps_coverage_and_distances(device, name, res):
         both = seen & np.isfinite(dm)
         err["off"].append(np.abs(ca[both].astype(float) - cm[both]).ravel())
         err["on"].append(np.abs(cb[both].astype(float) - cm[both]).ravel())
+    e_off, e_on = (float(np.concatenate(v).mean()) for v in (err["off"], err["on"]))
+    return covered, moved, e_off, e_on
+
+
+@pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("room", 16), ("outside", 16)])
+def test_reach_cull_keeps_coverage_and_distances(device, name, res):
+    """EPR's reach cull only drops (triangle, map) pairs that write nothing, and the spacing those
+    maps asked for: the same texels are covered at bit-identical distances (the high words);
+    colors may move by the cell quantization of the coarser spacing, never away from MVR's."""
+    _, mvr = render(device, name, "mvr", res)
+    _, off = render(device, name, "epr", res, reach_cull=False)
+    _, on = render(device, name, "epr", res, reach_cull=True)
+    assert on.stats["points"] <= off.stats["points"]
+    covered, moved, e_off, e_on = same_distances_colors_moved(mvr, off, on)
     assert covered > 0
     assert moved <= 0.02 * covered, f"{moved} of {covered} texels changed color"
-    e_off, e_on = (float(np.concatenate(v).mean()) for v in (err["off"], err["on"]))
     assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
 
 
@@ -674,21 +681,8 @@ def test_direct_texels_keep_coverage_and_distances(device, name, res, fused):
     _, on = render(device, name, "epr", res, direct_centers=64, fused=fused)
     assert off.stats["texels_direct"] == 0 < on.stats["texels_direct"]
     assert on.stats["points"] < off.stats["points"]
-    moved = covered = 0
-    err = {"off": [], "on": []}
-    for m, a, b in zip(mvr.cubemaps, off.cubemaps, on.cubemaps):
-        assert np.array_equal(a >> np.uint64(32), b >> np.uint64(32))
-        dm, cm = decode(m)
-        da, ca = decode(a)
-        _, cb = decode(b)
-        seen = np.isfinite(da)
-        covered += int(seen.sum())
-        moved += int((ca[seen] != cb[seen]).any(axis=-1).sum())
-        both = seen & np.isfinite(dm)
-        err["off"].append(np.abs(ca[both].astype(float) - cm[both]).ravel())
-        err["on"].append(np.abs(cb[both].astype(float) - cm[both]).ravel())
+    covered, moved, e_off, e_on = same_distances_colors_moved(mvr, off, on)
     assert covered > 0 and moved > 0
-    e_off, e_on = (float(np.concatenate(v).mean()) for v in (err["off"], err["on"]))
     assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
 
 
