@@ -200,8 +200,9 @@ def _other_targets(out):
                          and c["technique"] == ln["technique"] and c.get("atomics_per_s")]
                 if count:
                     c = count[0]
-                    n = c["atomics_per_s"] * c["ms"] + ln["atomics_per_s"] * ln["ms"]
-                    frac = n / (c["ms"] + ln["ms"]) * 1e3 / k["ceilings"]["atomics_per_s"]
+                    # writes per second over both kernels' time: (rate x ms) summed, over the ms summed
+                    rate = (c["atomics_per_s"] * c["ms"] + ln["atomics_per_s"] * ln["ms"]) / (c["ms"] + ln["ms"])
+                    frac = rate / k["ceilings"]["atomics_per_s"]
                     lines.append(f"- the same over all its texel writes (count_points' own and the splat's, over both "
                                  f"kernels' time; {ln['technique'].upper()}, breakfast case): {100 * frac:.0f}%"
                                  f" — {mark(frac >= 0.5)}{_gap(0.5, frac)}")

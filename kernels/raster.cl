@@ -201,7 +201,8 @@ EPR_INLINE void raster_triangle(const view_params *v, uint t, global const float
  * expressions, so a triangle dropped here is one it would draw nothing for. The snapped
  * coordinates of an unclipped triangle lie within the guard band, |x| < 2^23, so the box is
  * exact in 32-bit integers (raster_triangle uses 64). */
-EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 *pos, global const uint4 *tris)
+EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 *pos, global const uint4 *tris,
+                             i8_t *clipped_out, i8_t *ix, i8_t *iy)
 {
     f8_t ax, ay, az, bx, by, bz, cx, cy, cz;
     i8_t obj;
@@ -246,7 +247,7 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
     sx[1].v = X1 / W1; sy[1].v = Y1 / W1;
     sx[2].v = X2 / W2; sy[2].v = Y2 / W2;
     i8_t cl = {clipped};
-    i8_t ix[3], iy[3];
+    *clipped_out = cl;
     for (int i = 0; i < 3; ++i)
         for (int l = 0; l < 8; ++l) {
             ix[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sx[i].a[l] * (float)SUB);
@@ -264,7 +265,8 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
 }
 #endif
 
-/* One work item's triangles: EPR_RASTER_LANES of them (8: those raster_live8 keeps). */
+/* One work item's triangles: EPR_RASTER_LANES of them (8: those raster_live8 keeps, the unclipped
+ * ones straight from its snapped vertices, the clipped ones through raster_triangle). */
 EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos, global const float4 *color,
                                  global const uint4 *tris, TEXEL_BUF out, int use_id)
 {
@@ -273,12 +275,28 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
     if (t0 >= v->n_triangles)
         return;
 #if EPR_VECTOR_EXACT
-    i8_t live = {raster_live8(v, t0, pos, tris)};
+    i8_t clipped, ix[3], iy[3];
+    i8_t live = {raster_live8(v, t0, pos, tris, &clipped, ix, iy)};
 #endif
     for (int l = 0; l < 8 && t0 + (uint)l < v->n_triangles; ++l) {
 #if EPR_VECTOR_EXACT
         if (!live.a[l])
             continue;
+        if (!clipped.a[l]) {
+            /* what raster_triangle would do with it: the cull's own snapped vertices (the same bits) */
+            uint t = t0 + (uint)l;
+            uint4 tri = tris[t];
+            float3 o = v->origin.xyz;
+            float3 q0 = pos[tri.x].xyz - o, q1 = pos[tri.y].xyz - o, q2 = pos[tri.z].xyz - o;
+            float3 c0 = (float3)(0.0f), c1 = c0, c2 = c0;
+            if (!use_id) {
+                c0 = color[tri.x].xyz; c1 = color[tri.y].xyz; c2 = color[tri.z].xyz;
+            }
+            raster_subtriangle(v, out, t, use_id, (long2)((long)ix[0].a[l], (long)iy[0].a[l]),
+                               (long2)((long)ix[1].a[l], (long)iy[1].a[l]), (long2)((long)ix[2].a[l], (long)iy[2].a[l]),
+                               q0, q1, q2, c0, c1, c2);
+            continue;
+        }
 #endif
         raster_triangle(v, t0 + (uint)l, pos, color, tris, out, use_id);
     }
