@@ -108,6 +108,8 @@ EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint pay
     /* perspective-correct weights need each vertex's depth along the view axis */
     float w0 = dot3(v->row_w.xyz, q0), w1 = dot3(v->row_w.xyz, q1), w2 = dot3(v->row_w.xyz, q2);
     float inv_area = 1.0f / (float)area;
+    /* per vertex, not per pixel: one multiply a pixel for each weight instead of a division */
+    float k0 = inv_area / w0, k1 = inv_area / w1, k2 = inv_area / w2;
     for (long y = y0; y <= y1; ++y) {
         long py = y * SUB + SUB / 2;
         long px = x0 * SUB + SUB / 2;
@@ -120,8 +122,7 @@ EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint pay
         for (long x = x0; x <= x1; ++x) {
             if (e[0] + bias[0] >= 0 && e[1] + bias[1] >= 0 && e[2] + bias[2] >= 0) {
                 /* screen barycentrics -> perspective-correct ones */
-                float l0 = (float)e[0] * inv_area / w0, l1 = (float)e[1] * inv_area / w1,
-                      l2 = (float)e[2] * inv_area / w2;
+                float l0 = (float)e[0] * k0, l1 = (float)e[1] * k1, l2 = (float)e[2] * k2;
                 float s = 1.0f / (l0 + l1 + l2);
                 l0 *= s; l1 *= s; l2 *= s;
                 float3 q = l0 * q0 + l1 * q1 + l2 * q2;
