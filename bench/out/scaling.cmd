@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 87.14045190811157, "date": "2026-12-15T02:23:32+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 46.68640756607056, "date": "2026-12-15T04:15:26+00:00"}
