@@ -177,6 +177,41 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
         if (nq >= 0.0f) /* the splat's facing test: its points would write nothing here */
             return 0;
         uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
+#if EPR_VECTOR_EXACT
+        /* eight centers of a row a pass, lane by lane the loop's expressions below (the same bits) */
+        const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+        for (int y = ry.x; y <= ry.y; ++y) {
+            float ty = ((float)y + 0.5f) * inv - 1.0f;
+            for (int x0 = rx.x; x0 <= rx.y; x0 += 8) {
+                int8 xi = x0 + lane;
+                float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+                float8 dx, dy, dz; /* face_direction(f, tx, ty) */
+                switch (f) {
+                case 0: dx = (float8)(1.0f); dy = (float8)(-ty); dz = -tx; break;
+                case 1: dx = (float8)(-1.0f); dy = (float8)(-ty); dz = tx; break;
+                case 2: dx = tx; dy = (float8)(1.0f); dz = (float8)(ty); break;
+                case 3: dx = tx; dy = (float8)(-1.0f); dz = (float8)(-ty); break;
+                case 4: dx = tx; dy = (float8)(-ty); dz = (float8)(1.0f); break;
+                default: dx = -tx; dy = (float8)(-ty); dz = (float8)(-1.0f); break;
+                }
+                float8 nd = n.x * dx + n.y * dy + n.z * dz;
+                f8_t w0 = {dx * e[0].x + dy * e[0].y + dz * e[0].z}, w1 = {dx * e[1].x + dy * e[1].y + dz * e[1].z},
+                     w2 = {dx * e[2].x + dy * e[2].y + dz * e[2].z};
+                i8_t in = {(xi <= rx.y) & (nd < 0.0f) & (w0.v <= 0.0f) & (w1.v <= 0.0f) & (w2.v <= 0.0f)};
+                if (!any8(in.v))
+                    continue;
+                f8_t dist = {nq / nd * sqrt8(dx * dx + dy * dy + dz * dz)};
+                for (int l = 0; l < 8; ++l)
+                    if (in.a[l]) {
+                        float sum = w0.a[l] + w1.a[l] + w2.a[l];
+                        float3 col = sum < 0.0f ? (w1.a[l] * ca + w2.a[l] * cb + w0.a[l] * cc) / sum
+                                                : (ca + cb + cc) * (1.0f / 3.0f);
+                        splat_texel(atlas, n_texels, base + (uint)(y * res + x0 + l), dist.a[l], pack_rgba8(col));
+                        ++w;
+                    }
+            }
+        }
+#else
         for (int y = ry.x; y <= ry.y; ++y)
             for (int x = rx.x; x <= rx.y; ++x) {
                 float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
@@ -191,6 +226,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
                 splat_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), pack_rgba8(col));
                 ++w;
             }
+#endif
         *written += w;
         return 0;
     }
