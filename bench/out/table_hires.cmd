@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 37.1500244140625, "date": "2026-12-15T04:12:48+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 33.79994821548462, "date": "2026-12-15T04:25:54+00:00"}
