@@ -144,6 +144,18 @@ EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist
  * tried (a heuristic: keeping a map is always safe); direct boxes may be longer than 4 texels. */
 #define REACH_BIG_TEXELS (4.0f + 0.25f * (float)EPR_DIRECT_CENTERS)
 
+/* A texel pair_for_points writes: its center ray's edge-plane values w0, w1, w2 (all <= 0) are
+ * det(a, b, c) times the hit's barycentrics of c, a and b (dot3(d, cross3(a, b)) for c, and so on),
+ * so its color is the vertex colors' blend there; a ray through a vertex has two zeros, never three
+ * (the triangle is not degenerate). */
+EPR_INLINE void direct_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, float w0, float w1, float w2,
+                             float3 ca, float3 cb, float3 cc)
+{
+    float sum = w0 + w1 + w2;
+    float3 col = sum < 0.0f ? (w1 * ca + w2 * cb + w0 * cc) / sum : (ca + cb + cc) * (1.0f / 3.0f);
+    splat_texel(atlas, n_texels, idx, dist, pack_rgba8(col));
+}
+
 /* What a (triangle, cube map) pair leaves to the points, from its vertices a, b, c relative to the
  * cube's center: 0 when count_points has done it, 1 when the points must. When all three vertices
  * share a major face, the triangle's directions lie in that face's cone (convex) and the centers
@@ -170,6 +182,8 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
     if (rx.x > rx.y || ry.x > ry.y)
         return 0;
     int centers = (rx.y - rx.x + 1) * (ry.y - ry.x + 1);
+    if (centers > EPR_DIRECT_CENTERS && (!EPR_REACH_CULL || centers > REACH_MAX_CENTERS))
+        return 1; /* too many centers to test here: the points do it */
     float3 e[3];
     triangle_planes(a, b, c, e);
     float inv = 2.0f / (float)res;
@@ -203,10 +217,8 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
                 f8_t dist = {nq / nd * sqrt8(dx * dx + dy * dy + dz * dz)};
                 for (int l = 0; l < 8; ++l)
                     if (in.a[l]) {
-                        float sum = w0.a[l] + w1.a[l] + w2.a[l];
-                        float3 col = sum < 0.0f ? (w1.a[l] * ca + w2.a[l] * cb + w0.a[l] * cc) / sum
-                                                : (ca + cb + cc) * (1.0f / 3.0f);
-                        splat_texel(atlas, n_texels, base + (uint)(y * res + x0 + l), dist.a[l], pack_rgba8(col));
+                        direct_texel(atlas, n_texels, base + (uint)(y * res + x0 + l), dist.a[l], w0.a[l], w1.a[l],
+                                     w2.a[l], ca, cb, cc);
                         ++w;
                     }
             }
@@ -219,11 +231,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
                 float w0 = dot3(d, e[0]), w1 = dot3(d, e[1]), w2 = dot3(d, e[2]);
                 if (!((nd < 0.0f) & (w0 <= 0.0f) & (w1 <= 0.0f) & (w2 <= 0.0f)))
                     continue;
-                /* dot3(d, cross3(a, b)) is det(a, b, c) times the hit's barycentric of c (and so on);
-                 * a ray through a vertex has two zeros, never three (the triangle is not degenerate) */
-                float sum = w0 + w1 + w2;
-                float3 col = sum < 0.0f ? (w1 * ca + w2 * cb + w0 * cc) / sum : (ca + cb + cc) * (1.0f / 3.0f);
-                splat_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), pack_rgba8(col));
+                direct_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), w0, w1, w2, ca, cb, cc);
                 ++w;
             }
 #endif
@@ -231,8 +239,6 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
         return 0;
     }
 #if EPR_REACH_CULL
-    if (centers > REACH_MAX_CENTERS)
-        return 1;
     /* |d_i| <= 1 for a face direction, so any order of summing dot3(d, e) rounds by less than
      * 4 ulp of the L1 norm of e */
     float m0 = 1e-5f * (epr_fabs(e[0].x) + epr_fabs(e[0].y) + epr_fabs(e[0].z));
@@ -1254,7 +1260,7 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     /* the points in runs of eight, as splat_points takes them (all of one triangle here) */
     f8_t px, py, pz;
     u8_t col;
-    splat_ctx_t c;
+    splat_ctx_t c = splat_context(lattice_point(&f, s, 0, 0, &ramp, tri.w, t, j0), pos, tris);
     uint held = 0;
     global const uint *mask = reach + j0 * p.mask_words;
     for (uint j = 0; j < rows; ++j) {
@@ -1262,8 +1268,6 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i) {
             point_t pt = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, j0);
-            if (!made && !i && !held)
-                c = splat_context(pt, pos, tris);
             px.a[held] = pt.pos.x; py.a[held] = pt.pos.y; pz.a[held] = pt.pos.z; col.a[held] = pt.color;
             if (++held == 8) {
                 written += splat_group8(&p, &c, mask, px, py, pz, col, 0xFFu, refl, meta, atlas);
