@@ -223,9 +223,11 @@ def _other_targets(out):
         for setting in ("adaptive", "fixed"):
             x = row.get(f"epr_{setting}_x_peer_gl")
             if x is not None:
+                w = row.get(f"eprw_{setting}_x_peer_gl")
+                whole = f"; drawing whole cube maps (read mask off) {w:.2f}×" if w is not None else ""
                 lines.append(f"- EPR ≥ 5× faster than the OpenGL peer on the same CPU ({setting} cube maps, "
                              f"{row['reflectors']} reflectors, cube-map device ms vs GL timer queries): {x:.2f}× — "
-                             f"{mark(x >= 5)}{_gap(5, x)}")
+                             f"{mark(x >= 5)}{_gap(5, x)}{whole}")
     return lines
 
 

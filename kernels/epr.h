@@ -261,7 +261,8 @@ typedef struct {
     uint first_triangle;   /* emit: the chunk's first triangle (n_triangles is one past its last) */
     uint first_point;      /* emit: the scan offset of the chunk's first point (its index 0) */
     uint mask_words;       /* words per reflector-slot mask (of a sampling group, of a listed triangle) */
-    uint pad1, pad2;
+    uint read_mask;        /* EPR: 1 when count_points' read_sat holds this frame's read mask */
+    uint pad2;
 } points_params;
 
 /* One point of the cloud (64 bytes). */

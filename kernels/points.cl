@@ -137,6 +137,23 @@ EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist
     texel_min(atlas, n_texels, idx, dist, color);
 }
 
+/* Whether the eye reads any texel of face box [rx] x [ry] (center indices, non-empty): four
+ * reads of the face's summed-area table (cubemap.cl's read_sat_*), whose base is `face`. */
+EPR_INLINE int read_in_box(global const uint *sat, uint face, int res, int2 rx, int2 ry)
+{
+    global const uint *hi = sat + face + (uint)(ry.y * res);
+    uint n = hi[rx.y];
+    if (rx.x > 0)
+        n -= hi[rx.x - 1];
+    if (ry.x > 0) {
+        global const uint *lo = sat + face + (uint)((ry.x - 1) * res);
+        n -= lo[rx.y];
+        if (rx.x > 0)
+            n += lo[rx.x - 1];
+    }
+    return n != 0u;
+}
+
 #if EPR_TECHNIQUE_EPR
 /* Largest box of texel centers the reach test walks; a larger triangle is taken to reach. */
 #define REACH_MAX_CENTERS 4
@@ -156,40 +173,109 @@ EPR_INLINE void direct_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dis
     splat_texel(atlas, n_texels, idx, dist, pack_rgba8(col));
 }
 
-/* What a (triangle, cube map) pair leaves to the points, from its vertices a, b, c relative to the
- * cube's center: 0 when count_points has done it, 1 when the points must. When all three vertices
- * share a major face, the triangle's directions lie in that face's cone (convex) and the centers
- * that can see it lie in the box of the projected vertices (widened for their rounding); no other
- * face's center can. A box of at most EPR_DIRECT_CENTERS centers is written here: each center ray
- * inside the three edge planes (the splat's own test, from the same planes, so a neighbor splatted
- * by points meets it without a crack) at the splat's distance nq / dot3(n, d) |d|, colored by the
- * vertex colors at the hit (the edge-plane values are its barycentrics). Else, with the reach
+/* Texel-center index range of face f that a convex polygon q[0..3] (relative to the cube
+ * center, in face f's coordinates (sc, tc, ma)) can cover; 0 if none. Corners behind the plane
+ * ma = eps are clipped away first. */
+EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
+{
+    float xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
+    int any = 0;
+    for (int i = 0; i < 4; ++i) {
+        float3 a = fc[i], b = fc[(i + 1) & 3];
+        if (a.z > eps) {
+            float x = a.x / a.z, y = a.y / a.z;
+            xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
+            any = 1;
+        }
+        if ((a.z > eps) != (b.z > eps)) { /* the edge crosses the clip plane ma = eps */
+            float3 in_p = a.z > eps ? a : b, out_p = a.z > eps ? b : a;
+            float3 c = in_p + (out_p - in_p) * ((in_p.z - eps) / (in_p.z - out_p.z));
+            float x = c.x / eps, y = c.y / eps;
+            xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
+        }
+    }
+    if (!any)
+        return 0;
+    /* face units [-1, 1] -> texel-center indices (clamped first so huge values stay finite ints) */
+    float h = 0.5f * (float)res;
+    float x0 = epr_fmax((xmin + 1.0f) * h, -1.0f), x1 = epr_fmin((xmax + 1.0f) * h, (float)res + 1.0f);
+    float y0 = epr_fmax((ymin + 1.0f) * h, -1.0f), y1 = epr_fmin((ymax + 1.0f) * h, (float)res + 1.0f);
+    int i0 = max_i((int)epr_ceil(x0 - 0.5f), 0), i1 = min_i((int)epr_floor(x1 - 0.5f), res - 1);
+    int j0 = max_i((int)epr_ceil(y0 - 0.5f), 0), j1 = min_i((int)epr_floor(y1 - 0.5f), res - 1);
+    if (i0 > i1 || j0 > j1)
+        return 0;
+    *rect = (int4)(i0, i1, j0, j1);
+    return 1;
+}
+/* Whether the eye reads any texel of any face that triangle abc (relative to the cube center)
+ * could cover: per face, the texel box of the triangle's part in front of the plane ma = eps
+ * (face_rect), widened a texel for the projection's rounding. A center ray that sees the triangle
+ * hits it at some p with ma(p) >= |p| / sqrt(3) >= dist / sqrt(3) > eps = dist / 2, so inside that
+ * part. A triangle through the cube center is taken to be read. */
+EPR_INLINE int faces_read(float3 a, float3 b, float3 c, int res, uint map_offset, global const uint *sat)
+{
+    float dist = len3(closest_on_triangle((float3)(0.0f), a, b, c));
+    if (!(dist > 0.0f))
+        return 1;
+    for (int g = 0; g < 6; ++g) {
+        float3 fc[4] = {face_coords(g, a), face_coords(g, b), face_coords(g, c), face_coords(g, c)};
+        int4 r;
+        if (face_rect(fc, res, 0.5f * dist, &r)
+            && read_in_box(sat, map_offset + (uint)g * (uint)(res * res), res,
+                           (int2)(max_i(r.x - 1, 0), min_i(r.y + 1, res - 1)),
+                           (int2)(max_i(r.z - 1, 0), min_i(r.w + 1, res - 1))))
+            return 1;
+    }
+    return 0;
+}
+
+/* What a (triangle, cube map) pair leaves to its points: */
+#define PAIR_DONE 0   /* nothing: count_points wrote it, or no texel center can see it */
+#define PAIR_POINTS 1 /* the points splat it, and its spacing counts */
+#define PAIR_UNREAD 2 /* nothing the eye reads: its points skip it, but its spacing counts (without the read
+                       * mask it would have been PAIR_POINTS, so the other maps get the same points) */
+
+/* The pair's PAIR_* from its vertices a, b, c relative to the cube's center. When all three
+ * vertices share a major face, the triangle's directions lie in that face's cone (convex) and the
+ * centers that can see it lie in the box of the projected vertices (widened for their rounding); no
+ * other face's center can. A box of at most EPR_DIRECT_CENTERS centers is written here: each center
+ * ray inside the three edge planes (the splat's own test, from the same planes, so a neighbor
+ * splatted by points meets it without a crack) at the splat's distance nq / dot3(n, d) |d|, colored
+ * by the vertex colors at the hit (the edge-plane values are its barycentrics). Else, with the reach
  * cull, a box of at most REACH_MAX_CENTERS is tested with a margin far above the rounding of any
- * order of summing the dot products, and dropped (0) only when no center's ray passes inside. */
+ * order of summing the dot products, and dropped only when no center's ray passes inside.
+ * With a read mask (sat non-null), a box (or, across faces, faces_read's boxes) holding no texel the
+ * eye reads is dropped first (every texel the pair's points or direct writes could touch lies in
+ * it); `big` pairs (too wide for the other tests) get only that one. */
 EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq, int res, uint map_offset,
-                               float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, uint *written)
+                               float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, uint *written,
+                               global const uint *sat, int big)
 {
     float sa, ta, ma, sb, tb, mb, sc, tc, mc;
     int f = cube_face(a, &sa, &ta, &ma);
     if (cube_face(b, &sb, &tb, &mb) != f || cube_face(c, &sc, &tc, &mc) != f || !(ma > 0.0f) || !(mb > 0.0f)
         || !(mc > 0.0f))
-        return 1; /* spans faces, or touches the center: no cheap bound */
+        return !sat || faces_read(a, b, c, res, map_offset, sat) ? PAIR_POINTS : PAIR_UNREAD; /* spans faces, or
+                                                                                       * touches the center */
     float ia = 1.0f / ma, ib = 1.0f / mb, ic = 1.0f / mc;
     float xa = sa * ia, xb = sb * ib, xc = sc * ic, ya = ta * ia, yb = tb * ib, yc = tc * ic;
     float h = 0.5f * (float)res, eps = 0.01f + 1e-5f * h; /* texels: the projections' rounding */
     int2 rx = center_range(epr_fmin(xa, epr_fmin(xb, xc)), epr_fmax(xa, epr_fmax(xb, xc)), h, eps, res);
     int2 ry = center_range(epr_fmin(ya, epr_fmin(yb, yc)), epr_fmax(ya, epr_fmax(yb, yc)), h, eps, res);
     if (rx.x > rx.y || ry.x > ry.y)
-        return 0;
+        return big ? PAIR_UNREAD : PAIR_DONE; /* no center (a big pair is one the points would have had) */
     int centers = (rx.y - rx.x + 1) * (ry.y - ry.x + 1);
-    if (centers > EPR_DIRECT_CENTERS && (!EPR_REACH_CULL || centers > REACH_MAX_CENTERS))
-        return 1; /* too many centers to test here: the points do it */
+    /* what would be left to the points becomes PAIR_UNREAD where the eye reads none of the box */
+    int points = sat && !read_in_box(sat, map_offset + (uint)f * (uint)(res * res), res, rx, ry) ? PAIR_UNREAD
+                                                                                                 : PAIR_POINTS;
+    if (big || (centers > EPR_DIRECT_CENTERS && (!EPR_REACH_CULL || centers > REACH_MAX_CENTERS)))
+        return points; /* too many centers to test here: the points do it */
     float3 e[3];
     triangle_planes(a, b, c, e);
     float inv = 2.0f / (float)res;
     if (centers <= EPR_DIRECT_CENTERS) {
-        if (nq >= 0.0f) /* the splat's facing test: its points would write nothing here */
-            return 0;
+        if (nq >= 0.0f || points == PAIR_UNREAD) /* the splat's facing test; or texels nobody reads */
+            return PAIR_DONE;
         uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
 #if EPR_VECTOR_EXACT
         /* eight centers of a row a pass, lane by lane the loop's expressions below (the same bits) */
@@ -236,7 +322,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
             }
 #endif
         *written += w;
-        return 0;
+        return PAIR_DONE;
     }
 #if EPR_REACH_CULL
     /* |d_i| <= 1 for a face direction, so any order of summing dot3(d, e) rounds by less than
@@ -248,11 +334,11 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
         for (int x = rx.x; x <= rx.y; ++x) {
             float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
             if (dot3(d, e[0]) <= m0 && dot3(d, e[1]) <= m1 && dot3(d, e[2]) <= m2)
-                return 1;
+                return points;
         }
-    return 0;
+    return PAIR_DONE;
 #else
-    return 1;
+    return points;
 #endif
 }
 #endif
@@ -266,7 +352,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
 EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, uint4 tri, global const float4 *pos,
                                   global const float4 *color, global const uint *mask, global const float4 *refl,
                                   global const uint4 *meta, global uint *reach, TEXEL_BUF atlas,
-                                  global uint *direct)
+                                  global uint *direct, global const uint *read_sat)
 {
     float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, c = pos[tri.z].xyz;
     float s_vir = INFINITY, s_epr = INFINITY;
@@ -279,6 +365,8 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
     float r2 = epr_fmax(dot3(a - mid, a - mid), epr_fmax(dot3(b - mid, b - mid), dot3(c - mid, c - mid)));
     float3 ca = color[tri.x].xyz, cb = color[tri.y].xyz, cc = color[tri.z].xyz;
     uint written = 0;
+    global const uint *sat = p->read_mask ? read_sat : 0;
+    int splats = 0; /* whether any map is left to its points */
 #endif
     for (uint k = 0; k < p->n_reflectors; ++k) {
         if (!serves(mask, k))
@@ -294,12 +382,15 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
         /* a sphere wider than REACH_BIG_TEXELS of the map's largest texels (2/res at a face
          * center) at its distance: the points do it */
         float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
-        if (r2 * big * big <= dot3(mid - ck, mid - ck)
-            && !pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x, m.y, ca, cb, cc, atlas,
-                                p->n_texels, &written)) {
+        int wide = r2 * big * big > dot3(mid - ck, mid - ck);
+        int left = (!wide || sat) ? pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x, m.y,
+                                                    ca, cb, cc, atlas, p->n_texels, &written, sat, wide)
+                                  : PAIR_POINTS;
+        if (left != PAIR_POINTS)
             reach[k >> 5] &= ~(1u << (k & 31u));
+        if (left == PAIR_DONE)
             continue; /* nothing of it left for points in this map: no spacing for it either */
-        }
+        splats |= left == PAIR_POINTS;
 #endif
         float d = len3(closest_on_triangle(ck, a, b, c) - ck);
         s_vir = epr_fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
@@ -319,6 +410,10 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
 #endif
     if (s_vir == INFINITY)
         return 0.0f;
+#if EPR_PAIR_TEST
+    if (!splats) /* every map it reaches is one whose texels the eye does not read */
+        return 0.0f;
+#endif
 #if EPR_TECHNIQUE_EPR
     return epr_fmax(s_epr, s_vir); /* never finer than VIR: EPR never makes more points */
 #else
@@ -365,11 +460,11 @@ EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
 EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, global const float4 *color, uint4 tri,
                                  global const uint *mask, global const float4 *refl, global const uint4 *meta,
                                  global uint *capped, global uint *direct, lattice_t *f, global uint *reach,
-                                 TEXEL_BUF atlas)
+                                 TEXEL_BUF atlas, global const uint *read_sat)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
-    float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct);
+    float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat);
     if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
         atomic_inc(capped);
     return s;
@@ -385,7 +480,8 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
                          global float *spacing, /* per listed triangle: s (0: no points) */
                          global uint *reach,    /* per listed triangle: mask_words, the slots its points splat into */
                          TEXEL_BUF atlas,       /* EPR: the texels of the pairs it writes itself */
-                         global uint *counters) /* [0]: triangles whose spacing hit the cap; [1]: texels written */
+                         global uint *counters, /* [0]: triangles whose spacing hit the cap; [1]: texels written */
+                         global const uint *read_sat) /* EPR with p.read_mask: the read mask's face tables */
 {
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
@@ -394,7 +490,7 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
     uint4 tri = tris[entry.x];
     lattice_t f;
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
-                              counters + 1, &f, reach + t * p.mask_words, atlas);
+                              counters + 1, &f, reach + t * p.mask_words, atlas, read_sat);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);
@@ -585,42 +681,6 @@ kernel void emit_points(points_params p, global const uint2 *tri_list, global co
     }
 }
 
-#if EPR_TECHNIQUE_EPR
-/* Texel-center index range of face f that a convex polygon q[0..3] (relative to the cube
- * center, in face f's coordinates (sc, tc, ma)) can cover; 0 if none. Corners behind the plane
- * ma = eps are clipped away first. */
-EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
-{
-    float xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
-    int any = 0;
-    for (int i = 0; i < 4; ++i) {
-        float3 a = fc[i], b = fc[(i + 1) & 3];
-        if (a.z > eps) {
-            float x = a.x / a.z, y = a.y / a.z;
-            xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
-            any = 1;
-        }
-        if ((a.z > eps) != (b.z > eps)) { /* the edge crosses the clip plane ma = eps */
-            float3 in_p = a.z > eps ? a : b, out_p = a.z > eps ? b : a;
-            float3 c = in_p + (out_p - in_p) * ((in_p.z - eps) / (in_p.z - out_p.z));
-            float x = c.x / eps, y = c.y / eps;
-            xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
-        }
-    }
-    if (!any)
-        return 0;
-    /* face units [-1, 1] -> texel-center indices (clamped first so huge values stay finite ints) */
-    float h = 0.5f * (float)res;
-    float x0 = epr_fmax((xmin + 1.0f) * h, -1.0f), x1 = epr_fmin((xmax + 1.0f) * h, (float)res + 1.0f);
-    float y0 = epr_fmax((ymin + 1.0f) * h, -1.0f), y1 = epr_fmin((ymax + 1.0f) * h, (float)res + 1.0f);
-    int i0 = max_i((int)epr_ceil(x0 - 0.5f), 0), i1 = min_i((int)epr_floor(x1 - 0.5f), res - 1);
-    int j0 = max_i((int)epr_ceil(y0 - 0.5f), 0), j1 = min_i((int)epr_floor(y1 - 0.5f), res - 1);
-    if (i0 > i1 || j0 > j1)
-        return 0;
-    *rect = (int4)(i0, i1, j0, j1);
-    return 1;
-}
-#endif
 
 /* face_coords / face_direction of face 2 axis + neg, written per axis (the same expressions, so
  * the same bits) for callers where the axis is a constant. */
@@ -644,7 +704,7 @@ EPR_INLINE float3 axis_face_direction(int axis, int neg, float sc, float tc)
  * in front of the face's plane. Returns the texels written. */
 EPR_INLINE uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 fv_w, float3 n, float3 u, float3 v,
                            float hs, float nq, int res, uint map_offset, float3 a, float3 b, float3 c, uint color,
-                           TEXEL_BUF atlas, uint n_texels)
+                           TEXEL_BUF atlas, uint n_texels, global const uint *sat)
 {
     int f = 2 * axis + neg;
     float inv = 2.0f / (float)res;
@@ -662,8 +722,8 @@ EPR_INLINE uint splat_face_box(int axis, int neg, float3 q, float3 fu_w, float3 
     int i0 = max_i((int)epr_ceil(fx - wx - 0.5f), 0), i1 = min_i((int)epr_floor(fx + wx - 0.5f), res - 1);
     int j0 = max_i((int)epr_ceil(fy - wy - 0.5f), 0), j1 = min_i((int)epr_floor(fy + wy - 0.5f), res - 1);
     uint base = map_offset + (uint)f * (uint)(res * res), written = 0;
-    if (i0 > i1 || j0 > j1)
-        return 0;
+    if (i0 > i1 || j0 > j1 || (sat && !read_in_box(sat, base, res, (int2)(i0, i1), (int2)(j0, j1))))
+        return 0; /* no center, or none the eye reads */
     float3 e3[3];
     triangle_planes(a, b, c, e3);
     for (int y = j0; y <= j1; ++y) {
@@ -693,12 +753,14 @@ typedef struct {
     float s, half_s;     /* EPR: spacing; half a cell side, inflated by a relative hair so
                           * neighbors overlap instead of cracking */
     uint color;
+    global const uint *sat; /* EPR: the read mask's face tables (readmask.py), or 0: every texel */
 } splat_ctx_t;
 
-EPR_INLINE splat_ctx_t splat_context(point_t pt, global const float4 *pos, global const uint4 *tris)
+EPR_INLINE splat_ctx_t splat_context(point_t pt, global const float4 *pos, global const uint4 *tris,
+                                     global const uint *sat)
 {
     splat_ctx_t c;
-    c.P = pt.pos.xyz; c.n = pt.normal.xyz; c.color = pt.color;
+    c.P = pt.pos.xyz; c.n = pt.normal.xyz; c.color = pt.color; c.sat = sat;
 #if EPR_TECHNIQUE_EPR || EPR_VIR_EDGE_TEST
     uint4 tri = tris[pt.triangle];
     c.ta = pos[tri.x].xyz; c.tb = pos[tri.y].xyz; c.tc = pos[tri.z].xyz;
@@ -763,13 +825,13 @@ EPR_INLINE uint splat_map(const points_params *pp, const splat_ctx_t *pc, uint k
         /* one call per axis, so the axis is a constant in each (the face switches fold) */
         if (epr_fabs(q.x) >= reach)
             written += splat_face_box(0, q.x < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
-                                      tc - ck, c.color, atlas, p.n_texels);
+                                      tc - ck, c.color, atlas, p.n_texels, c.sat);
         if (epr_fabs(q.y) >= reach)
             written += splat_face_box(1, q.y < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
-                                      tc - ck, c.color, atlas, p.n_texels);
+                                      tc - ck, c.color, atlas, p.n_texels, c.sat);
         if (epr_fabs(q.z) >= reach)
             written += splat_face_box(2, q.z < 0.0f, q, fu_w, fv_w, n, u, v, hs, nq, res, m.y, ta - ck, tb - ck,
-                                      tc - ck, c.color, atlas, p.n_texels);
+                                      tc - ck, c.color, atlas, p.n_texels, c.sat);
         return written;
     }
     /* across face seams: clip the cell's corners to each face, and test each texel center
@@ -865,6 +927,32 @@ EPR_INLINE int8 cell_box8(float8 qx, float8 qy, float8 qz, float half_s, float8 
     return ma > 4.0f * rho;
 }
 
+/* Which lanes of `act` have a window [i0, i1] x [j0, j1] of face `base` holding a texel the eye
+ * reads: one query over the windows' union first when all lanes share the face (a run's points,
+ * one map; most runs end there), then one per lane; an empty window reads nothing. */
+EPR_INLINE int8 windows_read8(global const uint *sat, int8 act, i8_t base, int8 rs, int8 i0, int8 i1, int8 j0, int8 j1)
+{
+    i8_t on = {act & (i0 <= i1) & (j0 <= j1)}, r = {rs}, x0 = {i0}, x1 = {i1}, y0 = {j0}, y1 = {j1};
+    int first = -1, shared = 1;
+    int4 box = (int4)(INT_MAX, INT_MIN, INT_MAX, INT_MIN);
+    for (int l = 0; l < 8; ++l)
+        if (on.a[l]) {
+            if (first < 0)
+                first = l;
+            shared &= base.a[l] == base.a[first];
+            box = (int4)(min_i(box.x, x0.a[l]), max_i(box.y, x1.a[l]), min_i(box.z, y0.a[l]), max_i(box.w, y1.a[l]));
+        }
+    if (first < 0)
+        return (int8)(0);
+    if (shared && !read_in_box(sat, (uint)base.a[first], r.a[first], box.xy, box.zw))
+        return (int8)(0);
+    for (int l = 0; l < 8; ++l)
+        if (on.a[l])
+            on.a[l] = read_in_box(sat, (uint)base.a[l], r.a[l], (int2)(x0.a[l], x1.a[l]), (int2)(y0.a[l], y1.a[l]))
+                          ? -1 : 0;
+    return on.v;
+}
+
 /* The EPR box path of eight (point, cube map) pairs in lanes (`boxed`), the faces each cell reaches
  * (as the scalar code's per-axis calls) one a pass, the first reachable axis left in x, y, z order:
  * a 2x2 window of texel centers in vectors, a larger box to splat_face_box for that lane and face.
@@ -876,7 +964,8 @@ EPR_INLINE uint splat_boxes8(int8 boxed, float8 qx, float8 qy, float8 qz, float8
                              float8 resf, float8 inv, int8 off, float8 ax, float8 ay, float8 az, float8 bx,
                              float8 by, float8 bz, float8 gx, float8 gy, float8 gz, float8 e0x, float8 e0y,
                              float8 e0z, float8 e1x, float8 e1y, float8 e1z, float8 e2x, float8 e2y, float8 e2z,
-                             u8_t col, float3 n, float3 u, float3 v, TEXEL_BUF atlas, uint n_texels)
+                             u8_t col, float3 n, float3 u, float3 v, TEXEL_BUF atlas, uint n_texels,
+                             global const uint *sat)
 {
     uint written = 0;
     int8 remx = boxed & (fabs8(qx) >= rch), remy = boxed & (fabs8(qy) >= rch), remz = boxed & (fabs8(qz) >= rch);
@@ -901,6 +990,9 @@ EPR_INLINE uint splat_boxes8(int8 boxed, float8 qx, float8 qy, float8 qz, float8
         int8 i1 = min8i(__builtin_convertvector(floor8(fx + wx - 0.5f), int8), rs - 1);
         int8 j0 = max8i(__builtin_convertvector(ceil8(fy - wy - 0.5f), int8), (int8)(0));
         int8 j1 = min8i(__builtin_convertvector(floor8(fy + wy - 0.5f), int8), rs - 1);
+        i8_t base = {off + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs * rs};
+        if (sat) /* the lanes whose windows hold no texel the eye reads are done */
+            act &= windows_read8(sat, act, base, rs, i0, i1, j0, j1);
         int8 vec = act & (i1 - i0 <= 1) & (j1 - j0 <= 1);
         /* a box of more than 2x2 centers: splat_face_box for that lane and face */
         int8 big = act & ~vec;
@@ -916,13 +1008,12 @@ EPR_INLINE uint splat_boxes8(int8 boxed, float8 qx, float8 qy, float8 qz, float8
                 written += splat_face_box(ax8.a[l], ng.a[l] != 0, (float3)(qx8.a[l], qy8.a[l], qz8.a[l]), h * u,
                                           h * v, n, u, v, h, nq8.a[l], rs8.a[l], (uint)off8.a[l],
                                           (float3)(a0.a[l], a1.a[l], a2.a[l]), (float3)(b0.a[l], b1.a[l], b2.a[l]),
-                                          (float3)(c0.a[l], c1.a[l], c2.a[l]), col.a[l], atlas, n_texels);
+                                          (float3)(c0.a[l], c1.a[l], c2.a[l]), col.a[l], atlas, n_texels, 0);
             }
         }
         if (!any8(vec))
             continue;
         float8 one = neg ? (float8)(-1.0f) : (float8)(1.0f);
-        i8_t base = {off + ((is0 ? (int8)(0) : (is1 ? (int8)(2) : (int8)(4))) - neg) * rs * rs};
         for (int oy = 0; oy < 2; ++oy)
             for (int ox = 0; ox < 2; ++ox) {
                 int8 xi = i0 + ox, yi = j0 + oy;
@@ -1012,7 +1103,8 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
         float8 e2x = gy * az - gz * ay, e2y = gz * ax - gx * az, e2z = gx * ay - gy * ax;
         u8_t col = {(uint8)(c.color)};
         written += splat_boxes8(boxed, qx, qy, qz, hs, rch, nq, rs.v, resf, inv, off.v, ax, ay, az, bx, by, bz, gx, gy,
-                                gz, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, col, n, u, v, atlas, p.n_texels);
+                                gz, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, col, n, u, v, atlas, p.n_texels,
+                                c.sat);
     }
     return written;
 }
@@ -1089,7 +1181,7 @@ EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, glo
                                 (float8)(b.y), (float8)(b.z), (float8)(g.x), (float8)(g.y), (float8)(g.z),
                                 (float8)(e[0].x), (float8)(e[0].y), (float8)(e[0].z), (float8)(e[1].x),
                                 (float8)(e[1].y), (float8)(e[1].z), (float8)(e[2].x), (float8)(e[2].y),
-                                (float8)(e[2].z), col, n3, u, v, atlas, p.n_texels);
+                                (float8)(e[2].z), col, n3, u, v, atlas, p.n_texels, c.sat);
     }
 #else
     /* VIR: the one texel under each point (splat_map's VIR path lane by lane) */
@@ -1163,7 +1255,7 @@ EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, glo
  * time, the triangle's values read from the first of them (the same bits in every point of it). */
 EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, uint n, global const float4 *pos,
                            global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
-                           global const uint *reach, TEXEL_BUF atlas)
+                           global const uint *reach, TEXEL_BUF atlas, global const uint *sat)
 {
     f8_t px, py, pz;
     u8_t col;
@@ -1182,7 +1274,7 @@ EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, u
             if (tri_of[l] == tri_of[l0] && entry_of[l] == entry_of[l0])
                 group |= 1u << l;
         todo &= ~group;
-        splat_ctx_t c = splat_context(pts[l0], pos, tris);
+        splat_ctx_t c = splat_context(pts[l0], pos, tris, sat);
         written += splat_group8(pp, &c, reach + entry_of[l0] * pp->mask_words, px, py, pz, col, group, refl, meta,
                                 atlas);
     }
@@ -1193,9 +1285,9 @@ EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, u
 /* Splat one point into every cube map its triangle's reach mask holds; returns the texels it wrote. */
 EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos, global const uint4 *tris,
                             global const float4 *refl, global const uint4 *meta, global const uint *reach,
-                            TEXEL_BUF atlas)
+                            TEXEL_BUF atlas, global const uint *sat)
 {
-    splat_ctx_t c = splat_context(pt, pos, tris);
+    splat_ctx_t c = splat_context(pt, pos, tris, sat);
     global const uint *mask = reach + pt.entry * pp->mask_words;
 #if EPR_TECHNIQUE_EPR && EPR_SPLAT_LANES == 8 && EPR_VECTOR_EXACT
     return splat_point_lanes(pp, &c, mask, refl, meta, atlas);
@@ -1210,25 +1302,27 @@ EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const fl
 
 kernel void splat_points(points_params p, global const point_t *points, global const float4 *pos,
                          global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
-                         global const uint *reach, TEXEL_BUF atlas, global uint *texels_written)
+                         global const uint *reach, TEXEL_BUF atlas, global uint *texels_written,
+                         global const uint *read_sat) /* EPR with p.read_mask: the read mask's face tables */
 {
+    global const uint *sat = EPR_TECHNIQUE_EPR && p.read_mask ? read_sat : 0;
 #if EPR_SPLAT_LANES == 8
     uint i = get_global_id(0) * 8u;
     if (i >= p.n_points)
         return;
     uint run = min(8u, p.n_points - i);
 #if EPR_VECTOR_EXACT
-    uint written = splat_run8(&p, points + i, run, pos, tris, refl, meta, reach, atlas);
+    uint written = splat_run8(&p, points + i, run, pos, tris, refl, meta, reach, atlas, sat);
 #else
     uint written = 0;
     for (uint j = 0; j < run; ++j)
-        written += splat_point(&p, points[i + j], pos, tris, refl, meta, reach, atlas);
+        written += splat_point(&p, points[i + j], pos, tris, refl, meta, reach, atlas, sat);
 #endif
 #else
     uint i = get_global_id(0);
     if (i >= p.n_points)
         return;
-    uint written = splat_point(&p, points[i], pos, tris, refl, meta, reach, atlas);
+    uint written = splat_point(&p, points[i], pos, tris, refl, meta, reach, atlas, sat);
 #endif
     if (written)
         atomic_add(texels_written, written);
@@ -1241,7 +1335,7 @@ kernel void splat_points(points_params p, global const point_t *points, global c
 kernel void generate_splat(points_params p, global const uint2 *tri_list, global const float4 *pos,
                            global const float4 *color, global const uint4 *tris, global const float4 *refl,
                            global const uint4 *meta, global const uint *group_masks, global uint *reach,
-                           TEXEL_BUF atlas, global uint *counters)
+                           TEXEL_BUF atlas, global uint *counters, global const uint *read_sat)
 {
     uint j0 = get_global_id(0);
     if (j0 >= p.n_triangles)
@@ -1251,16 +1345,17 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     uint4 tri = tris[t];
     lattice_t f;
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
-                              counters + 3, &f, reach + j0 * p.mask_words, atlas);
+                              counters + 3, &f, reach + j0 * p.mask_words, atlas, read_sat);
     if (!(s > 0.0f))
         return;
     color_ramp_t ramp = color_ramp(&f, color);
     uint rows = lattice_rows(&f, s), made = 0, written = 0;
+    global const uint *sat = EPR_TECHNIQUE_EPR && p.read_mask ? read_sat : 0;
 #if EPR_SPLAT_LANES == 8 && EPR_VECTOR_EXACT
     /* the points in runs of eight, as splat_points takes them (all of one triangle here) */
     f8_t px, py, pz;
     u8_t col;
-    splat_ctx_t c = splat_context(lattice_point(&f, s, 0, 0, &ramp, tri.w, t, j0), pos, tris);
+    splat_ctx_t c = splat_context(lattice_point(&f, s, 0, 0, &ramp, tri.w, t, j0), pos, tris, sat);
     uint held = 0;
     global const uint *mask = reach + j0 * p.mask_words;
     for (uint j = 0; j < rows; ++j) {
@@ -1288,7 +1383,7 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
         uint n = row_cells(&f, s, j, &i0);
         for (uint i = 0; i < n; ++i)
             written += splat_point(&p, lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, j0), pos,
-                                   tris, refl, meta, reach, atlas);
+                                   tris, refl, meta, reach, atlas, sat);
         made += n;
     }
 #endif

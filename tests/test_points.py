@@ -113,8 +113,9 @@ class Batch:
         batlas = buf(atlas, MF.READ_WRITE)
         k = device.kernel("points.cl", "count_points", opts)
         breach = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1) * masks.shape[1])
+        # no read mask here (params.read_mask 0): its table argument is a placeholder
         k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, brefl, bmeta, bmasks, bcount, bsp, breach,
-          batlas, bcap)
+          batlas, bcap, buf(np.zeros(4, np.uint32)))
         reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach), (atlas, batlas)):
             cl.enqueue_copy(q, host, dev)

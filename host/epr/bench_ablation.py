@@ -28,6 +28,8 @@ VARIANTS = [
     ("epr", "direct_centers 0", {"direct_centers": 0},
      "points also for the (triangle, map) pairs of at most 64 texel centers, which the count otherwise writes itself"),
     ("epr", "direct_centers 1024", {"direct_centers": 1024}, "the count writes pairs of up to 1024 texel centers itself"),
+    ("epr", "read_mask off", {"read_mask": False},
+     "every texel of every cube map drawn, not only those the eye's mirror pixels read (the same image)"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
     ("epr", "splat_lanes 1", {"splat_lanes": 1}, "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes"),

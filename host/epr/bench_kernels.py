@@ -236,7 +236,10 @@ def run(argv) -> int:
             if not args.no_verify:
                 bc.verify(scene, dev, res, raycast=cname == "breakfast", log=bc.stderr)
             for tech in bc.TECHS:
-                r = bc.renderer(scene, tech, dev, res, cube_res=64 if args.smoke else cube_res, adaptive=False)
+                # whole cube maps (no read mask): the kernels' rates are read on the full job, the
+                # mask's savings are the ablation's and the tables' business
+                r = bc.renderer(scene, tech, dev, res, cube_res=64 if args.smoke else cube_res, adaptive=False,
+                                read_mask=False)
                 if hasattr(r.technique, "scan"):
                     rec.wrap_scan(r.technique)
                 per = defaultdict(list)

@@ -119,7 +119,12 @@ def parser():
     return p
 
 
-UNITS = ("mvr@fixed", "vir@fixed", "epr@fixed", "peer@fixed", "mvr@adaptive", "vir@adaptive", "epr@adaptive")
+UNITS = ("mvr@fixed", "vir@fixed", "epr@fixed", "eprw@fixed", "peer@fixed", "mvr@adaptive", "vir@adaptive",
+         "epr@adaptive", "eprw@adaptive")
+# the techniques timed against the peer; "eprw" is EPR drawing whole cube maps (read mask off),
+# the peer's own job, beside EPR as it renders by default (only the texels the eye reads)
+PEER_TECHS = (*bc.TECHS, "eprw")
+LABELS = {"mvr": "MVR", "vir": "VIR", "epr": "EPR", "eprw": "EPR, whole maps (read mask off)"}
 
 
 def run(argv) -> int:
@@ -161,6 +166,8 @@ def measure_row(n_refl, args, res, dev, env) -> dict:
     for t in bc.TECHS:
         rs[f"{t}@fixed"] = bc.renderer(scene, t, dev, res, **fixed)
         rs[f"{t}@adaptive"] = bc.renderer(scene, t, dev, res, **adaptive)
+    rs["eprw@fixed"] = bc.renderer(scene, "epr", dev, res, read_mask=False, **fixed)
+    rs["eprw@adaptive"] = bc.renderer(scene, "epr", dev, res, read_mask=False, **adaptive)
     # two peers on one GL context (own atlases, so each frame's fixed and adaptive cube maps
     # both stay readable for the comparison)
     peer = open_peer(scene, len(scene.reflectors), args.res, args.backend)
@@ -227,7 +234,7 @@ def measure_row(n_refl, args, res, dev, env) -> dict:
     row["median"] = med
     for mode in ("fixed", "adaptive"):
         pm = med[f"peer@{mode}"]
-        for t in bc.TECHS:
+        for t in PEER_TECHS:
             m = med[f"{t}@{mode}"]
             row[f"{t}_{mode}_x_peer_gl"] = pm["gl_ms"] / m["cubemap_ms"] if m["cubemap_ms"] else float("nan")
             row[f"{t}_{mode}_x_peer_wall"] = pm["wall_ms"] / m["wall_ms"] if m["wall_ms"] else float("nan")
@@ -259,9 +266,9 @@ def markdown(rows, args) -> str:
         md_rows = []
         for mode, label in (("fixed", f"fixed {row['res']}²"), ("adaptive", f"adaptive ≤{row['max_cube_res']}²")):
             pm = med[f"peer@{mode}"]
-            for t in bc.TECHS:
+            for t in PEER_TECHS:
                 m = med[f"{t}@{mode}"]
-                md_rows.append([t.upper(), f"{label}, {m['cube_maps']:.0f}", f"{m['total_ms']:.1f}",
+                md_rows.append([LABELS[t], f"{label}, {m['cube_maps']:.0f}", f"{m['total_ms']:.1f}",
                                 f"{m['cubemap_ms']:.1f}", f"{m['wall_ms']:.1f}",
                                 f"{row[f'{t}_{mode}_x_peer_gl']:.2f}×", f"{row[f'{t}_{mode}_x_peer_wall']:.2f}×"])
             md_rows.append(["OpenGL peer", f"{label}, {pm['cube_maps']:.0f}", "—", f"{pm['gl_ms']:.1f}",
@@ -279,5 +286,7 @@ def markdown(rows, args) -> str:
                    f"{100 * v['color_within_1lsb']:.2f}%.")
         out.append(f"EPR vs the OpenGL peer (target ≥ 5×): {row['epr_fixed_x_peer_gl']:.2f}× at fixed {row['res']}², "
                    f"{row['epr_adaptive_x_peer_gl']:.2f}× adaptive (cube-map device ms); wall "
-                   f"{row['epr_fixed_x_peer_wall']:.2f}× / {row['epr_adaptive_x_peer_wall']:.2f}×.\n")
+                   f"{row['epr_fixed_x_peer_wall']:.2f}× / {row['epr_adaptive_x_peer_wall']:.2f}×. Drawing whole cube "
+                   f"maps, the peer's job (read mask off): {row['eprw_fixed_x_peer_gl']:.2f}× / "
+                   f"{row['eprw_adaptive_x_peer_gl']:.2f}×.\n")
     return "\n".join(out)

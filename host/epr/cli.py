@@ -158,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--reach-cull", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: a triangle's points skip the cube maps none of whose texel centers sees "
                         "the triangle, and its spacing ignores them (default: on)")
+    r.add_argument("--read-mask", action=argparse.BooleanOptionalAction, default=True,
+                   help="EPR: draw only the cube-map texels the eye's reflections read (the image is the "
+                        "same; off when --cube-dir asks for whole cube maps; default: on)")
     r.add_argument("--direct-centers", type=_int_option("direct-centers"), default=64, metavar="N",
                    help="EPR: a triangle whose texel centers in a cube map fit a box of N or fewer is "
                         "written there directly, ray-tested, instead of by its points (default: 64; 0: off)")
@@ -235,7 +238,7 @@ def plan_render(args) -> RenderPlan:
                               texel_clamp=args.texel_clamp, lod=args.lod,
                               lod_tolerance=args.lod_tolerance, lod_per_map=args.lod_per_map,
                               fused=args.fused, reach_cull=args.reach_cull,
-                              direct_centers=args.direct_centers).validated()
+                              direct_centers=args.direct_centers, read_mask=args.read_mask).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

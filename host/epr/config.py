@@ -28,6 +28,8 @@ class RenderConfig:
     reach_cull: bool = True        # EPR: a triangle's points skip the cube maps no texel center of which sees it
     direct_centers: int = 64       # EPR: a (triangle, map) pair within a box of this many texel centers is written
                                    # by count_points itself, not by points (0: off)
+    read_mask: bool = True         # EPR: draw only the cube-map texels the eye's reflections read (in frames whose
+                                   # cube maps are not read back; the image is the same bits)
     inline_math: bool = True       # kernels use epr.h's inline arithmetic, not the driver's builtin calls
     vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
@@ -49,7 +51,7 @@ class RenderConfig:
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
         for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull", "lod",
-                     "lod_per_map", "fused", "inline_math", "reach_cull"):
+                     "lod_per_map", "fused", "inline_math", "reach_cull", "read_mask"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:

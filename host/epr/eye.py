@@ -1,9 +1,12 @@
-"""The eye's stages: the eye pass (depth | triangle id) and the composite (deferred shading).
+"""The eye's stages: the eye pass (depth | triangle id), the lookups and the composite (deferred
+shading).
 
 The eye pass rasterizes every triangle with the same rasterizer as MVR, keeping the nearest
-triangle id per pixel. The composite re-intersects each pixel's ray with its triangle for exact
-barycentrics, then shades diffuse pixels from the vertex colors and mirror pixels from their
-reflector's cube map along the reflection of the view ray about the interpolated normal.
+triangle id per pixel. The lookups re-intersect each mirror pixel's ray with its triangle for
+exact barycentrics and choose the cube-map texel along the reflection of the view ray about the
+interpolated normal; they need only the frame's cube-map layout, so they run before the cube maps
+are drawn (and can mark the texels read: readmask.py). The composite then shades diffuse pixels
+from the vertex colors and mirror pixels from their chosen texels.
 """
 
 from __future__ import annotations
@@ -32,9 +35,11 @@ class EyeStage:
         self._upload = Uploads(device)
         self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 16 * self.width * self.height)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
+        self.lookup = cl.Buffer(ctx, MF.READ_WRITE, 4 * self.width * self.height)
         self._seen = None
         self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
         self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
+        self._lookups = device.kernel("composite.cl", "cube_lookups", self.target.options(1))
 
     def _tables(self, layout):
         """Per object its reflector slot (-1: none); per slot its tint and cube map (offset, res)."""
@@ -85,26 +90,47 @@ class EyeStage:
         cl.enqueue_copy(q, seen, self._seen)
         return seen[np.asarray(objects, np.int64)], event_ms(ev)
 
-    def composite(self, layout, atlas, background) -> dict:
-        """Shade every pixel of the last eye pass; `atlas` holds the frame's finished cube maps."""
-        g = self.geometry
-        q = self.device.queue
+    def _params(self, background=(0.0, 0.0, 0.0)):
         right, up, forward = self._basis
         tan_x, tan_y = self._tan
-        t = self.target
-        object_reflector, tint, cube = self._tables(layout)
+        return structs.make(structs.COMPOSITE_PARAMS, right=right * tan_x, up=up * tan_y, forward=forward,
+                            background=background, width=self.width, height=self.height,
+                            n_reflectors=self._n_reflectors)
+
+    def lookups(self, layout, read=None) -> float:
+        """Choose the cube-map texel of every mirror pixel of the last eye pass under this frame's
+        `layout`; with `read` (a zeroed uint per atlas texel), also mark the texels chosen. ms."""
+        g = self.geometry
+        self._n_reflectors = len(layout.objects)
+        self._frame_tables = self._tables(layout)
+        object_reflector, _, cube = self._frame_tables
+        ev = self.device.launch(self._lookups, (self.width, self.height), self._params(), self.target.words, g.pos,
+                                g.nrm, g.tris, object_reflector, cube, self.lookup,
+                                read if read is not None else self._dummy(), np.uint32(read is not None),
+                                local_size=self.config.work_group)
+        return event_ms([ev])
+
+    def composite(self, atlas, background) -> dict:
+        """Shade every pixel of the last eye pass from the texels `lookups` chose; `atlas` holds
+        the frame's finished cube maps."""
+        g = self.geometry
+        q = self.device.queue
+        object_reflector, tint, _ = self._frame_tables
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
-        p = structs.make(structs.COMPOSITE_PARAMS, right=right * tan_x, up=up * tan_y, forward=forward,
-                         background=background, width=self.width, height=self.height,
-                         n_reflectors=len(layout.objects))
         atlas_words = atlas.words if atlas.words is not None else self._dummy()
-        cev = self.device.launch(self._composite, (self.width, self.height), p, t.words, g.pos, g.nrm, g.color,
-                                 g.tris, object_reflector, tint, cube, atlas_words, self.image,
+        cev = self.device.launch(self._composite, (self.width, self.height), self._params(background), self.target.words,
+                                 g.pos, g.color, g.tris, object_reflector, tint, self.lookup, atlas_words, self.image,
                                  self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
         return {"composite_ms": event_ms([cev]), "reflective_pixels": int(counters[0]),
                 "empty_lookups": int(counters[1])}
+
+    def read_lookups(self) -> np.ndarray:
+        """The last lookups' atlas texel per pixel (H, W), 0xFFFFFFFF where none."""
+        out = np.empty((self.height, self.width), np.uint32)
+        cl.enqueue_copy(self.device.queue, out, self.lookup)
+        return out
 
     def _dummy(self):
         if not hasattr(self, "_dummy_buf"):

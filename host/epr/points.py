@@ -24,7 +24,7 @@ F4 = (np.float32, 4)
 POINTS_PARAMS = np.dtype([
     ("eye", F4), ("eye_angle", np.float32), ("density_scale", np.float32), ("n_triangles", np.uint32),
     ("n_reflectors", np.uint32), ("max_points", np.uint32), ("n_points", np.uint32), ("n_texels", np.uint32),
-    ("first_triangle", np.uint32), ("first_point", np.uint32), ("mask_words", np.uint32), ("pad1", np.uint32),
+    ("first_triangle", np.uint32), ("first_point", np.uint32), ("mask_words", np.uint32), ("read_mask", np.uint32),
     ("pad2", np.uint32)])
 POINT = np.dtype([("pos", F4), ("axis_u", F4), ("normal", F4), ("color", np.uint32), ("object", np.uint32),
                   ("triangle", np.uint32), ("entry", np.uint32)])
@@ -138,7 +138,9 @@ class PointTechnique(Technique):
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
-                              n_texels=target.n_texels, mask_words=self.mask_words)
+                              n_texels=target.n_texels, mask_words=self.mask_words,
+                              read_mask=int(self.is_epr and state.read_sat is not None))
+        self._read_sat = state.read_sat if state.read_sat is not None else self._dummy()
         base = self._options(target.options(1))
         if self.config.fused:
             return self._render_fused(params, target, stats)
@@ -188,7 +190,7 @@ class PointTechnique(Technique):
                 items = self.config.splat_items(p1 - p0)
                 splat_ms += event_ms([dev.launch(splat, items, params, self.points, g.pos, g.tris, self.refl,
                                                  self.meta, self.reach, target.draw_buffer, self.counters,
-                                                 local_size=ls)])
+                                                 self._read_sat, local_size=ls)])
             params["first_triangle"], params["n_triangles"], params["first_point"] = 0, n_tri, 0
         written = np.empty(2, np.uint32)
         cl.enqueue_copy(q, written, self.counters)
@@ -201,7 +203,7 @@ class PointTechnique(Technique):
         g = self.geometry
         return self.device.launch(kernel, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                   self.meta, self.group_masks, counts, spacing, reach, target.draw_buffer, counters,
-                                  local_size=self.config.work_group)
+                                  self._read_sat, local_size=self.config.work_group)
 
     def _recount_buffers(self):
         """Scratch outputs for count_points' runs in the fallback's later passes (only its texel
@@ -226,7 +228,7 @@ class PointTechnique(Technique):
                 k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
                 ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                      self.meta, self.group_masks, self.reach, target.draw_buffer, self.counters,
-                                     local_size=self.config.work_group))
+                                     self._read_sat, local_size=self.config.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
         self._cap_warning(int(written[0]))
@@ -234,6 +236,11 @@ class PointTechnique(Technique):
                      texels_written=int(written[2]) + int(written[3]), texels_direct=int(written[3]),
                      splat_ms=splat_ms, chunks=1 if written[1] else 0)
         return stats
+
+    def _dummy(self):
+        if getattr(self, "_dummy_buf", None) is None:
+            self._dummy_buf = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16)
+        return self._dummy_buf
 
     def _cap_warning(self, capped):
         if capped and not self.warned_cap:

@@ -1,4 +1,4 @@
-"""The frame pipeline: animate -> transform + shade -> cube maps -> eye pass -> composite.
+"""The frame pipeline: animate -> transform + shade -> eye pass -> lookups (read mask) -> cube maps -> composite.
 
 `Renderer` owns the device buffers of one scene and one configuration and reuses them frame
 after frame; `render(frame)` returns a `Frame` with the linear image, the cube maps and stats.
@@ -17,6 +17,7 @@ from .device import Device, default_device, event_ms, open_device
 from .errors import InputError
 from .eye import EyeStage
 from .geometry import SceneGeometry
+from .readmask import ReadMask
 from .techniques import TECHNIQUES, CubeLayout, FrameState
 from .texels import TexelTarget
 from .views import camera_basis
@@ -89,6 +90,7 @@ class Renderer:
         self.atlas = TexelTarget(dev, self.config, "the cube maps",
                                  "--max-cube-res" if self.config.adaptive else "--cube-res")
         self.eye = EyeStage(dev, self.config, self.geometry, self.width, self.height)
+        self.read_mask = ReadMask(dev, self.config)
         self.near = self.config.near * self.geometry.scene_radius
         tan_y = np.tan(np.radians(cam.fov) / 2.0)
         tan_x = tan_y * self.width / self.height
@@ -151,11 +153,19 @@ class Renderer:
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
         self.atlas.ensure(layout.n_texels)
         clear_ms = event_ms(self.atlas.clear())
+        # the texels the eye reads are known before any cube map is drawn; EPR draws only those
+        # (a frame whose cube maps are read back gets them whole)
+        use_mask = self.config.read_mask and self.config.technique == "epr" and not read_cubemaps \
+            and layout.n_texels > 0
+        read, mask_ms = self.read_mask.begin(layout.n_texels) if use_mask else (None, 0.0)
+        lookup_ms = self.eye.lookups(layout, read)
+        if use_mask:
+            mask_ms += self.read_mask.build(layout)
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
-                           eye_pixel_angle=self.eye_pixel_angle, near=self.near)
+                           eye_pixel_angle=self.eye_pixel_angle, near=self.near, read_sat=read)
         tstats = self.technique.render(state, self.atlas)
         resolve_ms = event_ms(self.atlas.finish())
-        estats = self.eye.composite(layout, self.atlas, scene.background)
+        estats = self.eye.composite(self.atlas, scene.background)
         image = self.eye.read_image()
         cubes = []
         if read_cubemaps:
@@ -163,9 +173,12 @@ class Renderer:
                 r = int(layout.res[k])
                 cubes.append(self.atlas.read(int(layout.offsets[k]), 6 * r * r).reshape(6, r, r) if r else EMPTY_CUBE)
         stage_ms = {"shade_ms": shade_ms, "clear_ms": clear_ms + resolve_ms}
+        if use_mask:
+            stage_ms["read_mask_ms"] = mask_ms
         stage_ms.update({k: v for k, v in tstats.items() if k.endswith("_ms")})
-        stage_ms.update({"eye_ms": eye_ms + visibility_ms, "composite_ms": estats["composite_ms"]})
-        cube_ms = stage_ms["clear_ms"] + sum(v for k, v in tstats.items() if k.endswith("_ms"))
+        stage_ms.update({"eye_ms": eye_ms + visibility_ms, "lookup_ms": lookup_ms,
+                         "composite_ms": estats["composite_ms"]})
+        cube_ms = stage_ms["clear_ms"] + mask_ms + sum(v for k, v in tstats.items() if k.endswith("_ms"))
         stats = {
             "frame": int(frame), "technique": self.config.technique, "device": self.device.caps.name,
             "triangles": g.n_triangles, "reflectors": len(refl),

@@ -53,6 +53,7 @@ class FrameState:
     eye_rel: np.ndarray       # eye position relative to origin (zero: the eye is the origin)
     eye_pixel_angle: float    # smallest angle one eye pixel subtends (radians)
     near: float               # near plane distance of every view (scene units)
+    read_sat: object = None   # EPR: the read mask's per-face summed-area tables (readmask.py), or None: draw all
 
 
 class Technique:

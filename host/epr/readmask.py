@@ -1,0 +1,61 @@
+"""The read mask: which cube-map texels the eye's reflections read this frame.
+
+The composite reads one texel per mirror pixel (nearest lookup), and which one depends only on
+the eye pass and the frame's cube-map layout, so `EyeStage.lookups` can choose them all before
+any cube map is drawn and mark them here. Each face of the mask then becomes a summed-area table
+(`read_sat_rows`, `read_sat_cols` in cubemap.cl), so EPR's `count_points` can tell in four reads
+whether a (triangle, cube map) pair's box holds any read texel and drop the pair when it does
+not: no direct writes, no points and no spacing for that map. Every read texel still gets every
+word that could win it, so the image is the same bits with the mask or without; only texels no
+pixel reads are left out (which is why a frame whose cube maps are read back draws them whole).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+from .device import Uploads, event_ms
+
+MF = cl.mem_flags
+SAT_COLS = 16  # columns a work item of read_sat_cols takes (cubemap.cl)
+
+
+class ReadMask:
+    def __init__(self, device, config):
+        self.device = device
+        self.config = config
+        self.capacity = 0
+        self.buffer = None
+        self._upload = Uploads(device)
+
+    def begin(self, n_texels: int) -> tuple[cl.Buffer, float]:
+        """A zeroed mask of n_texels (uint32 each) for cube_lookups to mark; device ms."""
+        n = max(int(n_texels), 1)
+        if n > self.capacity:
+            if 4 * n > self.device.caps.max_alloc_bytes:
+                from .errors import InputError
+                raise InputError("read_mask", f"the read mask would need {4 * n / 2**20:.0f} MiB in one buffer, more "
+                                 f"than the largest allocation of {self.device.caps.name}; turn read_mask off "
+                                 "or lower the cube-map resolution")
+            self.buffer = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n)
+            self.capacity = n
+        ev = cl.enqueue_fill_buffer(self.device.queue, self.buffer, np.uint32(0), 0, 4 * n)
+        return self.buffer, event_ms([ev])
+
+    def build(self, layout) -> float:
+        """Turn the marked mask into per-face summed-area tables; device ms."""
+        live = np.flatnonzero(layout.res > 0)
+        if len(live) == 0:
+            return 0.0
+        cube = np.zeros((len(live), 2), np.uint32)
+        cube[:, 0] = layout.offsets[live]
+        cube[:, 1] = layout.res[live]
+        table = self._upload("sat_cube", cube)
+        res = int(cube[:, 1].max())
+        opts = self.config.build_options(self.device.caps.int64_atomics)
+        ev = []
+        for name, lines in (("read_sat_rows", 6 * res), ("read_sat_cols", 6 * -(-res // SAT_COLS))):
+            k = self.device.kernel("cubemap.cl", name, opts)
+            ev.append(self.device.launch(k, (lines, len(live)), self.buffer, table, local_size=self.config.work_group))
+        return event_ms(ev)
