@@ -147,7 +147,7 @@ def test_read_tables_match_numpy(device, name, frame, adaptive):
 
 KNOBS = [{}, {"fused": True}, {"atomics": "fallback"}, {"splat_lanes": 1}, {"direct_centers": 0},
          {"reach_cull": False}, {"lod": False}]
-MASK_CASES = [("default", 0, 32, False), ("default", 3, 64, True), ("room", 0, 16, False), ("room", 2, 64, True),
+MASK_CASES = [("default", 0, 1, False), ("default", 0, 2, False), ("default", 0, 32, False), ("default", 3, 64, True), ("room", 0, 16, False), ("room", 2, 64, True),
               ("inside", 1, 32, False), ("outside", 0, 64, False), ("mirrored", 0, 32, True),
               ("points_wall", 0, 64, False), ("extreme_cube_room", 0, 32, False),
               ("extreme_mirror_floor", 0, 32, True)]
@@ -174,6 +174,16 @@ def test_read_mask_keeps_the_image_bitwise(device, name, frame, res, adaptive, k
     assert a.stats["texels_written"] <= b.stats["texels_written"]
     if len(read) < n // 4:  # most texels unread: the mask must have saved writes
         assert a.stats["texels_written"] < b.stats["texels_written"]
+
+
+@pytest.mark.parametrize("name,res,adaptive,budget", [("default", 64, False, 1 << 20), ("default", 32, True, 1 << 16)])
+def test_read_mask_with_chunked_clouds(device, name, res, adaptive, budget):
+    """A cloud made and splatted in chunks (memory budget) gives the same image with the mask."""
+    kw = dict(technique="epr", cube_res=res, adaptive=adaptive, size=SIZE, device=device, memory_budget=budget)
+    a = epr.Renderer(_scene(name), **kw).render(0, read_cubemaps=False)
+    b = epr.Renderer(_scene(name), read_mask=False, **kw).render(0, read_cubemaps=False)
+    assert a.stats["chunks"] > 1 and b.stats["chunks"] > 1
+    assert np.array_equal(a.image, b.image)
 
 
 @pytest.mark.parametrize("technique", ["epr", "vir", "mvr"])
