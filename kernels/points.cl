@@ -207,6 +207,7 @@ EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
     *rect = (int4)(i0, i1, j0, j1);
     return 1;
 }
+
 /* Whether the eye reads any texel of any face that triangle abc (relative to the cube center)
  * could cover: per face, the texel box of the triangle's part in front of the plane ma = eps
  * (face_rect), widened a texel for the projection's rounding. A center ray that sees the triangle
@@ -927,28 +928,40 @@ EPR_INLINE int8 cell_box8(float8 qx, float8 qy, float8 qz, float half_s, float8 
     return ma > 4.0f * rho;
 }
 
+/* The smallest (largest) lane, in halving steps. */
+EPR_INLINE int hmin8i(int8 v)
+{
+    int4 a = v.lo < v.hi ? v.lo : v.hi;
+    int2 b = a.lo < a.hi ? a.lo : a.hi;
+    return min_i(b.x, b.y);
+}
+EPR_INLINE int hmax8i(int8 v)
+{
+    int4 a = v.lo > v.hi ? v.lo : v.hi;
+    int2 b = a.lo > a.hi ? a.lo : a.hi;
+    return max_i(b.x, b.y);
+}
+
 /* Which lanes of `act` have a window [i0, i1] x [j0, j1] of face `base` holding a texel the eye
  * reads: one query over the windows' union first when all lanes share the face (a run's points,
  * one map; most runs end there), then one per lane; an empty window reads nothing. */
 EPR_INLINE int8 windows_read8(global const uint *sat, int8 act, i8_t base, int8 rs, int8 i0, int8 i1, int8 j0, int8 j1)
 {
-    i8_t on = {act & (i0 <= i1) & (j0 <= j1)}, r = {rs}, x0 = {i0}, x1 = {i1}, y0 = {j0}, y1 = {j1};
-    int first = -1, shared = 1;
-    int4 box = (int4)(INT_MAX, INT_MIN, INT_MAX, INT_MIN);
-    for (int l = 0; l < 8; ++l)
-        if (on.a[l]) {
-            if (first < 0)
-                first = l;
-            shared &= base.a[l] == base.a[first];
-            box = (int4)(min_i(box.x, x0.a[l]), max_i(box.y, x1.a[l]), min_i(box.z, y0.a[l]), max_i(box.w, y1.a[l]));
-        }
-    if (first < 0)
-        return (int8)(0);
-    if (shared && !read_in_box(sat, (uint)base.a[first], r.a[first], box.xy, box.zw))
-        return (int8)(0);
+    int8 live = act & (i0 <= i1) & (j0 <= j1);
+    if (!any8(live))
+        return live;
+    int b0 = hmin8i(live ? base.v : (int8)(INT_MAX));
+    if (b0 == hmax8i(live ? base.v : (int8)(INT_MIN))) { /* one face of one map: the union first */
+        int r = hmax8i(live ? rs : (int8)(0));
+        int2 bx = (int2)(hmin8i(live ? i0 : (int8)(INT_MAX)), hmax8i(live ? i1 : (int8)(INT_MIN)));
+        int2 by = (int2)(hmin8i(live ? j0 : (int8)(INT_MAX)), hmax8i(live ? j1 : (int8)(INT_MIN)));
+        if (!read_in_box(sat, (uint)b0, r, bx, by))
+            return (int8)(0);
+    }
+    i8_t on = {live}, r8 = {rs}, x0 = {i0}, x1 = {i1}, y0 = {j0}, y1 = {j1};
     for (int l = 0; l < 8; ++l)
         if (on.a[l])
-            on.a[l] = read_in_box(sat, (uint)base.a[l], r.a[l], (int2)(x0.a[l], x1.a[l]), (int2)(y0.a[l], y1.a[l]))
+            on.a[l] = read_in_box(sat, (uint)base.a[l], r8.a[l], (int2)(x0.a[l], x1.a[l]), (int2)(y0.a[l], y1.a[l]))
                           ? -1 : 0;
     return on.v;
 }

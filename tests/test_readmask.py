@@ -179,7 +179,8 @@ def test_read_mask_keeps_the_image_bitwise(device, name, frame, res, adaptive, k
 @pytest.mark.parametrize("name,res,adaptive,budget", [("default", 64, False, 1 << 20), ("default", 32, True, 1 << 16)])
 def test_read_mask_with_chunked_clouds(device, name, res, adaptive, budget):
     """A cloud made and splatted in chunks (memory budget) gives the same image with the mask."""
-    kw = dict(technique="epr", cube_res=res, adaptive=adaptive, size=SIZE, device=device, memory_budget=budget)
+    kw = dict(technique="epr", cube_res=res, adaptive=adaptive, size=SIZE, device=device, memory_budget=budget,
+              fused=False)  # the fused kernel keeps no cloud to chunk
     a = epr.Renderer(_scene(name), **kw).render(0, read_cubemaps=False)
     b = epr.Renderer(_scene(name), read_mask=False, **kw).render(0, read_cubemaps=False)
     assert a.stats["chunks"] > 1 and b.stats["chunks"] > 1

@@ -5,9 +5,11 @@ the eye pass and the frame's cube-map layout, so `EyeStage.lookups` can choose t
 any cube map is drawn and mark them here. Each face of the mask then becomes a summed-area table
 (`read_sat_rows`, `read_sat_cols` in cubemap.cl), so EPR's `count_points` can tell in four reads
 whether a (triangle, cube map) pair's box holds any read texel and drop the pair when it does
-not: no direct writes, no points and no spacing for that map. Every read texel still gets every
-word that could win it, so the image is the same bits with the mask or without; only texels no
-pixel reads are left out (which is why a frame whose cube maps are read back draws them whole).
+not (no direct writes, and its points skip that map; its spacing stays what it would be, so the
+maps that are read get the same points), and the splat can skip windows that hold none. Every
+read texel still gets every word that could win it, so the image is the same bits with the mask
+or without; only texels no pixel reads are left out (which is why a frame whose cube maps are
+read back draws them whole).
 """
 
 from __future__ import annotations
@@ -32,12 +34,7 @@ class ReadMask:
     def begin(self, n_texels: int) -> tuple[cl.Buffer, float]:
         """A zeroed mask of n_texels (uint32 each) for cube_lookups to mark; device ms."""
         n = max(int(n_texels), 1)
-        if n > self.capacity:
-            if 4 * n > self.device.caps.max_alloc_bytes:
-                from .errors import InputError
-                raise InputError("read_mask", f"the read mask would need {4 * n / 2**20:.0f} MiB in one buffer, more "
-                                 f"than the largest allocation of {self.device.caps.name}; turn read_mask off "
-                                 "or lower the cube-map resolution")
+        if n > self.capacity:  # half the atlas's bytes, whose size TexelTarget.ensure has checked
             self.buffer = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n)
             self.capacity = n
         ev = cl.enqueue_fill_buffer(self.device.queue, self.buffer, np.uint32(0), 0, 4 * n)
