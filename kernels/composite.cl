@@ -47,7 +47,7 @@ EPR_INLINE float3 pixel_hit(const composite_params *p, int x, int y, global cons
  * pixel). It needs only the frame's cube-map layout, so it runs before the cube maps are drawn;
  * with `mark`, it also sets read[texel] = 1 (the read mask; every writer stores the same 1). */
 kernel void cube_lookups(composite_params p,
-                         global const ulong *eye,            /* W*H words: distance | triangle id */
+                         global const ulong *eye,            /* W*H words: depth | triangle id */
                          global const float4 *pos,           /* per vertex, relative to the eye */
                          global const float4 *nrm,           /* per vertex unit normal */
                          global const uint4 *tris,           /* vertex indices, object id */
@@ -85,7 +85,7 @@ kernel void cube_lookups(composite_params p,
 /* Shade every pixel of the eye pass: background, the cube-map texel cube_lookups chose (tinted),
  * or the vertex colors at the hit. */
 kernel void composite(composite_params p,
-                      global const ulong *eye,            /* W*H words: distance | triangle id */
+                      global const ulong *eye,            /* W*H words: depth | triangle id */
                       global const float4 *pos,           /* per vertex, relative to the eye */
                       global const float4 *color,         /* per vertex shaded color */
                       global const uint4 *tris,           /* vertex indices, object id */

@@ -121,14 +121,22 @@ EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint pay
             step[i] = -(b[i].y - a[i].y) * SUB;
         for (long x = x0; x <= x1; ++x) {
             if (e[0] + bias[0] >= 0 && e[1] + bias[1] >= 0 && e[2] + bias[2] >= 0) {
-                /* screen barycentrics -> perspective-correct ones */
+                /* screen barycentrics -> perspective-correct ones; their sum before normalizing
+                 * is 1 / the depth along the view axis at the pixel */
                 float l0 = (float)e[0] * k0, l1 = (float)e[1] * k1, l2 = (float)e[2] * k2;
                 float s = 1.0f / (l0 + l1 + l2);
-                l0 *= s; l1 *= s; l2 *= s;
-                float3 q = l0 * q0 + l1 * q1 + l2 * q2;
-                float dist = len3(q);
-                uint payload = use_id ? payload_id : pack_rgba8(l0 * c0 + l1 * c1 + l2 * c2);
-                texel_min(out, v->n_texels, v->out_offset + (uint)y * (uint)v->width + (uint)x, dist, payload);
+                uint idx = v->out_offset + (uint)y * (uint)v->width + (uint)x;
+                if (use_id) {
+                    /* the eye: that depth orders the surfaces along a pixel's ray as their distances do,
+                     * and the composite recomputes the hit from the triangle id */
+                    texel_min(out, v->n_texels, idx, s, payload_id);
+                } else {
+                    /* a cube face: the distance from the cube's center, which all six faces and
+                     * the point techniques share */
+                    l0 *= s; l1 *= s; l2 *= s;
+                    float3 q = l0 * q0 + l1 * q1 + l2 * q2;
+                    texel_min(out, v->n_texels, idx, len3(q), pack_rgba8(l0 * c0 + l1 * c1 + l2 * c2));
+                }
             }
             e[0] += step[0]; e[1] += step[1]; e[2] += step[2];
         }
@@ -315,7 +323,8 @@ kernel void raster_color(view_params v, global const float4 *pos, global const f
     raster_work_item(&v, pos, color, tris, out, 0);
 }
 
-/* The eye's view: the payload is the triangle id (shading is deferred to the composite). */
+/* The eye's view: the payload is the triangle id (shading is deferred to the composite), the
+ * distance the depth along the view axis (raster_subtriangle). */
 kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out)
 {
     raster_work_item(&v, pos, pos, tris, out, 1);

@@ -182,8 +182,9 @@ def ref_cube(scene, r, res, frame=0):
 
 
 def eye_raycast(scene, frame, width, height):
-    """(distance, triangle id) per pixel of the eye's view by a float64 ray cast through pixel
-    centers (the eye pass keeps the nearest front face; closed scenes: the nearest face)."""
+    """(depth along the view axis, triangle id) per pixel of the eye's view by a float64 ray cast
+    through pixel centers (the eye pass keeps the nearest front face; closed scenes: the nearest
+    face; it stores that depth, which orders a pixel's surfaces as their distances do)."""
     import trimesh
     from trimesh.ray.ray_triangle import RayMeshIntersector
     from epr.views import camera_basis
@@ -210,12 +211,13 @@ def eye_raycast(scene, frame, width, height):
     frontf = np.einsum("ij,ij->i", n[itri], tris[itri, 0] - eye) < 0
     itri, iray, loc = itri[frontf], iray[frontf], loc[frontf]
     d = np.linalg.norm(loc - eye, axis=1)
+    depth = (loc - eye) @ fwd
     dist = np.full(len(dirs), np.inf)
     tid = np.full(len(dirs), -1, np.int64)
     order = np.argsort(d, kind="stable")
     first = np.unique(iray[order], return_index=True)[1]
     sel = order[first]
-    dist[iray[sel]] = d[sel]
+    dist[iray[sel]] = depth[sel]
     tid[iray[sel]] = itri[sel]
     return dist.reshape(height, width), tid.reshape(height, width)
 
@@ -237,7 +239,7 @@ def check_eye(f, scene, frame=0, min_fraction=0.98):
         same = (tid[both] == rt[both]) | (np.abs(d[both] - rd[both]) <= 1e-3 * rd[both])
         assert same.mean() >= min_fraction
         ok = np.abs(d[both] - rd[both]) <= 1e-3 * rd[both]
-        assert ok.mean() >= min_fraction, f"eye distances agree on {ok.mean():.3f}"
+        assert ok.mean() >= min_fraction, f"eye depths agree on {ok.mean():.3f}"
     return rh
 
 

@@ -55,7 +55,7 @@ class EyeStage:
         return self._upload("object_reflector", obj_ref), self._upload("tint", tint), self._upload("cube", cube)
 
     def eye_pass(self, camera, basis, near) -> float:
-        """Rasterize the eye's view (distance | triangle id); returns device ms. It needs no
+        """Rasterize the eye's view (depth along the view axis | triangle id); returns device ms. It needs no
         cube map, so it runs first and tells which reflectors the eye sees."""
         g = self.geometry
         right, up, forward = basis

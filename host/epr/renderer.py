@@ -32,7 +32,7 @@ class Frame:
     cubemaps: list                    # per reflector (scene order): (6, res, res) uint64, res 0 if none
     cube_centers: np.ndarray          # (K, 3) float64 world positions of the cube-map centers
     stats: dict = field(default_factory=dict)
-    eye_words: np.ndarray | None = None  # (H, W) uint64 distance | triangle id of the eye pass
+    eye_words: np.ndarray | None = None  # (H, W) uint64 depth (along the view axis) | triangle id of the eye pass
 
 
 def _next_pow2(x: float) -> int:
