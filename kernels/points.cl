@@ -230,6 +230,52 @@ EPR_INLINE int faces_read(float3 a, float3 b, float3 c, int res, uint map_offset
     return 0;
 }
 
+/* Whether the eye reads any texel of any face that a ball (center c relative to the cube center,
+ * radius r) could cover. Per face whose plane the ball lies in front of, the directions of its
+ * points span face coordinates between the planes through the face's other axis tangent to it
+ * (x = (c_s c_m -+ r sqrt(c_s^2 + c_m^2 - r^2)) / (c_m^2 - r^2), and so for y), widened a texel;
+ * a face whose plane it straddles is taken whole, one it lies behind is skipped. */
+EPR_INLINE int sphere_read(float3 c, float r, int res, uint map_offset, global const uint *sat)
+{
+    if (!(len3(c) > r))
+        return 1;
+    float h = 0.5f * (float)res;
+    for (int g = 0; g < 6; ++g) {
+        float3 fc = face_coords(g, c);
+        if (fc.z < -r)
+            continue;
+        int2 rx = (int2)(0, res - 1), ry = rx;
+        if (fc.z > r) {
+            float den = fc.z * fc.z - r * r;
+            float qs = r * epr_sqrt(fc.x * fc.x + den), qt = r * epr_sqrt(fc.y * fc.y + den);
+            /* only [-1, 1] is the face: clamped first so a huge value stays a finite int */
+            rx = center_range(clampf((fc.x * fc.z - qs) / den, -2.0f, 2.0f),
+                              clampf((fc.x * fc.z + qs) / den, -2.0f, 2.0f), h, 1.0f, res);
+            ry = center_range(clampf((fc.y * fc.z - qt) / den, -2.0f, 2.0f),
+                              clampf((fc.y * fc.z + qt) / den, -2.0f, 2.0f), h, 1.0f, res);
+            if (rx.x > rx.y || ry.x > ry.y)
+                continue;
+        }
+        if (read_in_box(sat, map_offset + (uint)g * (uint)(res * res), res, rx, ry))
+            return 1;
+    }
+    return 0;
+}
+
+/* Per sampling group (object, level): the cube maps whose read masks its bounding sphere touches,
+ * a bit per slot in reads[g] (zeroed before). One work item per (group, slot). */
+kernel void group_reads(points_params p, global const float4 *spheres, global const float4 *refl,
+                        global const uint4 *meta, global const uint *read_sat, global uint *reads, uint n_groups)
+{
+    uint g = get_global_id(0), k = get_global_id(1);
+    if (g >= n_groups || k >= p.n_reflectors)
+        return;
+    uint4 m = meta[k];
+    float4 sp = spheres[g];
+    if (m.x > 0u && sphere_read(sp.xyz - refl[k].xyz, sp.w, (int)m.x, m.y, read_sat))
+        atomic_or(reads + g * p.mask_words + (k >> 5), 1u << (k & 31u));
+}
+
 /* What a (triangle, cube map) pair leaves to its points: */
 #define PAIR_DONE 0   /* nothing: count_points wrote it, or no texel center can see it */
 #define PAIR_POINTS 1 /* the points splat it, and its spacing counts */
@@ -346,14 +392,35 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
 
 #define EPR_PAIR_TEST (EPR_TECHNIQUE_EPR && (EPR_REACH_CULL || EPR_DIRECT_CENTERS > 0))
 
+/* Cube map k's VIR and EPR spacings for a triangle at distance d from its center (rk: its
+ * reflector's bounding radius); both non-decreasing in d, also as rounded. */
+EPR_INLINE void map_spacing(const points_params *p, float d, float3 ck, float rk, uint res, float *sv, float *se)
+{
+    *sv = d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)res;
+    /* shortest light path triangle -> bounding sphere -> eye, a lower bound */
+    float path = epr_fmax(0.0f, d - rk) + epr_fmax(0.0f, len3(p->eye.xyz - ck) - rk);
+    float s_eye = path * p->eye_angle / p->density_scale;
+#if EPR_TEXEL_CLAMP
+    /* a texel shows one color: cells smaller than cube k's largest texel (2/res at a face
+     * center, at distance d) add points but nothing the cube map can hold */
+    s_eye = epr_fmax(s_eye, d * 2.0f / (float)res / p->density_scale);
+#endif
+    *se = s_eye;
+}
+
 /* The sampling spacing of a triangle over every cube map its group serves, or 0 if it reaches
  * none (it faces away from all their centers). Writes the triangle's reach mask: the group's
  * slots, less (EPR) those whose texel centers provably cannot see it and those whose texels it
- * wrote itself (pair_for_points; their count added to *direct). */
+ * wrote itself (pair_for_points; their count added to *direct). With a read mask, the maps whose
+ * read masks the group's bounding sphere does not touch (not in group_read) come last: each of
+ * their pairs is PAIR_DONE or PAIR_UNREAD, so they matter only for a triangle some other map leaves
+ * to its points, and only where they could lower its spacing, which the sphere bounds from below
+ * (the same spacing as testing them all). */
 EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, uint4 tri, global const float4 *pos,
                                   global const float4 *color, global const uint *mask, global const float4 *refl,
                                   global const uint4 *meta, global uint *reach, TEXEL_BUF atlas,
-                                  global uint *direct, global const uint *read_sat)
+                                  global uint *direct, global const uint *read_sat, global const uint *group_read,
+                                  float4 sphere)
 {
     float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, c = pos[tri.z].xyz;
     float s_vir = INFINITY, s_epr = INFINITY;
@@ -368,42 +435,53 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
     uint written = 0;
     global const uint *sat = p->read_mask ? read_sat : 0;
     int splats = 0; /* whether any map is left to its points */
+    for (int later = 0; later < 2; ++later) {
+        if (later && !(sat && splats))
+            break; /* no mask: every map was in the first pass; no map left to points: none matters */
+#else
+    {
+        const int later = 0;
 #endif
-    for (uint k = 0; k < p->n_reflectors; ++k) {
-        if (!serves(mask, k))
-            continue;
-        uint4 m = meta[k]; /* res, atlas offset, object, 0 */
-        float3 ck = refl[k].xyz;
-        float rk = refl[k].w;
-        /* the splat decides facing from its own plane offset (not this one): slots this test
-         * calls back-facing stay in the reach mask */
-        if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
-            continue;
+        for (uint k = 0; k < p->n_reflectors; ++k) {
+            if (!serves(mask, k))
+                continue;
 #if EPR_PAIR_TEST
-        /* a sphere wider than REACH_BIG_TEXELS of the map's largest texels (2/res at a face
-         * center) at its distance: the points do it */
-        float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
-        int wide = r2 * big * big > dot3(mid - ck, mid - ck);
-        int left = (!wide || sat) ? pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x, m.y,
-                                                    ca, cb, cc, atlas, p->n_texels, &written, sat, wide)
-                                  : PAIR_POINTS;
-        if (left != PAIR_POINTS)
-            reach[k >> 5] &= ~(1u << (k & 31u));
-        if (left == PAIR_DONE)
-            continue; /* nothing of it left for points in this map: no spacing for it either */
-        splats |= left == PAIR_POINTS;
+            if ((sat && !serves(group_read, k)) != later)
+                continue;
 #endif
-        float d = len3(closest_on_triangle(ck, a, b, c) - ck);
-        s_vir = epr_fmin(s_vir, d * (VIR_TEXEL_FACTOR * EPR_VIR_SAFETY) / (float)m.x);
-        /* shortest light path triangle -> bounding sphere -> eye, a lower bound */
-        float path = epr_fmax(0.0f, d - rk) + epr_fmax(0.0f, len3(p->eye.xyz - ck) - rk);
-        float s_eye = path * p->eye_angle / p->density_scale;
-#if EPR_TEXEL_CLAMP
-        /* a texel shows one color: cells smaller than cube k's largest texel (2/res at a face
-         * center, at distance d) add points but nothing the cube map can hold */
-        s_eye = epr_fmax(s_eye, d * 2.0f / (float)m.x / p->density_scale);
+            uint4 m = meta[k]; /* res, atlas offset, object, 0 */
+            float3 ck = refl[k].xyz;
+            float rk = refl[k].w;
+            /* the splat decides facing from its own plane offset (not this one): slots this test
+             * calls back-facing stay in the reach mask */
+            if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
+                continue;
+            float sv, se;
+#if EPR_PAIR_TEST
+            if (later) { /* below the group's sphere no spacing of it can be */
+                map_spacing(p, epr_fmax(0.0f, len3(sphere.xyz - ck) - sphere.w), ck, rk, m.x, &sv, &se);
+                if (sv >= s_vir && se >= s_epr) {
+                    reach[k >> 5] &= ~(1u << (k & 31u));
+                    continue;
+                }
+            }
+            /* a sphere wider than REACH_BIG_TEXELS of the map's largest texels (2/res at a face
+             * center) at its distance: the points do it */
+            float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
+            int wide = r2 * big * big > dot3(mid - ck, mid - ck);
+            int left = (!wide || sat) ? pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x,
+                                                        m.y, ca, cb, cc, atlas, p->n_texels, &written, sat, wide)
+                                      : PAIR_POINTS;
+            if (left != PAIR_POINTS)
+                reach[k >> 5] &= ~(1u << (k & 31u));
+            if (left == PAIR_DONE)
+                continue; /* nothing of it left for points in this map: no spacing for it either */
+            splats |= left == PAIR_POINTS;
 #endif
-        s_epr = epr_fmin(s_epr, s_eye);
+            map_spacing(p, len3(closest_on_triangle(ck, a, b, c) - ck), ck, rk, m.x, &sv, &se);
+            s_vir = epr_fmin(s_vir, sv);
+            s_epr = epr_fmin(s_epr, se);
+        }
     }
 #if EPR_PAIR_TEST
     if (written)
@@ -461,11 +539,13 @@ EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
 EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, global const float4 *color, uint4 tri,
                                  global const uint *mask, global const float4 *refl, global const uint4 *meta,
                                  global uint *capped, global uint *direct, lattice_t *f, global uint *reach,
-                                 TEXEL_BUF atlas, global const uint *read_sat)
+                                 TEXEL_BUF atlas, global const uint *read_sat, global const uint *group_read,
+                                 float4 sphere)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
-    float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat);
+    float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat, group_read,
+                               sphere);
     if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
         atomic_inc(capped);
     return s;
@@ -482,7 +562,9 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
                          global uint *reach,    /* per listed triangle: mask_words, the slots its points splat into */
                          TEXEL_BUF atlas,       /* EPR: the texels of the pairs it writes itself */
                          global uint *counters, /* [0]: triangles whose spacing hit the cap; [1]: texels written */
-                         global const uint *read_sat) /* EPR with p.read_mask: the read mask's face tables */
+                         global const uint *read_sat,      /* EPR with p.read_mask: the read mask's face tables */
+                         global const uint *group_reads,   /* with it: per group, group_reads' slots */
+                         global const float4 *group_spheres) /* with it: per group, its bounding sphere */
 {
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
@@ -491,7 +573,8 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
     uint4 tri = tris[entry.x];
     lattice_t f;
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
-                              counters + 1, &f, reach + t * p.mask_words, atlas, read_sat);
+                              counters + 1, &f, reach + t * p.mask_words, atlas, read_sat,
+                              group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0]);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);
@@ -1348,7 +1431,8 @@ kernel void splat_points(points_params p, global const point_t *points, global c
 kernel void generate_splat(points_params p, global const uint2 *tri_list, global const float4 *pos,
                            global const float4 *color, global const uint4 *tris, global const float4 *refl,
                            global const uint4 *meta, global const uint *group_masks, global uint *reach,
-                           TEXEL_BUF atlas, global uint *counters, global const uint *read_sat)
+                           TEXEL_BUF atlas, global uint *counters, global const uint *read_sat,
+                           global const uint *group_reads, global const float4 *group_spheres)
 {
     uint j0 = get_global_id(0);
     if (j0 >= p.n_triangles)
@@ -1358,7 +1442,8 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     uint4 tri = tris[t];
     lattice_t f;
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
-                              counters + 3, &f, reach + j0 * p.mask_words, atlas, read_sat);
+                              counters + 3, &f, reach + j0 * p.mask_words, atlas, read_sat,
+                              group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0]);
     if (!(s > 0.0f))
         return;
     color_ramp_t ramp = color_ramp(&f, color);

@@ -71,7 +71,9 @@ class Batch:
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])[:-1]
         self.n_texels = int(sizes.sum())
 
-    def run(self, device, is_epr, emit=True, extra=()):
+    def run(self, device, is_epr, emit=True, extra=(), read=None):
+        """count (+ emit) over the batch; `read` (0/1 per atlas texel, EPR): with that read mask
+        (its face tables made here, each group's bounding sphere from its triangles)."""
         ctx, q = device.ctx, device.queue
         self.int64_atomics = device.caps.int64_atomics
         opts = (*RenderConfig().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
@@ -103,7 +105,7 @@ class Batch:
         entries[:n, 1] = objs
         params = structs.make(POINTS_PARAMS, eye=self.eye, eye_angle=self.eye_angle, density_scale=self.density,
                               n_triangles=n, n_reflectors=len(self.meta), max_points=self.max_points,
-                              mask_words=masks.shape[1], n_texels=self.n_texels)
+                              mask_words=masks.shape[1], n_texels=self.n_texels, read_mask=int(read is not None))
         blist, bmasks = buf(entries), buf(masks)
         meta = self.meta.copy()
         meta[:, 1] = self.offsets
@@ -113,9 +115,27 @@ class Batch:
         batlas = buf(atlas, MF.READ_WRITE)
         k = device.kernel("points.cl", "count_points", opts)
         breach = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1) * masks.shape[1])
-        # no read mask here (params.read_mask 0): its table argument is a placeholder
+        # without a read mask (params.read_mask 0) its three table arguments are placeholders
+        bsat, breads, bspheres = buf(np.zeros(4, np.uint32)), buf(np.zeros(4, np.uint32)), buf(np.zeros(4, F32))
+        if read is not None:
+            sat = np.zeros(self.n_texels, np.uint32)
+            for o, m in zip(self.offsets, self.meta[:, 0].astype(np.int64)):
+                faces = np.asarray(read[o:o + 6 * m * m], np.uint32).reshape(6, m, m)
+                sat[o:o + 6 * m * m] = faces.cumsum(axis=1).cumsum(axis=2).reshape(-1)
+            spheres = np.zeros((len(masks), 4), F32)
+            for gi in range(len(masks)):
+                v = self.pos[self.tris[objs == gi, :3].ravel()].astype(np.float64)
+                if len(v):
+                    c = v.mean(axis=0)
+                    r = np.linalg.norm(v - c, axis=1).max()
+                    spheres[gi] = (*c, r * (1 + 1e-5) + 1e-5 * (np.linalg.norm(c) + r))
+            bsat, bspheres = buf(sat), buf(spheres)
+            breads = buf(np.zeros(len(masks) * masks.shape[1], np.uint32), MF.READ_WRITE)
+            gk = device.kernel("points.cl", "group_reads", opts)
+            gk(q, (len(masks), len(self.meta)), None, params, bspheres, brefl, bmeta, bsat, breads,
+               np.uint32(len(masks)))
         k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, brefl, bmeta, bmasks, bcount, bsp, breach,
-          batlas, bcap, buf(np.zeros(4, np.uint32)))
+          batlas, bcap, bsat, breads, bspheres)
         reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach), (atlas, batlas)):
             cl.enqueue_copy(q, host, dev)
@@ -285,6 +305,41 @@ def test_reach_masks_match_reference(batches, is_epr):
     assert checked >= 0.9 * len(written)
     cfg = RenderConfig()
     assert (dropped > 0) == bool(is_epr and (cfg.reach_cull or cfg.direct_centers))
+
+
+@pytest.mark.parametrize("density", [0.0, 0.003, 0.03, 0.3, 1.0, "map0", "map1", "map2"])
+def test_read_mask_keeps_the_spacing(device, density):
+    """With a read mask (random texels read, or every texel of one cube map and none of the
+    others), a triangle that still gets points gets exactly the spacing, count and (within it)
+    reach mask it gets without one: the maps that are read get the same points. Each non-own
+    triangle is its own sampling group here, so the groups' spheres are tight and the maps whose
+    masks they miss are left for last (triangle_spacing); with one map read, a triangle nearer
+    another map takes its spacing from that unread one."""
+    pos, tris, _ = random_triangles(4321)
+    tris = tris.copy()
+    own = tris[:, 3] >= 100
+    tris[~own, 3] = 4 + np.arange(int((~own).sum()))  # objects 4.. (below the reflectors' 100..103)
+    b = Batch(pos, tris, REFL, META, eye=(0.1, -0.05, 0.2), eye_angle=0.004, max_points=4096)
+    c0, s0, _, _, _ = b.run(device, 1, emit=False)
+    r0 = b.reach[1].copy()
+    if isinstance(density, str):  # every texel of map k, none of the others'
+        k = int(density[3:])
+        read = np.zeros(b.n_texels, np.uint32)
+        read[b.offsets[k]:b.offsets[k] + 6 * int(META[k, 0]) ** 2] = 1
+    else:
+        read = (np.random.default_rng(int(density * 1e4)).uniform(size=b.n_texels) < density).astype(np.uint32)
+    c1, s1, _, _, _ = b.run(device, 1, emit=False, read=read)
+    r1 = b.reach[1]
+    kept = c1 > 0
+    assert np.array_equal(s1[kept].view(np.uint32), s0[kept].view(np.uint32))
+    assert np.array_equal(c1[kept], c0[kept])
+    assert not (r1[kept] & ~r0[kept]).any()
+    if density == 0.0:
+        assert not c1.any() and b.direct[1] == 0
+    elif density == 1.0:  # every texel read: the same points (a wide pair with no center leaves its reach mask)
+        assert np.array_equal(c1, c0)
+    elif isinstance(density, str) or density < 0.1:
+        assert 0 < kept.sum() < (c0 > 0).sum()  # the mask left some triangles out, not all
 
 
 def test_direct_texels_match_reference(batches):

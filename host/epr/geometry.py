@@ -66,10 +66,12 @@ class SceneGeometry:
             self.level_vertices[(i, len(starts[i]))] = (int(vbase[k]), len(v))
             starts[i].append(int(tbase[k]))
             counts[i].append(len(faces))
+        radii = [[o.mesh.bounding_radius] for o in objs]
         for i, lvs in enumerate(levels):
             errors[i] += [lv.error for lv in lvs]
+            radii[i] += [float(np.sqrt((lv.vertices ** 2).sum(axis=1).max())) for lv in lvs]
         self._level_list = None  # (key, uploaded vertex list, its length)
-        self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]))
+        self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]), radii)
         self.models = np.zeros((0, 4, 4))  # this frame's model matrices (world), set by transform
         local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         local_nrm = _f4(np.concatenate([n for _, _, n, _ in parts])) if parts else np.zeros((0, 4), np.float32)

@@ -161,6 +161,7 @@ class LodTable:
     counts: list      # per object: triangles of each level
     errors: list      # per object: geometric error of each level, local units (0 for the full mesh)
     local_radius: np.ndarray  # (N,) bounding radius about the local origin, local units
+    level_radius: list = None  # per object: each level's bounding radius about the local origin (full mesh first)
 
     def choose(self, models, layout, tolerance: float, per_map: bool = True) -> np.ndarray:
         """(objects, reflector slots): the level each object is sampled at for each slot's cube

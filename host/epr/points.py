@@ -141,6 +141,9 @@ class PointTechnique(Technique):
                               n_texels=target.n_texels, mask_words=self.mask_words,
                               read_mask=int(self.is_epr and state.read_sat is not None))
         self._read_sat = state.read_sat if state.read_sat is not None else self._dummy()
+        self._group_reads, self._group_spheres, self._group_ms = self._dummy(), self._dummy(), 0.0
+        if params["read_mask"] and len(self.group_objects):
+            self._mark_group_reads(params, state)
         base = self._options(target.options(1))
         if self.config.fused:
             return self._render_fused(params, target, stats)
@@ -162,7 +165,7 @@ class PointTechnique(Technique):
         cl.enqueue_copy(q, total, self.counts, src_offset=4 * n_tri)
         counted = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counted, self.counters)
-        gen_ms = event_ms(ev) + span_ms(before, after)
+        gen_ms = event_ms(ev) + span_ms(before, after) + self._group_ms
         n_points = int(total[0])
         stats["capped_triangles"] = int(counted[0])
         self._cap_warning(int(counted[0]))
@@ -203,7 +206,8 @@ class PointTechnique(Technique):
         g = self.geometry
         return self.device.launch(kernel, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                   self.meta, self.group_masks, counts, spacing, reach, target.draw_buffer, counters,
-                                  self._read_sat, local_size=self.config.work_group)
+                                  self._read_sat, self._group_reads, self._group_spheres,
+                                  local_size=self.config.work_group)
 
     def _recount_buffers(self):
         """Scratch outputs for count_points' runs in the fallback's later passes (only its texel
@@ -228,14 +232,43 @@ class PointTechnique(Technique):
                 k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
                 ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                      self.meta, self.group_masks, self.reach, target.draw_buffer, self.counters,
-                                     self._read_sat, local_size=self.config.work_group))
+                                     self._read_sat, self._group_reads, self._group_spheres,
+                                     local_size=self.config.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
         self._cap_warning(int(written[0]))
+        splat_ms += self._group_ms
         stats.update(points=int(written[1]), capped_triangles=int(written[0]),
                      texels_written=int(written[2]) + int(written[3]), texels_direct=int(written[3]),
                      splat_ms=splat_ms, chunks=1 if written[1] else 0)
         return stats
+
+    def _mark_group_reads(self, params, state):
+        """Per sampling group, its bounding sphere (relative to the frame origin; the level's own
+        radius, widened for float32 rounding) and the cube maps whose read masks it touches
+        (`group_reads`), for count_points to take the others last."""
+        g = self.geometry
+        objs, levels = self.group_objects, self.group_levels
+        models = g.models[objs]
+        centers = models[:, :3, 3] - np.asarray(state.origin, np.float64)
+        scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
+        radii = np.array([g.lod.level_radius[o][v] for o, v in zip(objs, levels)]) * scale
+        spheres = np.zeros((len(objs), 4), np.float32)
+        spheres[:, :3] = centers
+        spheres[:, 3] = radii * (1 + 1e-5) + 1e-5 * (np.linalg.norm(centers, axis=1) + radii)
+        self._group_spheres = self._upload("group_spheres", spheres)
+        n = len(objs) * self.mask_words
+        if getattr(self, "_reads_words", 0) < n:
+            self._reads_buf, self._reads_words = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n), n
+        q = self.device.queue
+        ev = [cl.enqueue_fill_buffer(q, self._reads_buf, np.uint32(0), 0, 4 * n)]
+        k = self.device.kernel("points.cl", "group_reads", self._options(self.config.build_options(
+            self.device.caps.int64_atomics)))
+        ev.append(self.device.launch(k, (len(objs), int(params["n_reflectors"])), params, self._group_spheres,
+                                     self.refl, self.meta, self._read_sat, self._reads_buf, np.uint32(len(objs)),
+                                     local_size=self.config.work_group))
+        self._group_reads = self._reads_buf
+        self._group_ms = event_ms(ev)
 
     def _dummy(self):
         if getattr(self, "_dummy_buf", None) is None:
