@@ -100,30 +100,27 @@ EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint pay
     x1 = min_l(x1, (long)v->width - 1); y1 = min_l(y1, (long)v->height - 1);
     if (x0 > x1 || y0 > y1)
         return;
-    /* edge i is opposite vertex i: E_i(p) = cross(b - a, p - a) for edge a->b */
-    long2 a[3] = {s1, s2, s0}, b[3] = {s2, s0, s1};
-    long bias[3];
-    for (int i = 0; i < 3; ++i)
-        bias[i] = owns_edge(a[i].x, a[i].y, b[i].x, b[i].y) ? 0 : -1;
+    /* edge i is opposite vertex i: E_i(p) = cross(b - a, p - a) for edge a->b (edges s1->s2,
+     * s2->s0, s0->s1); scalars, not arrays, so the pixel loop keeps them in registers */
+    long bias0 = owns_edge(s1.x, s1.y, s2.x, s2.y) ? 0 : -1, bias1 = owns_edge(s2.x, s2.y, s0.x, s0.y) ? 0 : -1,
+         bias2 = owns_edge(s0.x, s0.y, s1.x, s1.y) ? 0 : -1;
     /* perspective-correct weights need each vertex's depth along the view axis */
     float w0 = dot3(v->row_w.xyz, q0), w1 = dot3(v->row_w.xyz, q1), w2 = dot3(v->row_w.xyz, q2);
     float inv_area = 1.0f / (float)area;
     /* per vertex, not per pixel: one multiply a pixel for each weight instead of a division */
     float k0 = inv_area / w0, k1 = inv_area / w1, k2 = inv_area / w2;
+    long step0 = -(s2.y - s1.y) * SUB, step1 = -(s0.y - s2.y) * SUB, step2 = -(s1.y - s0.y) * SUB;
     for (long y = y0; y <= y1; ++y) {
         long py = y * SUB + SUB / 2;
         long px = x0 * SUB + SUB / 2;
-        long e[3];
-        for (int i = 0; i < 3; ++i)
-            e[i] = (b[i].x - a[i].x) * (py - a[i].y) - (b[i].y - a[i].y) * (px - a[i].x);
-        long step[3];
-        for (int i = 0; i < 3; ++i)
-            step[i] = -(b[i].y - a[i].y) * SUB;
+        long e0 = (s2.x - s1.x) * (py - s1.y) - (s2.y - s1.y) * (px - s1.x);
+        long e1 = (s0.x - s2.x) * (py - s2.y) - (s0.y - s2.y) * (px - s2.x);
+        long e2 = (s1.x - s0.x) * (py - s0.y) - (s1.y - s0.y) * (px - s0.x);
         for (long x = x0; x <= x1; ++x) {
-            if (e[0] + bias[0] >= 0 && e[1] + bias[1] >= 0 && e[2] + bias[2] >= 0) {
+            if (e0 + bias0 >= 0 && e1 + bias1 >= 0 && e2 + bias2 >= 0) {
                 /* screen barycentrics -> perspective-correct ones; their sum before normalizing
                  * is 1 / the depth along the view axis at the pixel */
-                float l0 = (float)e[0] * k0, l1 = (float)e[1] * k1, l2 = (float)e[2] * k2;
+                float l0 = (float)e0 * k0, l1 = (float)e1 * k1, l2 = (float)e2 * k2;
                 float s = 1.0f / (l0 + l1 + l2);
                 uint idx = v->out_offset + (uint)y * (uint)v->width + (uint)x;
                 if (use_id) {
@@ -138,7 +135,7 @@ EPR_INLINE void raster_subtriangle(const view_params *v, TEXEL_BUF out, uint pay
                     texel_min(out, v->n_texels, idx, len3(q), pack_rgba8(l0 * c0 + l1 * c1 + l2 * c2));
                 }
             }
-            e[0] += step[0]; e[1] += step[1]; e[2] += step[2];
+            e0 += step0; e1 += step1; e2 += step2;
         }
     }
 }
