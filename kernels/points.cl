@@ -390,7 +390,9 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
 }
 #endif
 
-#define EPR_PAIR_TEST (EPR_TECHNIQUE_EPR && (EPR_REACH_CULL || EPR_DIRECT_CENTERS > 0))
+/* EPR tests (triangle, map) pairs: for the reach cull, for direct texels, and (whatever those
+ * options) against a frame's read mask */
+#define EPR_PAIR_TEST EPR_TECHNIQUE_EPR
 
 /* Cube map k's VIR and EPR spacings for a triangle at distance d from its center (rk: its
  * reflector's bounding radius); both non-decreasing in d, also as rounded. */
@@ -469,9 +471,11 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
              * center) at its distance: the points do it */
             float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
             int wide = r2 * big * big > dot3(mid - ck, mid - ck);
-            int left = (!wide || sat) ? pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x,
-                                                        m.y, ca, cb, cc, atlas, p->n_texels, &written, sat, wide)
-                                      : PAIR_POINTS;
+            /* without the reach cull and direct texels, every pair is the points' (as a wide one) */
+            wide |= !(EPR_REACH_CULL || EPR_DIRECT_CENTERS > 0);
+            int left = !wide || sat ? pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x, m.y,
+                                                      ca, cb, cc, atlas, p->n_texels, &written, sat, wide)
+                                    : PAIR_POINTS;
             if (left != PAIR_POINTS)
                 reach[k >> 5] &= ~(1u << (k & 31u));
             if (left == PAIR_DONE)

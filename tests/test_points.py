@@ -337,7 +337,11 @@ def test_read_mask_keeps_the_spacing(device, density):
     if density == 0.0:
         assert not c1.any() and b.direct[1] == 0
     elif density == 1.0:  # every texel read: the same points (a wide pair with no center leaves its reach mask)
-        assert np.array_equal(c1, c0)
+        cfg = RenderConfig()
+        if cfg.reach_cull or cfg.direct_centers:
+            assert np.array_equal(c1, c0)
+        else:  # without them, a triangle no map has a texel center of is dropped only with the mask
+            assert not (c1 > c0).any()
     elif isinstance(density, str) or density < 0.1:
         assert 0 < kept.sum() < (c0 > 0).sum()  # the mask left some triangles out, not all
 

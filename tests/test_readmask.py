@@ -147,10 +147,10 @@ def test_read_tables_match_numpy(device, name, frame, adaptive):
 
 KNOBS = [{}, {"fused": True}, {"atomics": "fallback"}, {"splat_lanes": 1}, {"direct_centers": 0},
          {"reach_cull": False}, {"lod": False}]
-MASK_CASES = [("default", 0, 1, False), ("default", 0, 2, False), ("default", 0, 32, False), ("default", 3, 64, True), ("room", 0, 16, False), ("room", 2, 64, True),
-              ("inside", 1, 32, False), ("outside", 0, 64, False), ("mirrored", 0, 32, True),
-              ("points_wall", 0, 64, False), ("extreme_cube_room", 0, 32, False),
-              ("extreme_mirror_floor", 0, 32, True)]
+MASK_CASES = [("default", 0, 1, False), ("default", 0, 2, False), ("default", 0, 32, False),
+              ("default", 3, 64, True), ("room", 0, 16, False), ("room", 2, 64, True), ("inside", 1, 32, False),
+              ("outside", 0, 64, False), ("mirrored", 0, 32, True), ("points_wall", 0, 64, False),
+              ("extreme_cube_room", 0, 32, False), ("extreme_mirror_floor", 0, 32, True)]
 
 
 @pytest.mark.parametrize("knobs", KNOBS, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()) or "defaults")
