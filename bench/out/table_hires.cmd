@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 42.65017318725586, "date": "2026-12-15T06:00:33+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 37.2011444568634, "date": "2026-12-15T06:36:21+00:00"}
