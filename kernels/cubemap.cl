@@ -13,8 +13,9 @@ kernel void resolve_planes(global const uint *planes, global ulong *words, uint 
 /* The read mask as a summed-area table, face by face: cube_lookups leaves read[t] = 1 on every
  * texel the eye reads (0 elsewhere); read_sat_rows then read_sat_cols turn each face in place
  * into S[y][x] = the read texels in rows <= y, columns <= x, so any box of a face is counted
- * with four reads (read_in_box in points.cl). gid(1) is the cube map (offset, res), gid(0) a face
- * row of it (6 res of them) for the rows, a face's group of SAT_COLS columns for the columns. */
+ * with four reads (read_in_box in points.cl). gid(1) is a reflector slot (offset, res; res 0: no
+ * map, nothing to do), gid(0) a face row of it (6 res of them) for the rows, a face's group of
+ * SAT_COLS columns for the columns. */
 kernel void read_sat_rows(global uint *read, global const uint2 *cube)
 {
     uint r = get_global_id(0);

@@ -390,10 +390,6 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
 }
 #endif
 
-/* EPR tests (triangle, map) pairs: for the reach cull, for direct texels, and (whatever those
- * options) against a frame's read mask */
-#define EPR_PAIR_TEST EPR_TECHNIQUE_EPR
-
 /* Cube map k's VIR and EPR spacings for a triangle at distance d from its center (rk: its
  * reflector's bounding radius); both non-decreasing in d, also as rounded. */
 EPR_INLINE void map_spacing(const points_params *p, float d, float3 ck, float rk, uint res, float *sv, float *se)
@@ -428,7 +424,7 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
     float s_vir = INFINITY, s_epr = INFINITY;
     for (uint w = 0; w < p->mask_words; ++w)
         reach[w] = mask[w];
-#if EPR_PAIR_TEST
+#if EPR_TECHNIQUE_EPR /* EPR tests its (triangle, map) pairs: reach cull, direct texels, the read mask */
     /* the triangle's bounding sphere (about its centroid), for skipping the pair test where it
      * spans many texels (keeping a map is always safe) */
     float3 mid = (a + b + c) * (1.0f / 3.0f);
@@ -447,7 +443,7 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
         for (uint k = 0; k < p->n_reflectors; ++k) {
             if (!serves(mask, k))
                 continue;
-#if EPR_PAIR_TEST
+#if EPR_TECHNIQUE_EPR
             if ((sat && !serves(group_read, k)) != later)
                 continue;
 #endif
@@ -459,7 +455,7 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
             if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
                 continue;
             float sv, se;
-#if EPR_PAIR_TEST
+#if EPR_TECHNIQUE_EPR
             if (later) { /* below the group's sphere no spacing of it can be */
                 map_spacing(p, epr_fmax(0.0f, len3(sphere.xyz - ck) - sphere.w), ck, rk, m.x, &sv, &se);
                 if (sv >= s_vir && se >= s_epr) {
@@ -487,13 +483,13 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
             s_epr = epr_fmin(s_epr, se);
         }
     }
-#if EPR_PAIR_TEST
+#if EPR_TECHNIQUE_EPR
     if (written)
         atomic_add(direct, written);
 #endif
     if (s_vir == INFINITY)
         return 0.0f;
-#if EPR_PAIR_TEST
+#if EPR_TECHNIQUE_EPR
     if (!splats) /* every map it reaches is one whose texels the eye does not read */
         return 0.0f;
 #endif

@@ -112,6 +112,14 @@ class Device:
     caps: Capabilities
     _programs: dict = field(default_factory=dict)
     builds: int = 0  # programs actually compiled (cache misses), for tests and stats
+    _placeholder: object = None
+
+    def placeholder(self) -> cl.Buffer:
+        """A small buffer for a kernel's buffer argument that the launch leaves unused (a flag or
+        an empty frame says so): OpenCL wants a buffer there all the same."""
+        if self._placeholder is None:
+            self._placeholder = cl.Buffer(self.ctx, cl.mem_flags.READ_ONLY, 16)
+        return self._placeholder
 
     @property
     def device(self):

@@ -106,9 +106,14 @@ class EyeStage:
         object_reflector, _, cube = self._frame_tables
         ev = self.device.launch(self._lookups, (self.width, self.height), self._params(), self.target.words, g.pos,
                                 g.nrm, g.tris, object_reflector, cube, self.lookup,
-                                read if read is not None else self._dummy(), np.uint32(read is not None),
+                                read if read is not None else self.device.placeholder(), np.uint32(read is not None),
                                 local_size=self.config.work_group)
         return event_ms([ev])
+
+    @property
+    def cube_table(self):
+        """The last lookups' per-slot (atlas offset, res) table on the device."""
+        return self._frame_tables[2]
 
     def composite(self, atlas, background) -> dict:
         """Shade every pixel of the last eye pass from the texels `lookups` chose; `atlas` holds
@@ -117,7 +122,7 @@ class EyeStage:
         q = self.device.queue
         object_reflector, tint, _ = self._frame_tables
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
-        atlas_words = atlas.words if atlas.words is not None else self._dummy()
+        atlas_words = atlas.words if atlas.words is not None else self.device.placeholder()
         cev = self.device.launch(self._composite, (self.width, self.height), self._params(background), self.target.words,
                                  g.pos, g.color, g.tris, object_reflector, tint, self.lookup, atlas_words, self.image,
                                  self.counters, local_size=self.config.work_group)
@@ -131,11 +136,6 @@ class EyeStage:
         out = np.empty((self.height, self.width), np.uint32)
         cl.enqueue_copy(self.device.queue, out, self.lookup)
         return out
-
-    def _dummy(self):
-        if not hasattr(self, "_dummy_buf"):
-            self._dummy_buf = cl.Buffer(self.device.ctx, MF.READ_ONLY, 8)
-        return self._dummy_buf
 
     def read_image(self) -> np.ndarray:
         out = np.empty((self.height, self.width, 4), np.float32)

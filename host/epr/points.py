@@ -68,6 +68,7 @@ class PointTechnique(Technique):
         self.mask_words = 1
         self.reach = None           # per listed triangle (count_points): the slots its points splat into
         self.reach_words = 0        # mask words the reach buffer holds
+        self._reads_buf, self._reads_words = None, 0  # group_reads' output, and the words it holds
         self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
 
@@ -140,11 +141,12 @@ class PointTechnique(Technique):
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
                               n_texels=target.n_texels, mask_words=self.mask_words,
                               read_mask=int(self.is_epr and state.read_sat is not None))
-        self._read_sat = state.read_sat if state.read_sat is not None else self._dummy()
-        self._group_reads, self._group_spheres, self._group_ms = self._dummy(), self._dummy(), 0.0
-        if params["read_mask"] and len(self.group_objects):
-            self._mark_group_reads(params, state)
+        none = dev.placeholder()
+        self._read_sat = state.read_sat if state.read_sat is not None else none
+        self._group_reads, self._group_spheres, self._group_ms = none, none, 0.0
         base = self._options(target.options(1))
+        if params["read_mask"] and len(self.group_objects):
+            self._mark_group_reads(params, state, base)
         if self.config.fused:
             return self._render_fused(params, target, stats)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
@@ -243,7 +245,7 @@ class PointTechnique(Technique):
                      splat_ms=splat_ms, chunks=1 if written[1] else 0)
         return stats
 
-    def _mark_group_reads(self, params, state):
+    def _mark_group_reads(self, params, state, options):
         """Per sampling group, its bounding sphere (relative to the frame origin; the level's own
         radius, widened for float32 rounding) and the cube maps whose read masks it touches
         (`group_reads`), for count_points to take the others last."""
@@ -258,22 +260,16 @@ class PointTechnique(Technique):
         spheres[:, 3] = radii * (1 + 1e-5) + 1e-5 * (np.linalg.norm(centers, axis=1) + radii)
         self._group_spheres = self._upload("group_spheres", spheres)
         n = len(objs) * self.mask_words
-        if getattr(self, "_reads_words", 0) < n:
+        if self._reads_words < n:
             self._reads_buf, self._reads_words = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n), n
         q = self.device.queue
         ev = [cl.enqueue_fill_buffer(q, self._reads_buf, np.uint32(0), 0, 4 * n)]
-        k = self.device.kernel("points.cl", "group_reads", self._options(self.config.build_options(
-            self.device.caps.int64_atomics)))
+        k = self.device.kernel("points.cl", "group_reads", options)
         ev.append(self.device.launch(k, (len(objs), int(params["n_reflectors"])), params, self._group_spheres,
                                      self.refl, self.meta, self._read_sat, self._reads_buf, np.uint32(len(objs)),
                                      local_size=self.config.work_group))
         self._group_reads = self._reads_buf
         self._group_ms = event_ms(ev)
-
-    def _dummy(self):
-        if getattr(self, "_dummy_buf", None) is None:
-            self._dummy_buf = cl.Buffer(self.device.ctx, MF.READ_ONLY, 16)
-        return self._dummy_buf
 
     def _cap_warning(self, capped):
         if capped and not self.warned_cap:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
-from .device import Uploads, event_ms
+from .device import event_ms
 
 MF = cl.mem_flags
 SAT_COLS = 16  # columns a work item of read_sat_cols takes (cubemap.cl)
@@ -29,7 +29,6 @@ class ReadMask:
         self.config = config
         self.capacity = 0
         self.buffer = None
-        self._upload = Uploads(device)
 
     def begin(self, n_texels: int) -> tuple[cl.Buffer, float]:
         """A zeroed mask of n_texels (uint32 each) for cube_lookups to mark; device ms."""
@@ -40,19 +39,17 @@ class ReadMask:
         ev = cl.enqueue_fill_buffer(self.device.queue, self.buffer, np.uint32(0), 0, 4 * n)
         return self.buffer, event_ms([ev])
 
-    def build(self, layout) -> float:
-        """Turn the marked mask into per-face summed-area tables; device ms."""
-        live = np.flatnonzero(layout.res > 0)
-        if len(live) == 0:
+    def build(self, layout, cube_table) -> float:
+        """Turn the marked mask into per-face summed-area tables; device ms. cube_table: per
+        reflector slot its (atlas offset, res), as the lookups had it (slots without a map: res 0,
+        which the kernels skip)."""
+        res = int(layout.res.max()) if len(layout.res) else 0
+        if res == 0:
             return 0.0
-        cube = np.zeros((len(live), 2), np.uint32)
-        cube[:, 0] = layout.offsets[live]
-        cube[:, 1] = layout.res[live]
-        table = self._upload("sat_cube", cube)
-        res = int(cube[:, 1].max())
         opts = self.config.build_options(self.device.caps.int64_atomics)
         ev = []
         for name, lines in (("read_sat_rows", 6 * res), ("read_sat_cols", 6 * -(-res // SAT_COLS))):
             k = self.device.kernel("cubemap.cl", name, opts)
-            ev.append(self.device.launch(k, (lines, len(live)), self.buffer, table, local_size=self.config.work_group))
+            ev.append(self.device.launch(k, (lines, len(layout.res)), self.buffer, cube_table,
+                                         local_size=self.config.work_group))
         return event_ms(ev)

@@ -160,7 +160,7 @@ class Renderer:
         read, mask_ms = self.read_mask.begin(layout.n_texels) if use_mask else (None, 0.0)
         lookup_ms = self.eye.lookups(layout, read)
         if use_mask:
-            mask_ms += self.read_mask.build(layout)
+            mask_ms += self.read_mask.build(layout, self.eye.cube_table)
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
                            eye_pixel_angle=self.eye_pixel_angle, near=self.near, read_sat=read)
         tstats = self.technique.render(state, self.atlas)
