@@ -82,8 +82,99 @@ kernel void cube_lookups(composite_params p,
     lookup[pix] = out;
 }
 
-/* Shade every pixel of the eye pass: background, the cube-map texel cube_lookups chose (tinted),
- * or the vertex colors at the hit. */
+/* A mirror pixel's shade: its texel's color tinted, or the background where no point reached it
+ * (counted in *empty); *mirror counts the pixel. */
+EPR_INLINE float3 mirror_texel(const composite_params *p, ulong c, float3 tint, uint *mirror, uint *empty)
+{
+    ++*mirror;
+    if (c == EPR_EMPTY_WORD) {
+        ++*empty;
+        return p->background.xyz;
+    }
+    return unpack_rgba8((uint)(c & 0xffffffffUL)) * tint;
+}
+
+/* One pixel's shade: background, the cube-map texel cube_lookups chose (tinted; *mirror and
+ * *empty count it), or the vertex colors at the hit. */
+EPR_INLINE float3 composite_pixel(const composite_params *p, int x, int y, ulong w, uint l, global const float4 *pos,
+                                  global const float4 *color, global const uint4 *tris,
+                                  global const int *object_reflector, global const float4 *tint,
+                                  global const ulong *atlas, uint *mirror, uint *empty)
+{
+    if (w == EPR_EMPTY_WORD)
+        return p->background.xyz;
+    uint4 tri = tris[(uint)(w & 0xffffffffUL)];
+    if (l != NO_LOOKUP)
+        return mirror_texel(p, atlas[l], tint[object_reflector[tri.w]].xyz, mirror, empty);
+    float3 b;
+    pixel_hit(p, x, y, pos, tri, &b);
+    return b.x * color[tri.x].xyz + b.y * color[tri.y].xyz + b.z * color[tri.z].xyz;
+}
+
+#if EPR_VECTOR_EXACT
+/* The diffuse shade of pixels x0 .. x0+7 of row y, lane l on triangle tri[l]: pixel_hit and
+ * composite_pixel's blend lane by lane (the same bits). Its divisions and square root are most of
+ * the composite's time. */
+EPR_INLINE void diffuse8(const composite_params *p, int x0, int y, const uint4 *tri, int one, global const float4 *pos,
+                         global const float4 *color, f8_t *r, f8_t *g, f8_t *bl)
+{
+    f8_t p0x, p0y, p0z, e1x, e1y, e1z, e2x, e2y, e2z;
+    if (one) { /* one triangle under all eight (most runs): its vertices once */
+        float3 p0 = pos[tri[0].x].xyz, e1 = pos[tri[0].y].xyz - p0, e2 = pos[tri[0].z].xyz - p0;
+        p0x.v = p0.x; p0y.v = p0.y; p0z.v = p0.z;
+        e1x.v = e1.x; e1y.v = e1.y; e1z.v = e1.z;
+        e2x.v = e2.x; e2y.v = e2.y; e2z.v = e2.z;
+    } else {
+        for (int l = 0; l < 8; ++l) {
+            float3 p0 = pos[tri[l].x].xyz, e1 = pos[tri[l].y].xyz - p0, e2 = pos[tri[l].z].xyz - p0;
+            p0x.a[l] = p0.x; p0y.a[l] = p0.y; p0z.a[l] = p0.z;
+            e1x.a[l] = e1.x; e1y.a[l] = e1.y; e1z.a[l] = e1.z;
+            e2x.a[l] = e2.x; e2y.a[l] = e2.y; e2z.a[l] = e2.z;
+        }
+    }
+    const float8 lane = (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f);
+    /* (float)x0 + l is exact: pixel coordinates stay far below 2^24 */
+    float8 fx = 2.0f * (((float8)((float)x0) + lane) + 0.5f) / (float)p->width - 1.0f;
+    float fy = 2.0f * ((float)y + 0.5f) / (float)p->height - 1.0f;
+    float8 dx = p->forward.x + fx * p->right.x - fy * p->up.x;
+    float8 dy = p->forward.y + fx * p->right.y - fy * p->up.y;
+    float8 dz = p->forward.z + fx * p->right.z - fy * p->up.z;
+    float8 len = sqrt8(dx * dx + dy * dy + dz * dz);
+    dx /= len; dy /= len; dz /= len;
+    float8 pvx = dy * e2z.v - dz * e2y.v, pvy = dz * e2x.v - dx * e2z.v, pvz = dx * e2y.v - dy * e2x.v;
+    float8 det = e1x.v * pvx + e1y.v * pvy + e1z.v * pvz;
+    int8 hit = fabs8(det) > 0.0f;
+    float8 inv = 1.0f / det;
+    float8 tx = -p0x.v, ty = -p0y.v, tz = -p0z.v;
+    float8 qx = ty * e1z.v - tz * e1y.v, qy = tz * e1x.v - tx * e1z.v, qz = tx * e1y.v - ty * e1x.v;
+    float8 b1 = hit ? (tx * pvx + ty * pvy + tz * pvz) * inv : (float8)(0.0f);
+    float8 b2 = hit ? (dx * qx + dy * qy + dz * qz) * inv : (float8)(0.0f);
+    b1 = clamp01_8(b1);
+    float8 hi = 1.0f - b1;
+    b2 = b2 > 0.0f ? b2 : (float8)(0.0f); /* clampf(b2, 0, hi): a NaN to 0 */
+    b2 = b2 < hi ? b2 : hi;
+    float8 b0 = 1.0f - b1 - b2;
+    if (one) {
+        float4 a = color[tri[0].x], b = color[tri[0].y], c = color[tri[0].z];
+        r->v = b0 * a.x + b1 * b.x + b2 * c.x;
+        g->v = b0 * a.y + b1 * b.y + b2 * c.y;
+        bl->v = b0 * a.z + b1 * b.z + b2 * c.z;
+        return;
+    }
+    f8_t ca[3], cb[3], cc[3];
+    for (int l = 0; l < 8; ++l) {
+        float4 a = color[tri[l].x], b = color[tri[l].y], c = color[tri[l].z];
+        ca[0].a[l] = a.x; ca[1].a[l] = a.y; ca[2].a[l] = a.z;
+        cb[0].a[l] = b.x; cb[1].a[l] = b.y; cb[2].a[l] = b.z;
+        cc[0].a[l] = c.x; cc[1].a[l] = c.y; cc[2].a[l] = c.z;
+    }
+    r->v = b0 * ca[0].v + b1 * cb[0].v + b2 * cc[0].v;
+    g->v = b0 * ca[1].v + b1 * cb[1].v + b2 * cc[1].v;
+    bl->v = b0 * ca[2].v + b1 * cb[2].v + b2 * cc[2].v;
+}
+#endif
+
+/* Shade every pixel of the eye pass, eight of a row a work item (W/8 x H of them). */
 kernel void composite(composite_params p,
                       global const ulong *eye,            /* W*H words: depth | triangle id */
                       global const float4 *pos,           /* per vertex, relative to the eye */
@@ -96,33 +187,62 @@ kernel void composite(composite_params p,
                       global float4 *image,               /* W*H linear rgb */
                       global uint *counters)              /* [0] reflective pixels, [1] of them reading an empty texel */
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= p.width || y >= p.height)
+    int x0 = 8 * (int)get_global_id(0), y = get_global_id(1);
+    if (x0 >= p.width || y >= p.height)
         return;
-    uint pix = (uint)y * (uint)p.width + (uint)x;
-    ulong w = eye[pix];
-    if (w == EPR_EMPTY_WORD) {
-        image[pix] = (float4)(p.background.xyz, 1.0f);
-        return;
-    }
-    uint4 tri = tris[(uint)(w & 0xffffffffUL)];
-    uint l = lookup[pix];
-    float3 out;
-    if (l != NO_LOOKUP) {
-        ulong c = atlas[l];
-        atomic_inc(counters);
-        if (c == EPR_EMPTY_WORD) {
-            atomic_inc(counters + 1);
-            out = p.background.xyz;
-        } else {
-            out = unpack_rgba8((uint)(c & 0xffffffffUL)) * tint[object_reflector[tri.w]].xyz;
+    uint row = (uint)y * (uint)p.width, mirror = 0, empty = 0;
+    int n = min_i(8, p.width - x0);
+#if EPR_VECTOR_EXACT
+    /* the diffuse pixels in lanes, the rest (background, mirrors) one by one */
+    uint4 tri[8];
+    uint id[8];
+    int diffuse = 0, first = -1;
+    for (int l = 0; l < n; ++l) {
+        ulong w = eye[row + (uint)(x0 + l)];
+        if (w != EPR_EMPTY_WORD && lookup[row + (uint)(x0 + l)] == NO_LOOKUP) {
+            id[l] = (uint)(w & 0xffffffffUL);
+            diffuse |= 1 << l;
+            if (first < 0)
+                first = l;
         }
-    } else {
-        float3 b;
-        pixel_hit(&p, x, y, pos, tri, &b);
-        out = b.x * color[tri.x].xyz + b.y * color[tri.y].xyz + b.z * color[tri.z].xyz;
     }
-    image[pix] = (float4)(out, 1.0f);
+    if (diffuse) {
+        int one = 1;
+        for (int l = 0; l < 8; ++l) { /* lanes without a diffuse pixel shade a copy of one that has */
+            if (!(diffuse & (1 << l)))
+                id[l] = id[first];
+            one &= id[l] == id[first];
+        }
+        if (one)
+            tri[0] = tris[id[first]];
+        else
+            for (int l = 0; l < 8; ++l)
+                tri[l] = tris[id[l]];
+        f8_t r, g, b;
+        diffuse8(&p, x0, y, tri, one, pos, color, &r, &g, &b);
+        for (int l = 0; l < n; ++l)
+            if (diffuse & (1 << l))
+                image[row + (uint)(x0 + l)] = (float4)(r.a[l], g.a[l], b.a[l], 1.0f);
+    }
+    for (int l = 0; l < n; ++l) {
+        if (diffuse & (1 << l))
+            continue;
+        uint pix = row + (uint)(x0 + l);
+        image[pix] = (float4)(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris,
+                                              object_reflector, tint, atlas, &mirror, &empty), 1.0f);
+    }
+#else
+    for (int l = 0; l < n; ++l) {
+        uint pix = row + (uint)(x0 + l);
+        image[pix] = (float4)(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris,
+                                              object_reflector, tint, atlas, &mirror, &empty), 1.0f);
+    }
+#endif
+    /* one atomic per counter and work item, not per pixel */
+    if (mirror)
+        atomic_add(counters, mirror);
+    if (empty)
+        atomic_add(counters + 1, empty);
 }
 
 /* Which objects the eye pass shows (so which reflectors the eye actually sees this frame):

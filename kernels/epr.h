@@ -83,6 +83,8 @@ EPR_INLINE int any8(int8 m)
 EPR_INLINE float8 sqrt8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_sqrt(u.a[l]); return u.v; }
 EPR_INLINE float8 ceil8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_ceil(u.a[l]); return u.v; }
 EPR_INLINE float8 floor8(float8 x) { f8_t u = {x}; for (int l = 0; l < 8; ++l) u.a[l] = epr_floor(u.a[l]); return u.v; }
+/* clampf(x, 0, 1) lane by lane: NaN to 0 (fmin/fmax order) */
+EPR_INLINE float8 clamp01_8(float8 x) { float8 y = x > 0.0f ? x : (float8)(0.0f); return y < 1.0f ? y : (float8)(1.0f); }
 #endif
 /* fmin/fmax order: a NaN x clamps to lo */
 EPR_INLINE float clampf(float x, float lo, float hi) { return epr_fmin(epr_fmax(x, lo), hi); }

@@ -651,8 +651,6 @@ EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, con
 
 #if EPR_VECTOR_EXACT
 
-/* clampf(x, 0, 1) lane by lane: NaN to 0 (fmin/fmax order) */
-EPR_INLINE float8 clamp01_8(float8 x) { float8 y = x > 0.0f ? x : (float8)(0.0f); return y < 1.0f ? y : (float8)(1.0f); }
 
 EPR_INLINE uint8 pack_rgba8_8(float8 r, float8 g, float8 b)
 {

@@ -113,3 +113,39 @@ def test_shading_lanes_match_the_scalar_code(device, load_test_scene, name):
         cl.enqueue_copy(device.queue, a, lanes_buf)
         cl.enqueue_copy(device.queue, b, scalar_buf)
         assert np.array_equal(a.view(np.uint32), b.view(np.uint32))
+
+
+@pytest.mark.parametrize("name", ["room", "outside"])
+def test_composite_lanes_match_the_scalar_code(device, load_test_scene, name):
+    """The composite's float8 lanes (eight pixels of a row a work item, the diffuse ones in lanes)
+    write the same image bits and counters as its scalar code, forced with -DEPR_VECTOR_EXACT=0, on
+    a width that leaves a partial run at the end of each row."""
+    import pyopencl as cl
+
+    width, height = 37, 23
+    r = epr.Renderer(load_test_scene(name), "epr", 16, device=device, size=(width, height))
+    frame = r.render(1, read_cubemaps=True)
+    e, g, q = r.eye, r.geometry, device.queue
+    words = frame.eye_words.ravel()
+    mirror = e.read_lookups().ravel() != 0xFFFFFFFF
+    background = words == np.uint64(0xFFFFFFFFFFFFFFFF)
+    # every kind of pixel is there, in runs that mix them
+    assert mirror.sum() > 0 and (~mirror & ~background).sum() > 0
+    assert name != "outside" or background.sum() > 0
+    scalar = device.kernel("composite.cl", "composite", (*e.target.options(1), "-DEPR_VECTOR_EXACT=0"))
+    image = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 16 * width * height)
+    cl.enqueue_fill_buffer(q, image, np.uint32(0x7FC0DEAD), 0, 16 * width * height)  # poison: a NaN
+    counters = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 8)
+    cl.enqueue_fill_buffer(q, counters, np.uint32(0), 0, 8)
+    object_reflector, tint, _ = e._frame_tables
+    device.launch(scalar, ((width + 7) // 8, height), e._params(r.scene.background), e.target.words, g.pos, g.color,
+                  g.tris, object_reflector, tint, e.lookup, r.atlas.words, image, counters,
+                  local_size=r.config.work_group)
+    lanes, ours = np.empty((height, width, 4), np.float32), np.empty((height, width, 4), np.float32)
+    cl.enqueue_copy(q, lanes, e.image)
+    cl.enqueue_copy(q, ours, image)
+    np.testing.assert_array_equal(lanes.view(np.uint32), ours.view(np.uint32))
+    counted = np.empty(2, np.uint32)
+    cl.enqueue_copy(q, counted, counters)
+    assert counted[0] == frame.stats["reflective_pixels"] == mirror.sum()
+    assert counted[1] == frame.stats["empty_lookups"]

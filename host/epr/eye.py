@@ -123,7 +123,9 @@ class EyeStage:
         object_reflector, tint, _ = self._frame_tables
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
         atlas_words = atlas.words if atlas.words is not None else self.device.placeholder()
-        cev = self.device.launch(self._composite, (self.width, self.height), self._params(background), self.target.words,
+        # eight pixels of a row a work item
+        cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), self._params(background),
+                                 self.target.words,
                                  g.pos, g.color, g.tris, object_reflector, tint, self.lookup, atlas_words, self.image,
                                  self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
