@@ -48,9 +48,10 @@
 #ifndef EPR_REACH_CULL
 #define EPR_REACH_CULL 1
 #endif
-/* EPR: a (triangle, cube map) pair whose texel centers fit a box of at most this many is written
- * by count_points itself (ray-tested, colored at the hit), and its points skip that map: a small
- * triangle then costs no pairs of points that mostly write nothing. 0: points do every pair. */
+/* EPR: a (triangle, cube map) pair whose texel centers fit a box of at most this many (across
+ * face seams: boxes, one a face, of at most this many in all) is written by count_points itself
+ * (ray-tested, colored at the hit), and its points skip that map: a small triangle then costs no
+ * pairs of points that mostly write nothing. 0: points do every pair. */
 #ifndef EPR_DIRECT_CENTERS
 #define EPR_DIRECT_CENTERS 64
 #endif
@@ -155,6 +156,11 @@ EPR_INLINE int read_in_box(global const uint *sat, uint face, int res, int2 rx, 
 }
 
 #if EPR_TECHNIQUE_EPR
+#define PAIR_DONE 0   /* nothing: count_points wrote it, or no texel center can see it */
+#define PAIR_POINTS 1 /* the points splat it, and its spacing counts */
+#define PAIR_UNREAD 2 /* nothing the eye reads: its points skip it, but its spacing counts (without the read
+                       * mask it would have been PAIR_POINTS, so the other maps get the same points) */
+
 /* Largest box of texel centers the reach test walks; a larger triangle is taken to reach. */
 #define REACH_MAX_CENTERS 4
 /* Bounding-sphere diameter, in texels, above which neither the reach test nor a direct write is
@@ -173,15 +179,70 @@ EPR_INLINE void direct_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dis
     splat_texel(atlas, n_texels, idx, dist, pack_rgba8(col));
 }
 
-/* Texel-center index range of face f that a convex polygon q[0..3] (relative to the cube
+/* Write the texels of face f's box rx x ry of centers whose rays pass inside a front-facing triangle
+ * (edge planes e, through the cube center), at the splat's distance nq / dot3(n, d) |d|, colored by
+ * the vertex colors at the hit (direct_texel); returns how many. */
+EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, float3 n, float nq, const float3 *e,
+                           float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels)
+{
+    float inv = 2.0f / (float)res;
+    uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
+#if EPR_VECTOR_EXACT
+    /* eight centers of a row a pass, lane by lane the loop's expressions below (the same bits) */
+    const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+    for (int y = ry.x; y <= ry.y; ++y) {
+        float ty = ((float)y + 0.5f) * inv - 1.0f;
+        for (int x0 = rx.x; x0 <= rx.y; x0 += 8) {
+            int8 xi = x0 + lane;
+            float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
+            float8 dx, dy, dz; /* face_direction(f, tx, ty) */
+            switch (f) {
+            case 0: dx = (float8)(1.0f); dy = (float8)(-ty); dz = -tx; break;
+            case 1: dx = (float8)(-1.0f); dy = (float8)(-ty); dz = tx; break;
+            case 2: dx = tx; dy = (float8)(1.0f); dz = (float8)(ty); break;
+            case 3: dx = tx; dy = (float8)(-1.0f); dz = (float8)(-ty); break;
+            case 4: dx = tx; dy = (float8)(-ty); dz = (float8)(1.0f); break;
+            default: dx = -tx; dy = (float8)(-ty); dz = (float8)(-1.0f); break;
+            }
+            float8 nd = n.x * dx + n.y * dy + n.z * dz;
+            f8_t w0 = {dx * e[0].x + dy * e[0].y + dz * e[0].z}, w1 = {dx * e[1].x + dy * e[1].y + dz * e[1].z},
+                 w2 = {dx * e[2].x + dy * e[2].y + dz * e[2].z};
+            i8_t in = {(xi <= rx.y) & (nd < 0.0f) & (w0.v <= 0.0f) & (w1.v <= 0.0f) & (w2.v <= 0.0f)};
+            if (!any8(in.v))
+                continue;
+            f8_t dist = {nq / nd * sqrt8(dx * dx + dy * dy + dz * dz)};
+            for (int l = 0; l < 8; ++l)
+                if (in.a[l]) {
+                    direct_texel(atlas, n_texels, base + (uint)(y * res + x0 + l), dist.a[l], w0.a[l], w1.a[l],
+                                 w2.a[l], ca, cb, cc);
+                    ++w;
+                }
+        }
+    }
+#else
+    for (int y = ry.x; y <= ry.y; ++y)
+        for (int x = rx.x; x <= rx.y; ++x) {
+            float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
+            float nd = dot3(n, d);
+            float w0 = dot3(d, e[0]), w1 = dot3(d, e[1]), w2 = dot3(d, e[2]);
+            if (!((nd < 0.0f) & (w0 <= 0.0f) & (w1 <= 0.0f) & (w2 <= 0.0f)))
+                continue;
+            direct_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), w0, w1, w2, ca, cb, cc);
+            ++w;
+        }
+#endif
+    return w;
+}
+
+/* Texel-center index range of face f that a convex polygon fc[0..n-1] (relative to the cube
  * center, in face f's coordinates (sc, tc, ma)) can cover; 0 if none. Corners behind the plane
  * ma = eps are clipped away first. */
-EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
+EPR_INLINE int face_rect(const float3 *fc, int n, int res, float eps, int4 *rect)
 {
     float xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
     int any = 0;
-    for (int i = 0; i < 4; ++i) {
-        float3 a = fc[i], b = fc[(i + 1) & 3];
+    for (int i = 0; i < n; ++i) {
+        float3 a = fc[i], b = fc[i + 1 == n ? 0 : i + 1];
         if (a.z > eps) {
             float x = a.x / a.z, y = a.y / a.z;
             xmin = epr_fmin(xmin, x); xmax = epr_fmax(xmax, x); ymin = epr_fmin(ymin, y); ymax = epr_fmax(ymax, y);
@@ -208,26 +269,50 @@ EPR_INLINE int face_rect(const float3 *fc, int res, float eps, int4 *rect)
     return 1;
 }
 
-/* Whether the eye reads any texel of any face that triangle abc (relative to the cube center)
- * could cover: per face, the texel box of the triangle's part in front of the plane ma = eps
- * (face_rect), widened a texel for the projection's rounding. A center ray that sees the triangle
- * hits it at some p with ma(p) >= |p| / sqrt(3) >= dist / sqrt(3) > eps = dist / 2, so inside that
- * part. A triangle through the cube center is taken to be read. */
-EPR_INLINE int faces_read(float3 a, float3 b, float3 c, int res, uint map_offset, global const uint *sat)
+/* A pair whose vertices span faces (or one touches the center): per face, the box of texel
+ * centers of the triangle's part in front of the plane ma = eps (face_rect, widened a texel for
+ * the projection's rounding), eps half its distance from the center: a center ray that sees it
+ * hits it at some p with ma(p) >= |p| / sqrt(3) >= dist / sqrt(3) > eps, so inside that part.
+ * Boxes of at most EPR_DIRECT_CENTERS centers in all are written here, each face's centers with
+ * their own directions (direct_box: the same test and distance as a same-face pair's); more are
+ * the points', unless (read mask) the eye reads none of the boxes. A triangle through the cube
+ * center is the points'. */
+EPR_INLINE int pair_across_faces(float3 a, float3 b, float3 c, float3 n, float nq, int res, uint map_offset,
+                                 float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, uint *written,
+                                 global const uint *sat, int big)
 {
     float dist = len3(closest_on_triangle((float3)(0.0f), a, b, c));
     if (!(dist > 0.0f))
-        return 1;
+        return PAIR_POINTS;
+    int4 box[6];
+    int faces = 0, read = 0, centers = 0;
     for (int g = 0; g < 6; ++g) {
-        float3 fc[4] = {face_coords(g, a), face_coords(g, b), face_coords(g, c), face_coords(g, c)};
+        float3 fc[3] = {face_coords(g, a), face_coords(g, b), face_coords(g, c)};
         int4 r;
-        if (face_rect(fc, res, 0.5f * dist, &r)
-            && read_in_box(sat, map_offset + (uint)g * (uint)(res * res), res,
-                           (int2)(max_i(r.x - 1, 0), min_i(r.y + 1, res - 1)),
-                           (int2)(max_i(r.z - 1, 0), min_i(r.w + 1, res - 1))))
-            return 1;
+        if (!face_rect(fc, 3, res, 0.5f * dist, &r))
+            continue;
+        r = (int4)(max_i(r.x - 1, 0), min_i(r.y + 1, res - 1), max_i(r.z - 1, 0), min_i(r.w + 1, res - 1));
+        box[g] = r;
+        faces |= 1 << g;
+        centers += (r.y - r.x + 1) * (r.w - r.z + 1);
+        if (sat && read_in_box(sat, map_offset + (uint)g * (uint)(res * res), res, r.xy, r.zw))
+            read |= 1 << g;
     }
-    return 0;
+    if (!faces)
+        return big ? PAIR_UNREAD : PAIR_DONE; /* no center (a big pair is one the points would have had) */
+    int points = !sat || read ? PAIR_POINTS : PAIR_UNREAD;
+    if (big || centers > EPR_DIRECT_CENTERS)
+        return points; /* too many centers to test here: the points do it */
+    if (nq >= 0.0f || points == PAIR_UNREAD) /* the splat's facing test; or texels nobody reads */
+        return PAIR_DONE;
+    float3 e[3];
+    triangle_planes(a, b, c, e);
+    uint w = 0;
+    for (int g = 0; g < 6; ++g)
+        if ((faces >> g) & 1 && (!sat || (read >> g) & 1))
+            w += direct_box(g, box[g].xy, box[g].zw, res, map_offset, n, nq, e, ca, cb, cc, atlas, n_texels);
+    *written += w;
+    return PAIR_DONE;
 }
 
 /* Whether the eye reads any texel of any face that a ball (center c relative to the cube center,
@@ -277,11 +362,6 @@ kernel void group_reads(points_params p, global const float4 *spheres, global co
 }
 
 /* What a (triangle, cube map) pair leaves to its points: */
-#define PAIR_DONE 0   /* nothing: count_points wrote it, or no texel center can see it */
-#define PAIR_POINTS 1 /* the points splat it, and its spacing counts */
-#define PAIR_UNREAD 2 /* nothing the eye reads: its points skip it, but its spacing counts (without the read
-                       * mask it would have been PAIR_POINTS, so the other maps get the same points) */
-
 /* The pair's PAIR_* from its vertices a, b, c relative to the cube's center. When all three
  * vertices share a major face, the triangle's directions lie in that face's cone (convex) and the
  * centers that can see it lie in the box of the projected vertices (widened for their rounding); no
@@ -291,7 +371,7 @@ kernel void group_reads(points_params p, global const float4 *spheres, global co
  * by the vertex colors at the hit (the edge-plane values are its barycentrics). Else, with the reach
  * cull, a box of at most REACH_MAX_CENTERS is tested with a margin far above the rounding of any
  * order of summing the dot products, and dropped only when no center's ray passes inside.
- * With a read mask (sat non-null), a box (or, across faces, faces_read's boxes) holding no texel the
+ * With a read mask (sat non-null), a box (or, across faces, pair_across_faces' boxes) holding no texel the
  * eye reads is dropped first (every texel the pair's points or direct writes could touch lies in
  * it); `big` pairs (too wide for the other tests) get only that one. */
 EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq, int res, uint map_offset,
@@ -302,8 +382,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
     int f = cube_face(a, &sa, &ta, &ma);
     if (cube_face(b, &sb, &tb, &mb) != f || cube_face(c, &sc, &tc, &mc) != f || !(ma > 0.0f) || !(mb > 0.0f)
         || !(mc > 0.0f))
-        return !sat || faces_read(a, b, c, res, map_offset, sat) ? PAIR_POINTS : PAIR_UNREAD; /* spans faces, or
-                                                                                       * touches the center */
+        return pair_across_faces(a, b, c, n, nq, res, map_offset, ca, cb, cc, atlas, n_texels, written, sat, big);
     float ia = 1.0f / ma, ib = 1.0f / mb, ic = 1.0f / mc;
     float xa = sa * ia, xb = sb * ib, xc = sc * ic, ya = ta * ia, yb = tb * ib, yc = tc * ic;
     float h = 0.5f * (float)res, eps = 0.01f + 1e-5f * h; /* texels: the projections' rounding */
@@ -323,52 +402,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
     if (centers <= EPR_DIRECT_CENTERS) {
         if (nq >= 0.0f || points == PAIR_UNREAD) /* the splat's facing test; or texels nobody reads */
             return PAIR_DONE;
-        uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
-#if EPR_VECTOR_EXACT
-        /* eight centers of a row a pass, lane by lane the loop's expressions below (the same bits) */
-        const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
-        for (int y = ry.x; y <= ry.y; ++y) {
-            float ty = ((float)y + 0.5f) * inv - 1.0f;
-            for (int x0 = rx.x; x0 <= rx.y; x0 += 8) {
-                int8 xi = x0 + lane;
-                float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
-                float8 dx, dy, dz; /* face_direction(f, tx, ty) */
-                switch (f) {
-                case 0: dx = (float8)(1.0f); dy = (float8)(-ty); dz = -tx; break;
-                case 1: dx = (float8)(-1.0f); dy = (float8)(-ty); dz = tx; break;
-                case 2: dx = tx; dy = (float8)(1.0f); dz = (float8)(ty); break;
-                case 3: dx = tx; dy = (float8)(-1.0f); dz = (float8)(-ty); break;
-                case 4: dx = tx; dy = (float8)(-ty); dz = (float8)(1.0f); break;
-                default: dx = -tx; dy = (float8)(-ty); dz = (float8)(-1.0f); break;
-                }
-                float8 nd = n.x * dx + n.y * dy + n.z * dz;
-                f8_t w0 = {dx * e[0].x + dy * e[0].y + dz * e[0].z}, w1 = {dx * e[1].x + dy * e[1].y + dz * e[1].z},
-                     w2 = {dx * e[2].x + dy * e[2].y + dz * e[2].z};
-                i8_t in = {(xi <= rx.y) & (nd < 0.0f) & (w0.v <= 0.0f) & (w1.v <= 0.0f) & (w2.v <= 0.0f)};
-                if (!any8(in.v))
-                    continue;
-                f8_t dist = {nq / nd * sqrt8(dx * dx + dy * dy + dz * dz)};
-                for (int l = 0; l < 8; ++l)
-                    if (in.a[l]) {
-                        direct_texel(atlas, n_texels, base + (uint)(y * res + x0 + l), dist.a[l], w0.a[l], w1.a[l],
-                                     w2.a[l], ca, cb, cc);
-                        ++w;
-                    }
-            }
-        }
-#else
-        for (int y = ry.x; y <= ry.y; ++y)
-            for (int x = rx.x; x <= rx.y; ++x) {
-                float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
-                float nd = dot3(n, d);
-                float w0 = dot3(d, e[0]), w1 = dot3(d, e[1]), w2 = dot3(d, e[2]);
-                if (!((nd < 0.0f) & (w0 <= 0.0f) & (w1 <= 0.0f) & (w2 <= 0.0f)))
-                    continue;
-                direct_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), w0, w1, w2, ca, cb, cc);
-                ++w;
-            }
-#endif
-        *written += w;
+        *written += direct_box(f, rx, ry, res, map_offset, n, nq, e, ca, cb, cc, atlas, n_texels);
         return PAIR_DONE;
     }
 #if EPR_REACH_CULL
@@ -927,7 +961,7 @@ EPR_INLINE uint splat_map(const points_params *pp, const splat_ctx_t *pc, uint k
         for (int j = 0; j < 4; ++j)
             fc[j] = face_coords(f, corner[j]);
         int4 r;
-        if (!face_rect(fc, res, 1e-6f * s, &r))
+        if (!face_rect(fc, 4, res, 1e-6f * s, &r))
             continue;
         if (!have_planes) {
             e[0] = cross3(corner[0], corner[1]); e[1] = cross3(corner[1], corner[2]);

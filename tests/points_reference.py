@@ -180,6 +180,88 @@ class DirectTexel:
     sure: bool = True
 
 
+def _face_coords(g, d):
+    """(sc, tc, ma) of d in face g's frame, as epr.h's face_coords."""
+    x, y, z = float(d[0]), float(d[1]), float(d[2])
+    return [(-z, -y, x), (z, -y, -x), (x, z, y), (x, -z, -y), (x, -y, z), (-x, -y, -z)][g]
+
+
+def _face_rect(fc, res, eps, margin: Margin | None):
+    """points.cl's face_rect: the texel-center index box (i0, i1, j0, j1) of face coordinates the
+    polygon fc can cover once its corners behind ma = eps are clipped away, or None."""
+    xs, ys = [], []
+    for i in range(len(fc)):
+        a, b = fc[i], fc[(i + 1) % len(fc)]
+        if a[2] > eps:
+            xs.append(a[0] / a[2])
+            ys.append(a[1] / a[2])
+        if (a[2] > eps) != (b[2] > eps):  # the edge crosses the clip plane: from its inside end
+            p, q = (a, b) if a[2] > eps else (b, a)
+            t = (p[2] - eps) / (p[2] - q[2])
+            xs.append((p[0] + (q[0] - p[0]) * t) / eps)
+            ys.append((p[1] + (q[1] - p[1]) * t) / eps)
+    if not xs:
+        return None
+    h = 0.5 * res
+    x0, x1 = max((min(xs) + 1.0) * h, -1.0), min((max(xs) + 1.0) * h, res + 1.0)
+    y0, y1 = max((min(ys) + 1.0) * h, -1.0), min((max(ys) + 1.0) * h, res + 1.0)
+    i0 = max(math.ceil(_ratio(x0 - 0.5, 0.0, margin, "faces: box x low")), 0)
+    i1 = min(math.floor(_ratio(x1 - 0.5, 0.0, margin, "faces: box x high")), res - 1)
+    j0 = max(math.ceil(_ratio(y0 - 0.5, 0.0, margin, "faces: box y low")), 0)
+    j1 = min(math.floor(_ratio(y1 - 0.5, 0.0, margin, "faces: box y high")), res - 1)
+    if i0 > i1 or j0 > j1:
+        return None
+    return i0, i1, j0, j1
+
+
+def _direct_texels(a, b, c, res, centers, n, nq, colors, offset, direct):
+    """Append to `direct` the texels of `centers` [(face, x, y)] whose rays pass inside the three
+    edge planes of a triangle (vertices relative to the center) facing it (nq < 0): count_points'
+    direct_box. False: the triangle's plane is surely not facing the center (nothing written)."""
+    plane_sure = abs(nq) >= PLANE_REL * _length(a) * _length(n)
+    if not nq < 0.0 and plane_sure:
+        return
+    verts = (a, b, c)
+    planes = [np.cross(verts[i], verts[(i + 1) % 3]) for i in range(3)]
+    tols = [REACH_EDGE_REL * (float(np.abs(e).sum()) + _length(verts[i]) * _length(verts[(i + 1) % 3]))
+            for i, e in enumerate(planes)]
+    inv = 2.0 / res
+    for f, x, y in centers:
+        if direct is None:
+            break
+        d = _face_direction(f, (x + 0.5) * inv - 1.0, (y + 0.5) * inv - 1.0)
+        dots = [float(np.dot(d, e)) for e in planes]
+        sure = plane_sure and all(abs(dt) >= tol for dt, tol in zip(dots, tols))
+        if all(dt <= 0.0 for dt in dots) or not sure:
+            w0, w1, w2 = dots  # each the hit's barycentric of the vertex opposite its edge, times det
+            wsum = w0 + w1 + w2
+            col = (w1 * colors[0] + w2 * colors[1] + w0 * colors[2]) / wsum if wsum != 0 else np.zeros(3)
+            nd = float(np.dot(n, d))
+            direct.append(DirectTexel(offset + f * res * res + y * res + x,
+                                      nq / nd * _length(d) if nd != 0 else math.inf, col, sure))
+
+
+def _pair_across_faces(a, b, c, res, n, nq, colors, offset, margin, direct_centers, direct):
+    """_pair_for_points for vertices on different major faces (or one at the center): per face, the
+    box of centers of the triangle's part in front of the plane ma = dist / 2 (dist: its distance
+    from the center), widened a texel; at most `direct_centers` of them in all are written by the
+    count (direct), more are the points'. A triangle through the center is the points'."""
+    dist = _length(_closest_on_triangle(np.zeros(3), a, b, c))
+    if not dist > 0.0:
+        return True
+    centers = []
+    for g in range(6):
+        r = _face_rect([_face_coords(g, p) for p in (a, b, c)], res, 0.5 * dist, margin)
+        if r is None:
+            continue
+        i0, i1, j0, j1 = max(r[0] - 1, 0), min(r[1] + 1, res - 1), max(r[2] - 1, 0), min(r[3] + 1, res - 1)
+        centers += [(g, x, y) for y in range(j0, j1 + 1) for x in range(i0, i1 + 1)]
+    if len(centers) > direct_centers:
+        return True
+    _direct_texels(a, b, c, res, centers, n, nq, colors, offset, direct)
+    return False
+
+
 def _pair_for_points(a, b, c, res, n=None, nq=0.0, colors=None, offset=0, margin: Margin | None = None,
                      reach_cull=True, direct_centers=DIRECT_CENTERS, direct=None):
     """Whether a (triangle, cube map) pair is left to the points (vertices relative to the map's
@@ -187,10 +269,11 @@ def _pair_for_points(a, b, c, res, n=None, nq=0.0, colors=None, offset=0, margin
     holds no texel center; or at most `direct_centers` of them (the count writes those itself:
     appended to `direct` as DirectTexels, each center whose ray passes inside the three edge
     planes of a triangle facing the center, nq = n . (a - center) < 0); or, with the reach cull,
-    at most REACH_MAX_CENTERS and no center's ray passes inside within the kernel's margin."""
+    at most REACH_MAX_CENTERS and no center's ray passes inside within the kernel's margin. Pairs
+    across faces: _pair_across_faces."""
     faces = [_cube_face(p, margin) for p in (a, b, c)]
     if len({fc[0] for fc in faces}) != 1 or not all(fc[3] > 0.0 for fc in faces):
-        return True
+        return _pair_across_faces(a, b, c, res, n, nq, colors, offset, margin, direct_centers, direct)
     f = faces[0][0]
     xs = [fc[1] / fc[3] for fc in faces]
     ys = [fc[2] / fc[3] for fc in faces]
@@ -206,35 +289,21 @@ def _pair_for_points(a, b, c, res, n=None, nq=0.0, colors=None, offset=0, margin
     j0, j1 = centers(min(ys), max(ys), "reach: box y")
     if i0 > i1 or j0 > j1:
         return False
+    box = [(f, x, y) for y in range(j0, j1 + 1) for x in range(i0, i1 + 1)]
+    if len(box) <= direct_centers:
+        _direct_texels(a, b, c, res, box, n, nq, colors, offset, direct)
+        return False
+    if not reach_cull or len(box) > REACH_MAX_CENTERS:
+        return True
     verts = (a, b, c)
     planes = [np.cross(verts[i], verts[(i + 1) % 3]) for i in range(3)]
     tols = [REACH_EDGE_REL * (float(np.abs(e).sum()) + _length(verts[i]) * _length(verts[(i + 1) % 3]))
             for i, e in enumerate(planes)]
-    inv = 2.0 / res
-    box = [(x, y, _face_direction(f, (x + 0.5) * inv - 1.0, (y + 0.5) * inv - 1.0))
-           for y in range(j0, j1 + 1) for x in range(i0, i1 + 1)]
-    if len(box) <= direct_centers:
-        plane_sure = abs(nq) >= PLANE_REL * _length(a) * _length(n)
-        if not nq < 0.0 and plane_sure:
-            return False
-        for x, y, d in box:
-            if direct is None:
-                break
-            dots = [float(np.dot(d, e)) for e in planes]
-            sure = plane_sure and all(abs(dt) >= tol for dt, tol in zip(dots, tols))
-            if all(dt <= 0.0 for dt in dots) or not sure:
-                w0, w1, w2 = dots  # each the hit's barycentric of the vertex opposite its edge, times det
-                wsum = w0 + w1 + w2
-                col = (w1 * colors[0] + w2 * colors[1] + w0 * colors[2]) / wsum if wsum != 0 else np.zeros(3)
-                nd = float(np.dot(n, d))
-                direct.append(DirectTexel(offset + f * res * res + y * res + x,
-                                          nq / nd * _length(d) if nd != 0 else math.inf, col, sure))
-        return False
-    if not reach_cull or len(box) > REACH_MAX_CENTERS:
-        return True
     thresh = [1e-5 * float(np.abs(e).sum()) for e in planes]
+    inv = 2.0 / res
     hit = False
-    for _, _, d in box:
+    for g, x, y in box:
+        d = _face_direction(g, (x + 0.5) * inv - 1.0, (y + 0.5) * inv - 1.0)
         dots = [float(np.dot(d, e)) for e in planes]
         if margin is not None:
             for dt, m, tol in zip(dots, thresh, tols):
@@ -246,7 +315,7 @@ def _pair_for_points(a, b, c, res, n=None, nq=0.0, colors=None, offset=0, margin
 
 def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, density_scale, epr,
                       margin: Margin | None = None, texel_clamp=True, reach_cull=True, reach=None,
-                      direct_centers=DIRECT_CENTERS, colors=None, direct=None):
+                      direct_centers=DIRECT_CENTERS, colors=None, direct=None, big_texels=None):
     """Spacing over every cube map the triangle can reach; 0 if none. With EPR's pair tests, maps
     none of whose texel centers can see the triangle, or whose texels the count writes itself
     (appended to `direct`), do not count (and, if `reach` is a list, the slots the kernel's reach
@@ -268,7 +337,8 @@ def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, dens
             continue
         if epr and (reach_cull or direct_centers > 0):
             # the test is skipped (the map kept) for a bounding sphere wider than REACH_BIG_TEXELS
-            lhs, rhs = r2 * (res / reach_big_texels(direct_centers)) ** 2, float(np.dot(mid - ck, mid - ck))
+            big = reach_big_texels(direct_centers) if big_texels is None else big_texels
+            lhs, rhs = r2 * (res / big) ** 2, float(np.dot(mid - ck, mid - ck))
             if margin is not None and rhs > 0:
                 margin.note(abs(lhs / rhs - 1.0) / BIG_REL, "reach: size test")
             if lhs <= rhs and not _pair_for_points(a - ck, b - ck, c - ck, res, f.n, float(np.dot(f.n, a - ck)),
@@ -333,7 +403,7 @@ class Sampled:
 
 
 def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_points, epr, spacing=None,
-                  texel_clamp=True, reach_cull=True, direct_centers=DIRECT_CENTERS, color=None):
+                  texel_clamp=True, reach_cull=True, direct_centers=DIRECT_CENTERS, color=None, big_texels=None):
     """count_points for one triangle (tri: 3 vertex indices + object id).
 
     With `spacing` given (e.g. the kernel's own float32 spacing), the spacing and cap steps are
@@ -350,7 +420,7 @@ def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_point
         out.reach = []
         colors = [_v(color[int(i)]) if color is not None else np.zeros(3) for i in tri[:3]]
         s = _triangle_spacing(f, a, b, c, tri[3], refl, meta, eye, eye_angle, density_scale, epr, out.margin,
-                              texel_clamp, reach_cull, out.reach, direct_centers, colors, out.direct)
+                              texel_clamp, reach_cull, out.reach, direct_centers, colors, out.direct, big_texels)
         if s > 0.0:
             s, out.capped = _cap_spacing(f.L, f.h, max_points, s, out.margin, scale)
     else:

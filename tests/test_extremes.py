@@ -757,13 +757,14 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
     maps, eye buffer and image are bitwise those of the one-chunk frame; also in the two-pass
     fallback, where every chunk's distances must land before any chunk's payload pass."""
     scene = load_test_scene("outside")
-    rw, whole = render(scene, technique, 16, device, frame=1, fused=False)  # chunks of the cloud in memory
+    res = 64 if technique == "epr" else 16  # EPR writes every pair of a 16^2 frame itself: no cloud
+    rw, whole = render(scene, technique, res, device, frame=1, fused=False)  # chunks of the cloud in memory
     assert whole.stats["chunks"] == 1
     offs, _ = rw.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     budget = max(whole.stats["points"] // 7, biggest) * epr.points.POINT.itemsize
     assert budget < whole.stats["points"] * epr.points.POINT.itemsize // 2
-    r, parts = render(scene, technique, 16, device, frame=1, memory_budget=budget, fused=False, atomics=atomics)
+    r, parts = render(scene, technique, res, device, frame=1, memory_budget=budget, fused=False, atomics=atomics)
     offs, _ = r.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     assert biggest * epr.points.POINT.itemsize <= budget, "test setup: every triangle must fit"

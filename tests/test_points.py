@@ -338,9 +338,12 @@ def test_read_mask_keeps_the_spacing(device, density):
         assert not c1.any() and b.direct[1] == 0
     elif density == 1.0:  # every texel read: the same points (a wide pair with no center leaves its reach mask)
         cfg = RenderConfig()
-        if cfg.reach_cull or cfg.direct_centers:
+        if cfg.direct_centers:
             assert np.array_equal(c1, c0)
-        else:  # without them, a triangle no map has a texel center of is dropped only with the mask
+        else:
+            # wide pairs (a sphere over REACH_BIG_TEXELS, 4 texels without direct texels) skip the box
+            # test without a mask: a triangle all of whose maps are such pairs with no texel center
+            # keeps its points (which write nothing) without one and is dropped only with it
             assert not (c1 > c0).any()
     elif isinstance(density, str) or density < 0.1:
         assert 0 < kept.sum() < (c0 > 0).sum()  # the mask left some triangles out, not all
@@ -361,11 +364,14 @@ def test_direct_texels_match_reference(batches):
     best: dict = {}   # texel -> (dist, color) of the nearest reference write
     unsure = set()    # texels a borderline triangle may or may not write
     for t, r in enumerate(refs):
-        if r.margin.value < 1:  # the kernel may take other pairs for direct ones: any box may be written
+        if r.margin.value < 1:
+            # the kernel may take other pairs for direct ones: any pair the size test would skip, and
+            # boxes a row or column over the limit (a box edge at a borderline floor/ceil)
             meta = b.meta.astype(np.int64)
             meta[:, 1] = b.offsets
             every = R._count_points(b.pos, b.tris[t], b.refl, meta, b.eye, b.eye_angle, b.density, b.max_points,
-                                    True, direct_centers=1 << 30, color=b.colors)
+                                    True, direct_centers=2 * RenderConfig().direct_centers + 64, color=b.colors,
+                                    big_texels=math.inf)
             unsure.update(dt.index for dt in every.direct)
         for dt in r.direct:
             if not dt.sure or r.margin.value < 1:
@@ -554,7 +560,7 @@ def test_epr_footprints_tile_the_triangle(batches):
         nrm = out[1][2][t].lattice.n
         assert np.abs((pts["pos"][:, :3] - a) @ nrm).max() <= tol + 1e-6 * s
         checked += 1
-    assert checked > 80  # triangles the count writes wholly itself have no points
+    assert checked > 60  # triangles the count writes wholly itself (across faces too) have no points
 
 
 def test_vir_points_lie_on_their_triangle(batches):
@@ -726,7 +732,9 @@ def test_reach_cull_keeps_coverage_and_distances(device, name, res):
     assert on.stats["points"] <= off.stats["points"]
     covered, moved, e_off, e_on = same_distances_colors_moved(mvr, off, on)
     assert covered > 0
-    assert moved <= 0.02 * covered, f"{moved} of {covered} texels changed color"
+    # (with direct texels off, default 16^2: 64 of 3072 once pairs across faces with no center in
+    # any face's box were dropped too)
+    assert moved <= 0.03 * covered, f"{moved} of {covered} texels changed color"
     assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
 
 

@@ -176,7 +176,7 @@ def test_read_mask_keeps_the_image_bitwise(device, name, frame, res, adaptive, k
         assert a.stats["texels_written"] < b.stats["texels_written"]
 
 
-@pytest.mark.parametrize("name,res,adaptive,budget", [("default", 64, False, 1 << 20), ("default", 32, True, 1 << 16)])
+@pytest.mark.parametrize("name,res,adaptive,budget", [("default", 64, False, 1 << 20), ("default", 32, True, 1 << 13)])
 def test_read_mask_with_chunked_clouds(device, name, res, adaptive, budget):
     """A cloud made and splatted in chunks (memory budget) gives the same image with the mask."""
     kw = dict(technique="epr", cube_res=res, adaptive=adaptive, size=SIZE, device=device, memory_budget=budget,
