@@ -181,9 +181,10 @@ EPR_INLINE void direct_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dis
 
 /* Write the texels of face f's box rx x ry of centers whose rays pass inside a front-facing triangle
  * (edge planes e, through the cube center), at the splat's distance nq / dot3(n, d) |d|, colored by
- * the vertex colors at the hit (direct_texel); returns how many. */
+ * the vertex colors at the hit (direct_texel); with a read mask (sat), only those the eye reads
+ * (a box the eye reads a texel of mostly holds texels it does not). Returns how many. */
 EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, float3 n, float nq, const float3 *e,
-                           float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels)
+                           float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, global const uint *sat)
 {
     float inv = 2.0f / (float)res;
     uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
@@ -212,7 +213,7 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
                 continue;
             f8_t dist = {nq / nd * sqrt8(dx * dx + dy * dy + dz * dz)};
             for (int l = 0; l < 8; ++l)
-                if (in.a[l]) {
+                if (in.a[l] && (!sat || read_in_box(sat, base, res, (int2)(x0 + l), (int2)(y)))) {
                     direct_texel(atlas, n_texels, base + (uint)(y * res + x0 + l), dist.a[l], w0.a[l], w1.a[l],
                                  w2.a[l], ca, cb, cc);
                     ++w;
@@ -225,7 +226,8 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
             float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
             float nd = dot3(n, d);
             float w0 = dot3(d, e[0]), w1 = dot3(d, e[1]), w2 = dot3(d, e[2]);
-            if (!((nd < 0.0f) & (w0 <= 0.0f) & (w1 <= 0.0f) & (w2 <= 0.0f)))
+            if (!((nd < 0.0f) & (w0 <= 0.0f) & (w1 <= 0.0f) & (w2 <= 0.0f))
+                || (sat && !read_in_box(sat, base, res, (int2)(x), (int2)(y))))
                 continue;
             direct_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), w0, w1, w2, ca, cb, cc);
             ++w;
@@ -310,7 +312,7 @@ EPR_INLINE int pair_across_faces(float3 a, float3 b, float3 c, float3 n, float n
     uint w = 0;
     for (int g = 0; g < 6; ++g)
         if ((faces >> g) & 1 && (!sat || (read >> g) & 1))
-            w += direct_box(g, box[g].xy, box[g].zw, res, map_offset, n, nq, e, ca, cb, cc, atlas, n_texels);
+            w += direct_box(g, box[g].xy, box[g].zw, res, map_offset, n, nq, e, ca, cb, cc, atlas, n_texels, sat);
     *written += w;
     return PAIR_DONE;
 }
@@ -402,7 +404,7 @@ EPR_INLINE int pair_for_points(float3 a, float3 b, float3 c, float3 n, float nq,
     if (centers <= EPR_DIRECT_CENTERS) {
         if (nq >= 0.0f || points == PAIR_UNREAD) /* the splat's facing test; or texels nobody reads */
             return PAIR_DONE;
-        *written += direct_box(f, rx, ry, res, map_offset, n, nq, e, ca, cb, cc, atlas, n_texels);
+        *written += direct_box(f, rx, ry, res, map_offset, n, nq, e, ca, cb, cc, atlas, n_texels, sat);
         return PAIR_DONE;
     }
 #if EPR_REACH_CULL
