@@ -26,7 +26,8 @@ VARIANTS = [
     ("epr", "reach_cull off", {"reach_cull": False},
      "points also go to (and are spaced for) maps in which no texel center sees their triangle"),
     ("epr", "direct_centers 0", {"direct_centers": 0},
-     "points also for the (triangle, map) pairs of at most 64 texel centers, which the count otherwise writes itself"),
+     "points also for the (triangle, map) pairs of at most 64 texel centers (across face seams: in all their "
+     "faces' boxes), which the count otherwise writes itself"),
     ("epr", "direct_centers 1024", {"direct_centers": 1024}, "the count writes pairs of up to 1024 texel centers itself"),
     ("epr", "read_mask off", {"read_mask": False},
      "every texel of every cube map drawn, not only those the eye's mirror pixels read (the same image)"),
