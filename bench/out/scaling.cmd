@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 48.17817449569702, "date": "2026-12-15T06:39:17+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 45.12171745300293, "date": "2026-12-15T07:57:04+00:00"}
