@@ -156,6 +156,7 @@ EPR_INLINE int read_in_box(global const uint *sat, uint face, int res, int2 rx, 
 }
 
 #if EPR_TECHNIQUE_EPR
+/* What a (triangle, cube map) pair leaves to its points: */
 #define PAIR_DONE 0   /* nothing: count_points wrote it, or no texel center can see it */
 #define PAIR_POINTS 1 /* the points splat it, and its spacing counts */
 #define PAIR_UNREAD 2 /* nothing the eye reads: its points skip it, but its spacing counts (without the read
@@ -363,7 +364,6 @@ kernel void group_reads(points_params p, global const float4 *spheres, global co
         atomic_or(reads + g * p.mask_words + (k >> 5), 1u << (k & 31u));
 }
 
-/* What a (triangle, cube map) pair leaves to its points: */
 /* The pair's PAIR_* from its vertices a, b, c relative to the cube's center. When all three
  * vertices share a major face, the triangle's directions lie in that face's cone (convex) and the
  * centers that can see it lie in the box of the projected vertices (widened for their rounding); no
@@ -686,7 +686,6 @@ EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, con
 }
 
 #if EPR_VECTOR_EXACT
-
 
 EPR_INLINE uint8 pack_rgba8_8(float8 r, float8 g, float8 b)
 {

@@ -217,7 +217,7 @@ def _face_rect(fc, res, eps, margin: Margin | None):
 def _direct_texels(a, b, c, res, centers, n, nq, colors, offset, direct):
     """Append to `direct` the texels of `centers` [(face, x, y)] whose rays pass inside the three
     edge planes of a triangle (vertices relative to the center) facing it (nq < 0): count_points'
-    direct_box. False: the triangle's plane is surely not facing the center (nothing written)."""
+    direct_box. Nothing where the triangle's plane surely does not face the center."""
     plane_sure = abs(nq) >= PLANE_REL * _length(a) * _length(n)
     if not nq < 0.0 and plane_sure:
         return

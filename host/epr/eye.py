@@ -125,9 +125,8 @@ class EyeStage:
         atlas_words = atlas.words if atlas.words is not None else self.device.placeholder()
         # eight pixels of a row a work item
         cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), self._params(background),
-                                 self.target.words,
-                                 g.pos, g.color, g.tris, object_reflector, tint, self.lookup, atlas_words, self.image,
-                                 self.counters, local_size=self.config.work_group)
+                                 self.target.words, g.pos, g.color, g.tris, object_reflector, tint, self.lookup,
+                                 atlas_words, self.image, self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
         return {"composite_ms": event_ms([cev]), "reflective_pixels": int(counters[0]),
