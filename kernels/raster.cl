@@ -18,7 +18,36 @@
 #define EPR_RASTER_LANES 1
 #endif
 
+/* 1: before its triangles, each work item tests the bounding sphere of its group of eight
+ * (item_spheres, shade.cl) against the view's frustum planes and skips them all when the sphere
+ * lies wholly outside one plane by a margin far above float32 rounding: then every vertex lies
+ * outside it, so the per-triangle test would drop every one of them. */
+#ifndef EPR_VIEW_CULL
+#define EPR_VIEW_CULL 1
+#endif
+
 EPR_INLINE long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+/* Whether sphere (c relative to the frame origin, radius r; r infinite: never) lies wholly
+ * outside one of raster_triangle's frustum planes: X < 0, X > width W, Y < 0, Y > height W,
+ * W < near, each by 1e-5 of the plane's row times the sphere's reach (the vertices' float32
+ * positions lie in the sphere (item_spheres inflates it), and a row's float32 dot product with
+ * one of them errs by a few ulps of that). */
+EPR_INLINE int sphere_outside(const view_params *v, float4 sphere)
+{
+    float3 q = sphere.xyz - v->origin.xyz, rx = v->row_x.xyz, ry = v->row_y.xyz, rw = v->row_w.xyz;
+    float r = sphere.w, reach = len3(q) + r;
+    if (!(reach < INFINITY))
+        return 0;
+    float fw = (float)v->width, fh = (float)v->height;
+    float lx = len3(rx), ly = len3(ry), lw = len3(rw);
+    float x = dot3(rx, q), y = dot3(ry, q), w = dot3(rw, q);
+    return x + lx * r < -1e-5f * lx * reach
+           || x - fw * w - (lx + fw * lw) * r > 1e-5f * (lx + fw * lw) * reach
+           || y + ly * r < -1e-5f * ly * reach
+           || y - fh * w - (ly + fh * lw) * r > 1e-5f * (ly + fh * lw) * reach
+           || w + lw * r < v->near - 1e-5f * lw * reach;
+}
 
 /* Signed distance of q to clip plane k (>= 0 is inside). Linear in q, so clipping q linearly
  * clips the homogeneous coordinates consistently. */
@@ -274,12 +303,16 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
 /* One work item's triangles: EPR_RASTER_LANES of them (8: those raster_live8 keeps, the unclipped
  * ones straight from its snapped vertices, the clipped ones through raster_triangle). */
 EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos, global const float4 *color,
-                                 global const uint4 *tris, TEXEL_BUF out, int use_id)
+                                 global const uint4 *tris, TEXEL_BUF out, int use_id, global const float4 *items)
 {
 #if EPR_RASTER_LANES == 8
     uint t0 = 8u * get_global_id(0);
     if (t0 >= v->n_triangles)
         return;
+#if EPR_VIEW_CULL
+    if (sphere_outside(v, items[t0 >> 3]))
+        return;
+#endif
 #if EPR_VECTOR_EXACT
     i8_t clipped, ix[3], iy[3];
     i8_t live = {raster_live8(v, t0, pos, tris, &clipped, ix, iy)};
@@ -308,6 +341,10 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
     }
 #else
     uint t = get_global_id(0);
+#if EPR_VIEW_CULL
+    if (t < v->n_triangles && sphere_outside(v, items[t >> 3]))
+        return;
+#endif
     if (t < v->n_triangles)
         raster_triangle(v, t, pos, color, tris, out, use_id);
 #endif
@@ -315,14 +352,16 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
 
 /* Cube faces: the payload is the interpolated shaded color (RGBA8). */
 kernel void raster_color(view_params v, global const float4 *pos, global const float4 *color,
-                         global const uint4 *tris, TEXEL_BUF out)
+                         global const uint4 *tris, TEXEL_BUF out,
+                         global const float4 *items) /* per eight triangles: item_spheres' bound */
 {
-    raster_work_item(&v, pos, color, tris, out, 0);
+    raster_work_item(&v, pos, color, tris, out, 0, items);
 }
 
 /* The eye's view: the payload is the triangle id (shading is deferred to the composite), the
  * distance the depth along the view axis (raster_subtriangle). */
-kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out)
+kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out,
+                      global const float4 *items) /* per eight triangles: item_spheres' bound */
 {
-    raster_work_item(&v, pos, pos, tris, out, 1);
+    raster_work_item(&v, pos, pos, tris, out, 1, items);
 }

@@ -124,3 +124,27 @@ kernel void transform_shade_list(shade_params p, global const uint *list, global
         shade_vertex(&p, list[j], local_pos, local_nrm, vertex_object, xform, nxform, albedo, out_pos, out_nrm,
                      out_color);
 }
+
+/* Per group of eight consecutive full-mesh triangles (the rasterizer's work items): the bounding
+ * sphere of its vertices in frame-relative world space, for the views' frustum cull (raster.cl's
+ * sphere_outside). in_object: the group's sphere in its object's frame (radius infinite: the group
+ * spans objects, never culled); scale: per object its matrix's largest singular value. The
+ * radius is widened by 1e-5 of the sphere's reach from the origin, far above the float32 rounding
+ * of transform_shade's vertices and of this center. */
+kernel void item_spheres(uint n_items, global const float4 *in_object, global const uint *item_object,
+                         global const float4 *xform, global const float *scale, global float4 *out)
+{
+    uint i = get_global_id(0);
+    if (i >= n_items)
+        return;
+    float4 s = in_object[i];
+    uint o = item_object[i];
+    if (!(s.w < INFINITY)) {
+        out[i] = (float4)(0.0f, 0.0f, 0.0f, INFINITY);
+        return;
+    }
+    float4 c = (float4)(s.xyz, 1.0f);
+    float3 w = (float3)(dot4(xform[3 * o], c), dot4(xform[3 * o + 1], c), dot4(xform[3 * o + 2], c));
+    float r = s.w * scale[o];
+    out[i] = (float4)(w, r * (1.0f + 1e-5f) + 1e-5f * (len3(w) + r));
+}

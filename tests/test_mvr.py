@@ -318,3 +318,54 @@ def test_raster_lanes_agree_bitwise(device, load_test_scene, name):
     np.testing.assert_array_equal(a.eye_words, b.eye_words)
     for x, y in zip(a.cubemaps, b.cubemaps):
         np.testing.assert_array_equal(x, y)
+
+
+def _groups_outside(spheres, rx, ry, rw, width, height, near, origin):
+    """raster.cl's sphere_outside in float64 without its margins: which groups' spheres lie
+    wholly outside one of a view's frustum planes (a lower bound on what the kernel culls is not
+    needed here, only that the cull has groups to drop)."""
+    c = spheres[:, :3].astype(np.float64) - np.asarray(origin, np.float64)
+    r = spheres[:, 3].astype(np.float64)
+    finite = np.isfinite(r)
+    c, r = c[finite], r[finite]
+    rx, ry, rw = (np.asarray(a, np.float64)[:3] for a in (rx, ry, rw))
+    out = np.zeros(len(c), bool)
+    for row, off in ((rx, 0.0), (ry, 0.0)):
+        out |= c @ row + np.linalg.norm(row) * r < off
+    for row, size in ((rx, width), (ry, height)):
+        d = row - size * rw
+        out |= c @ d - np.linalg.norm(d) * r > 0.0
+    out |= c @ rw + np.linalg.norm(rw) * r < near
+    return out
+
+
+@pytest.mark.parametrize("lanes", [1, 8])
+@pytest.mark.parametrize("name", ["room", "outside", "inside"])
+def test_view_cull_agrees_bitwise(device, load_test_scene, name, lanes):
+    """The rasterizer's cull of whole groups of eight triangles outside a view's frustum
+    (view_cull) drops only triangles that draw nothing: MVR's cube maps and the eye buffer are the
+    same bits without it, with the vector cull and without; and the cube faces' views have groups
+    to drop (spheres wholly outside one of their planes)."""
+    from epr.views import cube_face_rows
+
+    scene = load_test_scene(name)
+    frames = []
+    for cull in (False, True):
+        r = epr.Renderer(scene, "mvr", 32, device=device, size=(96, 64), raster_lanes=lanes, view_cull=cull)
+        frames.append(r.render(1))
+    a, b = frames
+    assert np.isfinite(epr.decode(a.eye_words)[0]).any()
+    np.testing.assert_array_equal(a.eye_words, b.eye_words)
+    for x, y in zip(a.cubemaps, b.cubemaps):
+        np.testing.assert_array_equal(x, y)
+    g = r.geometry
+    spheres = np.empty((g.n_items, 4), np.float32)
+    cl = pytest.importorskip("pyopencl")
+    cl.enqueue_copy(device.queue, spheres, g.items)
+    eye = np.asarray(scene.eye(1)[0], np.float64)
+    outside = 0
+    for center in b.cube_centers:
+        for face in range(6):
+            rx, ry, rw = cube_face_rows(face, 32)
+            outside += int(_groups_outside(spheres, rx, ry, rw, 32, 32, r.near, center - eye).sum())
+    assert outside > 0

@@ -1,6 +1,7 @@
 """`epr bench ablation`: what each optimization of the point techniques buys, on and off in one run.
 
-Every option that changes how the point techniques work (RenderConfig fields) is flipped one at a
+Every option that changes how the point techniques work (RenderConfig fields; and the
+rasterizer's view cull, whose MVR rows show what it does for the reference) is flipped one at a
 time against the default configuration, on the breakfast room's dynamic sequence with adaptive
 cube maps (as the table), all variants interleaved frame by frame on one device. Each row: the
 technique's median total and per-stage device ms, points, and the final frame's FLIP and PSNR
@@ -35,6 +36,7 @@ VARIANTS = [
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
     ("epr", "splat_lanes 1", {"splat_lanes": 1}, "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes"),
     ("epr", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
+    ("epr", "view_cull off", {"view_cull": False}, "the eye pass tests every triangle, none skipped by its group's sphere"),
     ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
     ("vir", "default", {}, "all kept options on"),
     ("vir", "lod off", {"lod": False}, "every triangle of the full meshes sampled, however coarse the cube map"),
@@ -46,7 +48,11 @@ VARIANTS = [
     ("vir", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
     ("vir", "splat_lanes 1", {"splat_lanes": 1}, "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes"),
     ("vir", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
+    ("vir", "view_cull off", {"view_cull": False}, "the eye pass tests every triangle, none skipped by its group's sphere"),
     ("vir", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
+    ("mvr", "default", {}, "the reference's own configuration"),
+    ("mvr", "view_cull off", {"view_cull": False},
+     "every cube face tests every triangle, none skipped by its group's sphere"),
 ]
 
 
@@ -97,8 +103,9 @@ def run(argv) -> int:
         st = stats[i]
         total = bc.median(s["total_ms"] for s in st)
         row = {"technique": tech, "variant": label, "knobs": extra, "expected": why,
-               "points": bc.median(s["points"] for s in st), "pointgen_ms": bc.median(s["pointgen_ms"] for s in st),
-               "splat_ms": bc.median(s["splat_ms"] for s in st), "total_ms": total,
+               "points": bc.median(s["points"] for s in st),
+               "pointgen_ms": bc.median(s.get("pointgen_ms", 0.0) for s in st),  # MVR has neither
+               "splat_ms": bc.median(s.get("splat_ms", 0.0) for s in st), "total_ms": total,
                "x_faster_than_mvr": mvr_med / total if total else float("nan"),
                "cube_maps": bc.median(sum(1 for x in s["cube_res"] if x) for s in st),
                "flip_mean": bc.median(q[0] for q in quality[i]), "psnr": bc.median(q[1] for q in quality[i]),

@@ -34,6 +34,8 @@ class RenderConfig:
     vir_edge_test: bool = True     # VIR: write a point's texel only if the texel's center ray sees its triangle
     atomics: str = "auto"          # "64": one-pass atom_min; "fallback": two 32-bit passes
     cull_backfaces: bool = True    # scenes are consistently wound (outward, room inward)
+    view_cull: bool = True         # rasterizer: groups of eight triangles whose bounding sphere lies outside a view's
+                                   # frustum are skipped whole (the same image)
     near: float = 1e-6             # near plane of every view, as a fraction of the scene's radius
     work_group: int | None = None  # work-group size of every launch; None: per device (64 on CPUs), 0: the driver's
     splat_lanes: int | None = None  # point splats: 8, runs of eight points a work item in vector lanes; 1, one
@@ -51,7 +53,7 @@ class RenderConfig:
             if not isinstance(v, int) or isinstance(v, bool) or not 1 <= v <= 4096:
                 raise InputError(f"--{name.replace('_', '-')}", f"must be an integer in [1, 4096], got {v!r}")
         for name in ("adaptive", "texel_clamp", "cull_backfaces", "early_z", "vir_edge_test", "occlusion_cull", "lod",
-                     "lod_per_map", "fused", "inline_math", "reach_cull", "read_mask"):
+                     "lod_per_map", "fused", "inline_math", "reach_cull", "read_mask", "view_cull"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be True or False, got {getattr(self, name)!r}")
         if self.min_cube_res > self.max_cube_res:
@@ -85,7 +87,7 @@ class RenderConfig:
                 f"-DEPR_VIR_EDGE_TEST={int(self.vir_edge_test)}", f"-DEPR_INLINE_MATH={int(self.inline_math)}",
                 f"-DEPR_REACH_CULL={int(self.reach_cull)}", f"-DEPR_DIRECT_CENTERS={self.direct_centers}",
                 f"-DEPR_SPLAT_LANES={self.splat_lanes or 1}",
-                f"-DEPR_RASTER_LANES={self.raster_lanes or 1}"]
+                f"-DEPR_RASTER_LANES={self.raster_lanes or 1}", f"-DEPR_VIEW_CULL={int(self.view_cull)}"]
         if not use64:
             opts.append(f"-DEPR_PASS={fallback_pass}")
         return tuple(opts)

@@ -70,7 +70,7 @@ class EyeStage:
         if g.n_triangles:
             for kern in self._raster:
                 ev.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v, g.pos, g.tris,
-                                             t.draw_buffer, local_size=ls))
+                                             t.draw_buffer, g.items, local_size=ls))
         ev += t.finish()
         return event_ms(ev)
 

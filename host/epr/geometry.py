@@ -24,12 +24,41 @@ def _f4(a) -> np.ndarray:
     return out
 
 
+NO_ITEM_OBJECT = 0xFFFFFFFF
+
+
+def _item_spheres(local_pos, tris):
+    """Per group of eight consecutive triangles (the rasterizer's work items): the bounding
+    sphere (center, radius) of their vertices' float32 local positions in their object's frame,
+    widened by a millionth, and the object; a group spanning objects gets an infinite radius
+    (never culled) and no object."""
+    n = len(tris)
+    n_items = (n + 7) // 8
+    pad = np.concatenate([tris, np.repeat(tris[-1:], n_items * 8 - n, axis=0)]).reshape(n_items, 8, 4)
+    v = local_pos[pad[:, :, :3].astype(np.int64)][..., :3].astype(np.float64).reshape(n_items, 24, 3)
+    lo, hi = v.min(axis=1), v.max(axis=1)
+    center = (lo + hi) / 2.0
+    radius = np.sqrt(((v - center[:, None, :]) ** 2).sum(axis=2)).max(axis=1)
+    spheres = np.zeros((n_items, 4), np.float32)
+    spheres[:, :3] = center
+    # the float32 center is not the float64 one: the radius covers the difference too
+    err = np.sqrt(((spheres[:, :3].astype(np.float64) - center) ** 2).sum(axis=1))
+    spheres[:, 3] = (radius + err) * (1.0 + 1e-6) + 1e-30
+    owner = pad[:, :, 3]
+    mixed = (owner != owner[:, :1]).any(axis=1)
+    spheres[mixed, 3] = np.inf
+    objects = np.where(mixed, NO_ITEM_OBJECT, owner[:, 0]).astype(np.uint32)
+    return spheres, objects
+
+
 class SceneGeometry:
     """Device copies of a scene's meshes and the per-frame transformed vertices."""
 
-    def __init__(self, device, scene, options, local_size=None, lod=False):
+    def __init__(self, device, scene, options, local_size=None, lod=False, view_cull=True):
         """lod: also upload every mesh's coarser levels (see lod.py), after all the full meshes,
-        for the point techniques to sample; `n_triangles` counts the full meshes only."""
+        for the point techniques to sample; `n_triangles` counts the full meshes only. view_cull:
+        keep each frame's bounding spheres of the rasterizer's groups of eight triangles
+        (`item_spheres`) for its views' frustum cull."""
         self.device = device
         self.local_size = local_size
         self.scene = scene
@@ -91,6 +120,17 @@ class SceneGeometry:
         self.color = cl.Buffer(ctx, MF.READ_WRITE, size)
         self._kernel = device.kernel("shade.cl", "transform_shade", options)
         self._list_kernel = device.kernel("shade.cl", "transform_shade_list", options)
+        self.view_cull = bool(view_cull)
+        self.n_items = 0
+        self.items = device.placeholder()  # per eight full-mesh triangles: this frame's bounding sphere
+        if self.view_cull and self.n_triangles:
+            spheres, owners = _item_spheres(local_pos, self.tris_host[:self.n_triangles])
+            self.n_items = len(spheres)
+            self._item_local = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=spheres)
+            self._item_object = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=owners)
+            self.items = cl.Buffer(ctx, MF.READ_WRITE, 16 * self.n_items)
+            self._scale = cl.Buffer(ctx, MF.READ_ONLY, 4 * max(n_obj, 1))
+            self._item_kernel = device.kernel("shade.cl", "item_spheres", options)
         # scene extent, for near planes and bounds that must scale with the scene: the radius of
         # a sphere about the center of the objects' bounding spheres' box, so it does not grow
         # with the scene's distance from the world origin (a translated scene renders the same)
@@ -133,10 +173,16 @@ class SceneGeometry:
         if self.n_full_vertices == 0:
             return 0.0
         # eight vertices a work item (shade.cl)
-        ev = self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, self._shade, self.local_pos,
-                                self.local_nrm, self.vertex_object, self.xform, self.nxform, self.albedo,
-                                self.pos, self.nrm, self.color, local_size=self.local_size)
-        return event_ms([ev])
+        ev = [self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, self._shade, self.local_pos,
+                                 self.local_nrm, self.vertex_object, self.xform, self.nxform, self.albedo,
+                                 self.pos, self.nrm, self.color, local_size=self.local_size)]
+        if self.n_items:
+            scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1).astype(np.float32)
+            cl.enqueue_copy(q, self._scale, scale)
+            ev.append(self.device.launch(self._item_kernel, self.n_items, np.uint32(self.n_items), self._item_local,
+                                         self._item_object, self.xform, self._scale, self.items,
+                                         local_size=self.local_size))
+        return event_ms(ev)
 
     def shade_levels(self, objects, levels) -> tuple[int, float]:
         """Transform and shade, with this frame's matrices (after transform), the vertices of

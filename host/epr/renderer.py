@@ -85,7 +85,8 @@ class Renderer:
         _check_layouts_once(dev, self.config)
         self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
                                       local_size=self.config.work_group,
-                                      lod=self.config.lod and self.config.technique in ("vir", "epr"))
+                                      lod=self.config.lod and self.config.technique in ("vir", "epr"),
+                                      view_cull=self.config.view_cull)
         self.technique = TECHNIQUES[self.config.technique](dev, self.config, self.geometry)
         self.atlas = TexelTarget(dev, self.config, "the cube maps",
                                  "--max-cube-res" if self.config.adaptive else "--cube-res")

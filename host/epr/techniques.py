@@ -89,7 +89,7 @@ class MVR(Technique):
                 for kern in kernels:
                     if g.n_triangles:
                         events.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v, g.pos,
-                                                         g.color, g.tris, target.draw_buffer,
+                                                         g.color, g.tris, target.draw_buffer, g.items,
                                                          local_size=self.config.work_group))
         return {"raster_ms": event_ms(events), "points": 0, "views": 6 * len(layout.active)}
 
