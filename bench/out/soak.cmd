@@ -1,1 +1,1 @@
-{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 0, "seconds": 46.69385123252869, "date": "2026-12-15T07:59:09+00:00"}
+{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 0, "seconds": 40.90394616127014, "date": "2026-12-15T08:32:40+00:00"}

@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 33.85378170013428, "date": "2026-12-15T07:54:12+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 33.85042953491211, "date": "2026-12-15T08:28:11+00:00"}
