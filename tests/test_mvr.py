@@ -309,15 +309,22 @@ def test_raster_lanes_agree_bitwise(device, load_test_scene, name):
     """The rasterizer's vector cull (eight triangles a work item) drops only triangles that draw
     nothing: MVR's cube maps and the eye buffer are the same bits as one triangle a work item,
     here at an eye large enough to have triangles inside, beside and behind the view."""
-    outs = []
-    for lanes in (1, 8):
-        r = epr.Renderer(load_test_scene(name), "mvr", 32, device=device, size=(96, 64), raster_lanes=lanes)
-        outs.append(r.render(1))
-    a, b = outs
+    _assert_mvr_frames_agree(device, load_test_scene(name), dict(raster_lanes=1), dict(raster_lanes=8))
+
+
+def _assert_mvr_frames_agree(device, scene, knobs_a, knobs_b):
+    """MVR's frame 1 under two option sets: the same eye words and cube maps, bit for bit;
+    returns the second renderer and frame."""
+    frames = []
+    for knobs in (knobs_a, knobs_b):
+        r = epr.Renderer(scene, "mvr", 32, device=device, size=(96, 64), **knobs)
+        frames.append(r.render(1))
+    a, b = frames
     assert np.isfinite(epr.decode(a.eye_words)[0]).any()
     np.testing.assert_array_equal(a.eye_words, b.eye_words)
     for x, y in zip(a.cubemaps, b.cubemaps):
         np.testing.assert_array_equal(x, y)
+    return r, b
 
 
 def _groups_outside(spheres, rx, ry, rw, width, height, near, origin):
@@ -346,21 +353,15 @@ def test_view_cull_agrees_bitwise(device, load_test_scene, name, lanes):
     (view_cull) drops only triangles that draw nothing: MVR's cube maps and the eye buffer are the
     same bits without it, with the vector cull and without; and the cube faces' views have groups
     to drop (spheres wholly outside one of their planes)."""
+    import pyopencl as cl
+
     from epr.views import cube_face_rows
 
     scene = load_test_scene(name)
-    frames = []
-    for cull in (False, True):
-        r = epr.Renderer(scene, "mvr", 32, device=device, size=(96, 64), raster_lanes=lanes, view_cull=cull)
-        frames.append(r.render(1))
-    a, b = frames
-    assert np.isfinite(epr.decode(a.eye_words)[0]).any()
-    np.testing.assert_array_equal(a.eye_words, b.eye_words)
-    for x, y in zip(a.cubemaps, b.cubemaps):
-        np.testing.assert_array_equal(x, y)
+    r, b = _assert_mvr_frames_agree(device, scene, dict(raster_lanes=lanes, view_cull=False),
+                                    dict(raster_lanes=lanes, view_cull=True))
     g = r.geometry
     spheres = np.empty((g.n_items, 4), np.float32)
-    cl = pytest.importorskip("pyopencl")
     cl.enqueue_copy(device.queue, spheres, g.items)
     eye = np.asarray(scene.eye(1)[0], np.float64)
     outside = 0
