@@ -191,12 +191,12 @@ kernel void composite(composite_params p,
     if (x0 >= p.width || y >= p.height)
         return;
     uint row = (uint)y * (uint)p.width, mirror = 0, empty = 0;
-    int n = min_i(8, p.width - x0);
+    int n = min_i(8, p.width - x0), diffuse = 0; /* lanes shaded in diffuse8 */
 #if EPR_VECTOR_EXACT
-    /* the diffuse pixels in lanes, the rest (background, mirrors) one by one */
+    /* the diffuse pixels in lanes, the rest (background, mirrors) one by one below */
     uint4 tri[8];
     uint id[8];
-    int diffuse = 0, first = -1;
+    int first = -1;
     for (int l = 0; l < n; ++l) {
         ulong w = eye[row + (uint)(x0 + l)];
         if (w != EPR_EMPTY_WORD && lookup[row + (uint)(x0 + l)] == NO_LOOKUP) {
@@ -224,6 +224,7 @@ kernel void composite(composite_params p,
             if (diffuse & (1 << l))
                 image[row + (uint)(x0 + l)] = (float4)(r.a[l], g.a[l], b.a[l], 1.0f);
     }
+#endif
     for (int l = 0; l < n; ++l) {
         if (diffuse & (1 << l))
             continue;
@@ -231,13 +232,6 @@ kernel void composite(composite_params p,
         image[pix] = (float4)(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris,
                                               object_reflector, tint, atlas, &mirror, &empty), 1.0f);
     }
-#else
-    for (int l = 0; l < n; ++l) {
-        uint pix = row + (uint)(x0 + l);
-        image[pix] = (float4)(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris,
-                                              object_reflector, tint, atlas, &mirror, &empty), 1.0f);
-    }
-#endif
     /* one atomic per counter and work item, not per pixel */
     if (mirror)
         atomic_add(counters, mirror);

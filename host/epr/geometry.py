@@ -102,6 +102,7 @@ class SceneGeometry:
         self._level_list = None  # (key, uploaded vertex list, its length)
         self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]), radii)
         self.models = np.zeros((0, 4, 4))  # this frame's model matrices (world), set by transform
+        self.scales = np.zeros(0)          # ... and each one's largest singular value
         local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         local_nrm = _f4(np.concatenate([n for _, _, n, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         vobj = np.repeat(np.array([i for i, _, _, _ in parts], np.uint32), nv)
@@ -120,10 +121,9 @@ class SceneGeometry:
         self.color = cl.Buffer(ctx, MF.READ_WRITE, size)
         self._kernel = device.kernel("shade.cl", "transform_shade", options)
         self._list_kernel = device.kernel("shade.cl", "transform_shade_list", options)
-        self.view_cull = bool(view_cull)
         self.n_items = 0
         self.items = device.placeholder()  # per eight full-mesh triangles: this frame's bounding sphere
-        if self.view_cull and self.n_triangles:
+        if view_cull and self.n_triangles:
             spheres, owners = _item_spheres(local_pos, self.tris_host[:self.n_triangles])
             self.n_items = len(spheres)
             self._item_local = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=spheres)
@@ -152,10 +152,13 @@ class SceneGeometry:
         returns ms. Levels of detail wait for shade_levels, once the frame knows which it uses."""
         scene = self.scene
         n_obj = len(scene.objects)
-        if n_obj == 0 or self.n_vertices == 0:
+        if n_obj == 0:
             return 0.0
         models = np.array(scene.model_matrices(frame), np.float64).reshape(n_obj, 4, 4)
         self.models = models
+        self.scales = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
+        if self.n_vertices == 0:
+            return 0.0
         rel = models.copy()
         rel[:, :3, 3] -= np.asarray(origin, np.float64)
         normal_m = np.linalg.inv(models[:, :3, :3]).transpose(0, 2, 1)
@@ -177,8 +180,7 @@ class SceneGeometry:
                                  self.local_nrm, self.vertex_object, self.xform, self.nxform, self.albedo,
                                  self.pos, self.nrm, self.color, local_size=self.local_size)]
         if self.n_items:
-            scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1).astype(np.float32)
-            cl.enqueue_copy(q, self._scale, scale)
+            cl.enqueue_copy(q, self._scale, self.scales.astype(np.float32))
             ev.append(self.device.launch(self._item_kernel, self.n_items, np.uint32(self.n_items), self._item_local,
                                          self._item_object, self.xform, self._scale, self.items,
                                          local_size=self.local_size))

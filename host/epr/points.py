@@ -251,10 +251,8 @@ class PointTechnique(Technique):
         (`group_reads`), for count_points to take the others last."""
         g = self.geometry
         objs, levels = self.group_objects, self.group_levels
-        models = g.models[objs]
-        centers = models[:, :3, 3] - np.asarray(state.origin, np.float64)
-        scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
-        radii = np.array([g.lod.level_radius[o][v] for o, v in zip(objs, levels)]) * scale
+        centers = g.models[objs, :3, 3] - np.asarray(state.origin, np.float64)
+        radii = np.array([g.lod.level_radius[o][v] for o, v in zip(objs, levels)]) * g.scales[objs]
         spheres = np.zeros((len(objs), 4), np.float32)
         spheres[:, :3] = centers
         spheres[:, 3] = radii * (1 + 1e-5) + 1e-5 * (np.linalg.norm(centers, axis=1) + radii)

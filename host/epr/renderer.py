@@ -139,10 +139,9 @@ class Renderer:
         g = self.geometry
         shade_ms = g.transform(frame, eye_pos)
         refl = list(scene.reflectors)
-        models = np.asarray(scene.model_matrices(frame), np.float64).reshape(-1, 4, 4)
-        centers = models[refl, :3, 3] if refl else np.zeros((0, 3))
-        radii = np.array([scene.objects[i].mesh.bounding_radius *
-                          np.abs(np.linalg.svd(models[i, :3, :3], compute_uv=False)).max() for i in refl])
+        # this frame's model matrices and scales, as transform made them
+        centers = g.models[refl, :3, 3] if refl else np.zeros((0, 3))
+        radii = np.array([scene.objects[i].mesh.bounding_radius * g.scales[i] for i in refl])
         # the eye pass needs no cube map: run it first, so reflectors the eye does not see
         # (off screen or hidden behind others) get no cube map in adaptive mode
         eye_ms = self.eye.eye_pass(scene.camera, basis, self.near)
