@@ -35,7 +35,7 @@ PLANE_REL = 1e-5          # facing test: |n . (c - A)| within 1e-5 |c - A|
 SEAM_REL = 1e-5           # reach test: a vertex's two largest |coordinates| within 1e-5 relative
 REACH_EDGE_REL = 1e-5     # reach test: dot(d, e) within 1e-5 (|e|_1 + |p_i| |p_i+1|) of its threshold
 REACH_MAX_CENTERS = 4     # points.cl: the largest box of centers the reach test walks
-DIRECT_CENTERS = 64       # RenderConfig.direct_centers: boxes of at most this many centers written by the count
+DIRECT_CENTERS = 64       # direct_centers of the points path (GPUs' default): boxes of at most this many centers the count writes
 
 
 def reach_big_texels(direct_centers):

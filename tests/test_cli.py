@@ -227,7 +227,7 @@ BAD = [
     ("min_over_max", ["{scene}", "--min-cube-res", "64", "--max-cube-res", "32"], "--min-cube-res"),
     ("atomics", ["{scene}", "--atomics", "128"], "--atomics"),
     ("direct_centers_negative", ["{scene}", "--direct-centers", "-1"], "--direct-centers"),
-    ("direct_centers_too_many", ["{scene}", "--direct-centers", "4096"], "--direct-centers"),
+    ("direct_centers_too_many", ["{scene}", "--direct-centers", "100663297"], "--direct-centers"),
     ("out_under_a_file", ["{scene}", "--out", "{in}/not_a_dir/f.png"], "--out"),
     ("out_unknown_ext", ["{scene}", "--out", "{tmp}/o/f.bmp"], "--out"),
     ("out_is_dir", ["{scene}", "--out", "{in}"], "--out"),

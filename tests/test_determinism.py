@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import epr
+from knobs import points_path
 from epr.device import open_device
 
 SIZE = (40, 30)
@@ -83,7 +84,7 @@ def test_fused_kernel_matches_the_three_kernel_path(device, load_test_scene, tec
     """fused makes the same points and splats them at once: the same bits, the same counts."""
     scene = epr.load_scene("default")
     for frame in (0, 3):
-        knobs = dict(technique=technique, cube_res=32, device=device, size=SIZE, atomics=atomics)
+        knobs = dict(technique=technique, cube_res=32, device=device, size=SIZE, atomics=atomics, **points_path())
         a = epr.Renderer(scene, **knobs).render(frame)
         b = epr.Renderer(scene, fused=True, **knobs).render(frame)
         _assert_same(a, b)

@@ -37,7 +37,9 @@ import pytest
 
 import epr
 import reference as R
+from epr.config import DIRECT_ALL
 from epr.cubemap import EMPTY
+from knobs import points_path
 
 HERE = Path(__file__).resolve().parent
 SCENES = HERE / "scenes"
@@ -389,9 +391,10 @@ def test_enormous_triangle_spans_all_six_faces(device, tmp_path, technique):
     """MVR and EPR match the ray cast on all six faces. The triangle needs ~1e10 points for VIR
     (and EPR), so it is capped at MAX_POINTS_PER_TRIANGLE, counted and warned once: EPR's
     footprints still tile it (exact coverage, larger cells); VIR, one texel per point, keeps
-    correct distances where it writes but leaves holes — the documented approximation."""
+    correct distances where it writes but leaves holes — the documented approximation. EPR as
+    CPUs run it by default (the count writing every pair itself) needs no points and no cap."""
     scene = write_scene(tmp_path, "huge", [_huge_triangle()])
-    r = epr.Renderer(scene, technique, 16, device=device, size=SIZE)
+    r = epr.Renderer(scene, technique, 16, device=device, size=SIZE, **(points_path() if technique == "epr" else {}))
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         f = r.render(0)
@@ -410,6 +413,14 @@ def test_enormous_triangle_spans_all_six_faces(device, tmp_path, technique):
     assert f.stats["points"] <= epr.points.MAX_POINTS_PER_TRIANGLE
     if technique == "epr":
         check_cube(f.cubemaps[0], ref, 16, technique, what="huge")
+        d = epr.Renderer(scene, technique, 16, device=device, size=SIZE, direct_centers=DIRECT_ALL)
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            fd = d.render(0)
+        assert not [x for x in w if "sampled coarser" in str(x.message)]
+        assert fd.stats["points"] == 0 and fd.stats["capped_triangles"] == 0
+        assert_frame_sane(fd, d)
+        check_cube(fd.cubemaps[0], ref, 16, technique, what="huge, written by the count")
     else:
         dist, _ = epr.decode(f.cubemaps[0])
         hit = np.isfinite(dist)
@@ -732,7 +743,7 @@ def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, techniqu
             front([[-0.01, -0.01, 0.02], [0.01, -0.01, 0.02], [0.0, 0.01, 0.02]])]
     scene = write_scene(tmp_path, "all", tris)
     for density in (1e-3, 1.0, 1e3):
-        r, f = render(scene, technique, 32, device, density_scale=density)
+        r, f = render(scene, technique, 32, device, density_scale=density, **points_path())
         assert_frame_sane(f, r)
         check_points(r, f)
         if density >= 1.0:  # coarser EPR spacing (density 1e-3) can leave it under the cap
@@ -744,6 +755,12 @@ def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, techniqu
         offs, sp = r.technique.read_counts()
         counts = np.diff(offs.astype(np.int64))
         assert counts[4] == 0 and sp[4] == 0  # the zero-area one
+    if technique == "epr":  # as CPUs render it by default: the count writes every pair it can itself
+        for density in (1e-3, 1.0, 1e3):
+            r, f = render(scene, technique, 32, device, density_scale=density, direct_centers=DIRECT_ALL)
+            assert_frame_sane(f, r)
+            check_points(r, f)
+            assert f.stats["capped_triangles"] == 0 and f.stats["texels_direct"] > 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -758,13 +775,14 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
     fallback, where every chunk's distances must land before any chunk's payload pass."""
     scene = load_test_scene("outside")
     res = 64 if technique == "epr" else 16  # EPR writes every pair of a 16^2 frame itself: no cloud
-    rw, whole = render(scene, technique, res, device, frame=1, fused=False)  # chunks of the cloud in memory
+    rw, whole = render(scene, technique, res, device, frame=1, fused=False, **points_path())  # the cloud in memory
     assert whole.stats["chunks"] == 1
     offs, _ = rw.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     budget = max(whole.stats["points"] // 7, biggest) * epr.points.POINT.itemsize
     assert budget < whole.stats["points"] * epr.points.POINT.itemsize // 2
-    r, parts = render(scene, technique, res, device, frame=1, memory_budget=budget, fused=False, atomics=atomics)
+    r, parts = render(scene, technique, res, device, frame=1, memory_budget=budget, fused=False, atomics=atomics,
+                      **points_path())
     offs, _ = r.technique.read_counts()
     biggest = int(np.diff(offs.astype(np.int64)).max())
     assert biggest * epr.points.POINT.itemsize <= budget, "test setup: every triangle must fit"
@@ -780,14 +798,14 @@ def test_tiny_memory_budget_chunks_bitwise_equal(device, load_test_scene, techni
 def test_memory_budget_below_one_triangle_is_refused(device, load_test_scene, technique):
     scene = load_test_scene("outside")
     for res in (16, 64):  # a cube-map size at which some triangle needs more than one point
-        rw, _ = render(scene, technique, res, device, frame=0, fused=False)
+        rw, _ = render(scene, technique, res, device, frame=0, fused=False, **points_path())
         offs, _ = rw.technique.read_counts()
         biggest = int(np.diff(offs.astype(np.int64)).max())
         if biggest >= 2:
             break
     assert biggest >= 2, "test setup: some triangle must need two points"
     r = epr.Renderer(scene, technique, res, device=device, size=SIZE, fused=False,  # fused keeps no cloud to budget
-                     memory_budget=(biggest - 1) * epr.points.POINT.itemsize)
+                     memory_budget=(biggest - 1) * epr.points.POINT.itemsize, **points_path())
     with pytest.raises(epr.InputError, match="--memory-budget") as e:
         r.render(0)
     assert "raise it to at least" in str(e.value)

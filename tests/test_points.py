@@ -33,7 +33,7 @@ import points_reference as R
 
 import epr
 from epr import structs
-from epr.config import RenderConfig
+from knobs import batch_config, points_path
 from epr.cubemap import decode
 from epr.lod import sampling_groups
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
@@ -76,7 +76,7 @@ class Batch:
         (its face tables made here, each group's bounding sphere from its triangles)."""
         ctx, q = device.ctx, device.queue
         self.int64_atomics = device.caps.int64_atomics
-        opts = (*RenderConfig().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
+        opts = (*batch_config().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
                 *extra)
         n = len(self.tris)
 
@@ -155,7 +155,7 @@ class Batch:
     def reference(self, t, is_epr, spacing=None):
         meta = self.meta.astype(np.int64)
         meta[:, 1] = self.offsets
-        cfg = RenderConfig()  # as run() builds the kernels
+        cfg = batch_config()  # as run() builds the kernels
         return R._count_points(self.pos, self.tris[t], self.refl, meta, self.eye, self.eye_angle,
                                self.density, self.max_points, bool(is_epr), spacing=spacing,
                                texel_clamp=cfg.texel_clamp, reach_cull=cfg.reach_cull,
@@ -303,7 +303,7 @@ def test_reach_masks_match_reference(batches, is_epr):
         dropped += len(served) - len(got)
         checked += 1
     assert checked >= 0.9 * len(written)
-    cfg = RenderConfig()
+    cfg = batch_config()
     assert (dropped > 0) == bool(is_epr and (cfg.reach_cull or cfg.direct_centers))
 
 
@@ -337,7 +337,7 @@ def test_read_mask_keeps_the_spacing(device, density):
     if density == 0.0:
         assert not c1.any() and b.direct[1] == 0
     elif density == 1.0:  # every texel read: the same points (a wide pair with no center leaves its reach mask)
-        cfg = RenderConfig()
+        cfg = batch_config()
         if cfg.direct_centers:
             assert np.array_equal(c1, c0)
         else:
@@ -354,10 +354,10 @@ def test_direct_texels_match_reference(batches):
     centers): exactly the float64 port's set wherever no triangle touching a texel was borderline,
     at its distance (relative 1e-5) and its color at the hit (one 8-bit step, float32 rounding of
     the barycentrics); nothing else in the poisoned atlas is written. VIR writes nothing here."""
-    if RenderConfig().direct_centers == 0:
+    if batch_config().direct_centers == 0:
         pytest.skip("direct texels turned off for this run (--epr-config)")
     b, kinds, out = batches
-    if not RenderConfig().use_atomics64(b.int64_atomics):
+    if not batch_config().use_atomics64(b.int64_atomics):
         pytest.skip("the batch's atlas holds 64-bit words (the fallback's planes are tested by the renders)")
     refs = out[1][1]
     assert b.direct[0] == 0 and np.all(b.atlas[0] == np.iinfo(np.uint64).max)
@@ -370,7 +370,7 @@ def test_direct_texels_match_reference(batches):
             meta = b.meta.astype(np.int64)
             meta[:, 1] = b.offsets
             every = R._count_points(b.pos, b.tris[t], b.refl, meta, b.eye, b.eye_angle, b.density, b.max_points,
-                                    True, direct_centers=2 * RenderConfig().direct_centers + 64, color=b.colors,
+                                    True, direct_centers=2 * batch_config().direct_centers + 64, color=b.colors,
                                     big_texels=math.inf)
             unsure.update(dt.index for dt in every.direct)
         for dt in r.direct:
@@ -417,8 +417,8 @@ def test_spacing_matches_reference(batches, is_epr):
         f, s = refs[t].lattice, float(spacing[t])
         uncapped = R._triangle_spacing(f, *(R._v(b.pos[i]) for i in b.tris[t, :3]), b.tris[t, 3], b.refl,
                                        b.meta, b.eye, b.eye_angle, b.density, bool(is_epr),
-                                       texel_clamp=RenderConfig().texel_clamp,
-                                       reach_cull=RenderConfig().reach_cull)
+                                       texel_clamp=batch_config().texel_clamp,
+                                       reach_cull=batch_config().reach_cull)
         assert s >= uncapped * (1 - 1e-6)
         assert counts[t] <= b.max_points
 

@@ -22,6 +22,7 @@ import pyopencl as cl
 import pytest
 
 import epr
+from knobs import points_path
 
 HERE = Path(__file__).resolve().parent
 SCENES = HERE / "scenes"
@@ -180,7 +181,7 @@ def test_read_mask_keeps_the_image_bitwise(device, name, frame, res, adaptive, k
 def test_read_mask_with_chunked_clouds(device, name, res, adaptive, budget):
     """A cloud made and splatted in chunks (memory budget) gives the same image with the mask."""
     kw = dict(technique="epr", cube_res=res, adaptive=adaptive, size=SIZE, device=device, memory_budget=budget,
-              fused=False)  # the fused kernel keeps no cloud to chunk
+              fused=False, **points_path())  # the fused kernel keeps no cloud to chunk
     a = epr.Renderer(_scene(name), **kw).render(0, read_cubemaps=False)
     b = epr.Renderer(_scene(name), read_mask=False, **kw).render(0, read_cubemaps=False)
     assert a.stats["chunks"] > 1 and b.stats["chunks"] > 1

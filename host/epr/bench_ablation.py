@@ -27,9 +27,10 @@ VARIANTS = [
     ("epr", "reach_cull off", {"reach_cull": False},
      "points also go to (and are spaced for) maps in which no texel center sees their triangle"),
     ("epr", "direct_centers 0", {"direct_centers": 0},
-     "points also for the (triangle, map) pairs of at most 64 texel centers (across face seams: in all their "
-     "faces' boxes), which the count otherwise writes itself"),
-    ("epr", "direct_centers 1024", {"direct_centers": 1024}, "the count writes pairs of up to 1024 texel centers itself"),
+     "points for every (triangle, map) pair: the count writes none itself"),
+    ("epr", "direct_centers 64", {"direct_centers": 64},
+     "points for the pairs of more than 64 texel centers (across face seams: in all their faces' boxes), as on "
+     "GPUs; the count writes the rest itself (on CPUs it writes every pair it can)"),
     ("epr", "read_mask off", {"read_mask": False},
      "every texel of every cube map drawn, not only those the eye's mirror pixels read (the same image)"),
     ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),

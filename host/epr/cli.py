@@ -161,9 +161,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--read-mask", action=argparse.BooleanOptionalAction, default=True,
                    help="EPR: draw only the cube-map texels the eye's reflections read (the image is the "
                         "same; off when --cube-dir asks for whole cube maps; default: on)")
-    r.add_argument("--direct-centers", type=_int_option("direct-centers"), default=64, metavar="N",
+    r.add_argument("--direct-centers", type=_int_option("direct-centers"), default=None, metavar="N",
                    help="EPR: a triangle whose texel centers in a cube map fit a box of N or fewer is "
-                        "written there directly, ray-tested, instead of by its points (default: 64; 0: off)")
+                        "written there directly, ray-tested, instead of by its points (default: every "
+                        "triangle on CPU devices, 64 elsewhere; 0: off)")
     r.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,
                    help="VIR/EPR: sample each object's coarsest level of detail the cube maps allow "
                         "(default: on; the eye's view always shows the full meshes)")

@@ -8,6 +8,9 @@ from .errors import InputError
 
 TECHNIQUES = ("mvr", "vir", "epr")
 ATOMICS = ("auto", "64", "fallback")
+# direct_centers at which the count writes every (triangle, map) pair it can itself: more than the
+# texel centers of all six faces of the largest cube map (4096 a side)
+DIRECT_ALL = 6 * 4096 * 4096
 
 
 @dataclass(frozen=True)
@@ -26,8 +29,9 @@ class RenderConfig:
     fused: bool = False            # point techniques: generate and splat in one kernel (no point cloud in memory)
     early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
     reach_cull: bool = True        # EPR: a triangle's points skip the cube maps no texel center of which sees it
-    direct_centers: int = 64       # EPR: a (triangle, map) pair within a box of this many texel centers is written
-                                   # by count_points itself, not by points (0: off)
+    direct_centers: int | None = None  # EPR: a (triangle, map) pair within a box of this many texel centers is
+                                   # written by count_points itself, not by points (0: off; DIRECT_ALL: every pair it
+                                   # can); None: per device (every pair on CPUs, 64 elsewhere)
     read_mask: bool = True         # EPR: draw only the cube-map texels the eye's reflections read (in frames whose
                                    # cube maps are not read back; the image is the same bits)
     inline_math: bool = True       # kernels use epr.h's inline arithmetic, not the driver's builtin calls
@@ -61,9 +65,10 @@ class RenderConfig:
         if self.work_group is not None and (not isinstance(self.work_group, int) or isinstance(self.work_group, bool)
                                             or not 0 <= self.work_group <= 1024):
             raise InputError("work_group", f"must be None or an integer in [0, 1024], got {self.work_group!r}")
-        if (not isinstance(self.direct_centers, int) or isinstance(self.direct_centers, bool)
-                or not 0 <= self.direct_centers <= 1024):
-            raise InputError("--direct-centers", f"must be an integer in [0, 1024], got {self.direct_centers!r}")
+        if self.direct_centers is not None and (not isinstance(self.direct_centers, int)
+                                                or isinstance(self.direct_centers, bool)
+                                                or not 0 <= self.direct_centers <= DIRECT_ALL):
+            raise InputError("--direct-centers", f"must be an integer in [0, {DIRECT_ALL}], got {self.direct_centers!r}")
         for name in ("splat_lanes", "raster_lanes"):
             if getattr(self, name) not in (None, 1, 8) or isinstance(getattr(self, name), bool):
                 raise InputError(name, f"must be None, 1 or 8, got {getattr(self, name)!r}")
@@ -80,7 +85,11 @@ class RenderConfig:
         return replace(self, **kw).validated()
 
     def build_options(self, int64_atomics: bool, fallback_pass: int = 1) -> tuple[str, ...]:
-        """-D options of every kernel build under this config on a device."""
+        """-D options of every kernel build under this config on a device (its per-device choices made:
+        the Renderer resolves direct_centers=None for its device first)."""
+        if self.direct_centers is None:
+            raise ValueError("RenderConfig.direct_centers is None: resolve it for the device first "
+                             "(Device.default_direct_centers)")
         use64 = self.use_atomics64(int64_atomics)
         opts = [f"-DEPR_ATOMICS64={int(use64)}", f"-DEPR_CULL_BACKFACES={int(self.cull_backfaces)}",
                 f"-DEPR_TEXEL_CLAMP={int(self.texel_clamp)}", f"-DEPR_EARLY_Z={int(self.early_z)}",

@@ -139,6 +139,17 @@ class Device:
         return 8 if self.caps.kind == "cpu" else 1
 
     @property
+    def default_direct_centers(self) -> int:
+        """The box size up to which EPR's count writes a (triangle, map) pair itself that
+        direct_centers=None means here: every pair it can (DIRECT_ALL) on CPU devices, where a work
+        item walking a large triangle's texel centers in float8 rows costs less than making,
+        storing and splatting its points (whole cube maps about 2x faster, adaptive ones the same;
+        see bench/RESULTS.md); 64 elsewhere (a GPU balances the points over its threads; untested
+        there)."""
+        from .config import DIRECT_ALL
+        return DIRECT_ALL if self.caps.kind == "cpu" else 64
+
+    @property
     def default_splat_lanes(self) -> int:
         """The point splats' points per work item (vector lanes) that splat_lanes=None means here: 8
         on CPU devices (the float8 runs are faster on PoCL, see bench/RESULTS.md), 1 elsewhere (a

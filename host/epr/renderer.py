@@ -82,6 +82,8 @@ class Renderer:
             self.config = self.config.with_(splat_lanes=dev.default_splat_lanes)
         if self.config.raster_lanes is None:
             self.config = self.config.with_(raster_lanes=dev.default_raster_lanes)
+        if self.config.direct_centers is None:
+            self.config = self.config.with_(direct_centers=dev.default_direct_centers)
         _check_layouts_once(dev, self.config)
         self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
                                       local_size=self.config.work_group,
