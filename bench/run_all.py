@@ -195,17 +195,21 @@ def _other_targets(out):
                 lines.append(f"- splat kernel ≥ half the atomic ceiling ({ln['technique'].upper()}, breakfast case): "
                              f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s"
                              f" — {mark(ln['frac_atomic'] >= 0.5)}{_gap(0.5, ln['frac_atomic'])}")
-                # EPR's count writes some pairs' texels itself: the same target read over every write
-                count = [c for c in k["lines"] if c["kernel"] == "count_points" and c["case"] == "breakfast"
-                         and c["technique"] == ln["technique"] and c.get("atomics_per_s")]
-                if count:
-                    c = count[0]
-                    # writes per second over both kernels' time: (rate x ms) summed, over the ms summed
-                    rate = (c["atomics_per_s"] * c["ms"] + ln["atomics_per_s"] * ln["ms"]) / (c["ms"] + ln["ms"])
-                    frac = rate / k["ceilings"]["atomics_per_s"]
-                    lines.append(f"- the same over all its texel writes (count_points' own and the splat's, over both "
-                                 f"kernels' time; {ln['technique'].upper()}, breakfast case): {100 * frac:.0f}%"
-                                 f" — {mark(frac >= 0.5)}{_gap(0.5, frac)}")
+        # EPR's count writes pairs' texels itself (on CPUs by default every pair it can, so its splat
+        # has nothing to do): the same target read over every texel write, the count's and the splat's
+        for c in k["lines"]:
+            if c["kernel"] != "count_points" or c["case"] != "breakfast" or not c.get("atomics_per_s"):
+                continue
+            splat = [x for x in k["lines"] if x["kernel"] == "splat_points" and x["case"] == "breakfast"
+                     and x["technique"] == c["technique"] and x.get("atomics_per_s")]
+            # writes per second over both kernels' time: (rate x ms) summed, over the ms summed
+            parts = [c, *splat]
+            rate = sum(x["atomics_per_s"] * x["ms"] for x in parts) / sum(x["ms"] for x in parts)
+            frac = rate / k["ceilings"]["atomics_per_s"]
+            kernels = "count_points' own and the splat's, over both kernels' time" if splat else \
+                "count_points' own, over its time: it writes every texel"
+            lines.append(f"- the same over all its texel writes ({kernels}; {c['technique'].upper()}, "
+                         f"breakfast case): {100 * frac:.0f}% — {mark(frac >= 0.5)}{_gap(0.5, frac)}")
     s = _load(out, "scaling", "json")
     if s and "slopes" in s:
         e, m = s["slopes"].get("reflectors/epr"), s["slopes"].get("reflectors/mvr")

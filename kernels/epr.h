@@ -139,6 +139,29 @@ EPR_INLINE ulong pack_texel(float dist, uint payload)
     return ((ulong)as_uint(dist) << 32) | (ulong)payload;
 }
 
+#if EPR_ATOMICS64
+/* 64-bit compare-and-swap of a texel word, returning the word it found: clang's builtin where the
+ * inline arithmetic is (PoCL calls its atom_cmpxchg and atom_min out of line), else the extension's. */
+#if EPR_INLINE_MATH && defined(__clang__)
+#define epr_cas64(p, expected, v) __sync_val_compare_and_swap((volatile global ulong *)(p), expected, v)
+#else
+#define epr_cas64(p, expected, v) atom_cmpxchg(p, expected, v)
+#endif
+
+/* Keep the smaller of word v and the one at buf[idx], from `seen`, a word read there before: a
+ * compare-and-swap loop, which leaves the word atom_min would (the smaller of all written), here
+ * without PoCL's out-of-line atom_min call. */
+EPR_INLINE void texel_min_seen(global ulong *buf, uint idx, ulong v, ulong seen)
+{
+    while (v < seen) {
+        ulong found = epr_cas64(buf + idx, seen, v);
+        if (found == seen)
+            return;
+        seen = found; /* another write came between: compare with it */
+    }
+}
+#endif
+
 /* Keep the nearer of what is stored at texel `idx` and (dist, payload). */
 EPR_INLINE void texel_min(TEXEL_BUF buf, uint n_texels, uint idx, float dist, uint payload)
 {

@@ -127,15 +127,15 @@ EPR_INLINE int2 center_range(float x0, float x1, float h, float eps, int res)
                   min_i((int)epr_floor((x1 + 1.0f) * h - 0.5f + eps), res - 1));
 }
 
-/* Keep the nearer word; with early-z, skip the atomic when the texel already holds a word at
- * least as near (reading first is cheap, and the result is the same). */
+/* Keep the nearer word; with early-z, read the texel first and skip the atomic when it already
+ * holds a word at least as near (the same result), else compare-and-swap from what was read. */
 EPR_INLINE void splat_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dist, uint color)
 {
 #if EPR_EARLY_Z && EPR_ATOMICS64
-    if (atlas[idx] <= pack_texel(dist, color))
-        return;
-#endif
+    texel_min_seen(atlas, idx, pack_texel(dist, color), atlas[idx]);
+#else
     texel_min(atlas, n_texels, idx, dist, color);
+#endif
 }
 
 /* Whether the eye reads any texel of face box [rx] x [ry] (center indices, non-empty): four
@@ -180,6 +180,34 @@ EPR_INLINE void direct_texel(TEXEL_BUF atlas, uint n_texels, uint idx, float dis
     splat_texel(atlas, n_texels, idx, dist, pack_rgba8(col));
 }
 
+/* The centers [x0, x1] of box row rx, at face f's row coordinate ty, whose rays can pass inside the
+ * edge planes e (x0 > x1: none). Along the row each plane's value is linear in the center's tx,
+ * dot3(d, e) = alpha + beta tx, beta one of e's components (exact) and alpha rounded by less than
+ * 2 ulp of |e|_1; the per-center float32 sum is within 3 ulp of |e|_1 of its exact value at the same
+ * tx, so a center it passes has beta tx <= 1e-5 |e|_1 - alpha, which bounds tx on one side (taken a
+ * center wider each way for the bound's own rounding). Rows of up to 16 centers are not narrowed:
+ * their one or two passes cost less than the bounds. */
+EPR_INLINE int2 row_span(int f, float ty, const float3 *e, int res, int2 rx)
+{
+    if (rx.y - rx.x < 16)
+        return rx;
+    float3 d0 = face_direction(f, 0.0f, ty);
+    float3 dt = face_direction(f, 1.0f, ty) - d0; /* exact: +-1 in one component, 0 in the others */
+    float h = 0.5f * (float)res;
+    int lo = rx.x, hi = rx.y;
+    for (int i = 0; i < 3; ++i) {
+        float beta = dot3(dt, e[i]), alpha = dot3(d0, e[i]);
+        float r = 1e-5f * (epr_fabs(e[i].x) + epr_fabs(e[i].y) + epr_fabs(e[i].z)) - alpha;
+        if (beta > 0.0f)
+            hi = min_i(hi, (int)epr_floor((clampf(r / beta, -2.0f, 2.0f) + 1.0f) * h - 0.5f) + 1);
+        else if (beta < 0.0f)
+            lo = max_i(lo, (int)epr_ceil((clampf(r / beta, -2.0f, 2.0f) + 1.0f) * h - 0.5f) - 1);
+        else if (r < 0.0f)
+            return (int2)(1, 0); /* constant along the row, and outside */
+    }
+    return (int2)(lo, hi);
+}
+
 /* Write the texels of face f's box rx x ry of centers whose rays pass inside a front-facing triangle
  * (edge planes e, through the cube center), at the splat's distance nq / dot3(n, d) |d|, colored by
  * the vertex colors at the hit (direct_texel); with a read mask (sat), only those the eye reads
@@ -194,7 +222,8 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
     const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
     for (int y = ry.x; y <= ry.y; ++y) {
         float ty = ((float)y + 0.5f) * inv - 1.0f;
-        for (int x0 = rx.x; x0 <= rx.y; x0 += 8) {
+        int2 span = row_span(f, ty, e, res, rx); /* the rest of the row provably fails the edge test */
+        for (int x0 = span.x; x0 <= span.y; x0 += 8) {
             int8 xi = x0 + lane;
             float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
             float8 dx, dy, dz; /* face_direction(f, tx, ty) */
@@ -209,7 +238,7 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
             float8 nd = n.x * dx + n.y * dy + n.z * dz;
             f8_t w0 = {dx * e[0].x + dy * e[0].y + dz * e[0].z}, w1 = {dx * e[1].x + dy * e[1].y + dz * e[1].z},
                  w2 = {dx * e[2].x + dy * e[2].y + dz * e[2].z};
-            i8_t in = {(xi <= rx.y) & (nd < 0.0f) & (w0.v <= 0.0f) & (w1.v <= 0.0f) & (w2.v <= 0.0f)};
+            i8_t in = {(xi <= span.y) & (nd < 0.0f) & (w0.v <= 0.0f) & (w1.v <= 0.0f) & (w2.v <= 0.0f)};
             if (!any8(in.v))
                 continue;
             f8_t dist = {nq / nd * sqrt8(dx * dx + dy * dy + dz * dz)};
@@ -222,8 +251,9 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
         }
     }
 #else
-    for (int y = ry.x; y <= ry.y; ++y)
-        for (int x = rx.x; x <= rx.y; ++x) {
+    for (int y = ry.x; y <= ry.y; ++y) {
+        int2 span = row_span(f, ((float)y + 0.5f) * inv - 1.0f, e, res, rx);
+        for (int x = span.x; x <= span.y; ++x) {
             float3 d = face_direction(f, ((float)x + 0.5f) * inv - 1.0f, ((float)y + 0.5f) * inv - 1.0f);
             float nd = dot3(n, d);
             float w0 = dot3(d, e[0]), w1 = dot3(d, e[1]), w2 = dot3(d, e[2]);
@@ -233,6 +263,7 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
             direct_texel(atlas, n_texels, base + (uint)(y * res + x), nq / nd * len3(d), w0, w1, w2, ca, cb, cc);
             ++w;
         }
+    }
 #endif
     return w;
 }

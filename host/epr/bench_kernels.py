@@ -196,6 +196,10 @@ def cases(scale: float, size: float, tmp: str, frames: int) -> dict:
 # the bench
 # --------------------------------------------------------------------------------------------
 
+# (label, technique, knobs): each technique as configured by default on the device, and EPR's points
+# path (direct_centers 64, the default off CPUs), whose emit and splat a CPU's default leaves idle
+RUNS = [*((t, t, {}) for t in bc.TECHS), ("epr-points", "epr", {"direct_centers": 64})]
+
 def parser():
     p = argparse.ArgumentParser(prog="epr bench kernels", description=__doc__.split("\n")[0])
     p.add_argument("--iters", type=int, default=5, help="timed iterations (default 5)")
@@ -235,11 +239,11 @@ def run(argv) -> int:
             scene, cube_res, what = all_cases[cname]
             if not args.no_verify:
                 bc.verify(scene, dev, res, raycast=cname == "breakfast", log=bc.stderr)
-            for tech in bc.TECHS:
+            for label, tech, knobs in RUNS:
                 # whole cube maps (no read mask): the kernels' rates are read on the full job, the
                 # mask's savings are the ablation's and the tables' business
                 r = bc.renderer(scene, tech, dev, res, cube_res=64 if args.smoke else cube_res, adaptive=False,
-                                read_mask=False)
+                                read_mask=False, **knobs)
                 if hasattr(r.technique, "scan"):
                     rec.wrap_scan(r.technique)
                 per = defaultdict(list)
@@ -253,7 +257,7 @@ def run(argv) -> int:
                         for k, v in got.items():
                             per[k].append(v)
                         stats.append(f.stats)
-                lines += kernel_lines(cname, what, tech, r, per, stats)
+                lines += kernel_lines(cname, what, label, r, per, stats)
     # the ceilings again after the cases; each the better of the two (so fractions are not read
     # against a ceiling measured in a slow spell of a shared machine), and the fractions against them
     late = ceilings(dev, ceil_scale, args.iters, args.warmup)
