@@ -14,18 +14,23 @@ import argparse
 
 from . import bench_common as bc
 
+# EPR's points path (as on GPUs): on CPUs the count writes every pair it can itself, so the knobs of
+# the points are read on this path, against its own row ("direct_centers 64")
+POINTS = {"direct_centers": 64}
+
 # (technique, label, knobs that differ from the defaults, what it is expected to do)
 VARIANTS = [
     ("epr", "default", {}, "all kept options on"),
-    ("epr", "texel_clamp off", {"texel_clamp": False}, "more points where cube maps are coarser than the eye's view"),
+    ("epr", "texel_clamp off", {"texel_clamp": False, **POINTS},
+     "more points where cube maps are coarser than the eye's view (points path: read against direct_centers 64)"),
     ("epr", "early_z off", {"early_z": False}, "an atomic for every covered texel, even behind nearer ones"),
     ("epr", "occlusion_cull off", {"occlusion_cull": False}, "cube maps also for reflectors the eye does not see"),
     ("epr", "lod off", {"lod": False}, "every triangle of the full meshes sampled, however coarse the cube map"),
     ("epr", "lod_tolerance 0.5", {"lod_tolerance": 0.5}, "finer levels: half the geometric error, more triangles"),
     ("epr", "lod_tolerance 2", {"lod_tolerance": 2.0}, "coarser levels: twice the geometric error, fewer triangles"),
     ("epr", "lod_per_map off", {"lod_per_map": False}, "one level per object, the finest any of its cube maps needs"),
-    ("epr", "reach_cull off", {"reach_cull": False},
-     "points also go to (and are spaced for) maps in which no texel center sees their triangle"),
+    ("epr", "reach_cull off", {"reach_cull": False, **POINTS},
+     "points also go to (and are spaced for) maps in which no texel center sees their triangle (points path)"),
     ("epr", "direct_centers 0", {"direct_centers": 0},
      "points for every (triangle, map) pair: the count writes none itself"),
     ("epr", "direct_centers 64", {"direct_centers": 64},
@@ -33,9 +38,12 @@ VARIANTS = [
      "GPUs; the count writes the rest itself (on CPUs it writes every pair it can)"),
     ("epr", "read_mask off", {"read_mask": False},
      "every texel of every cube map drawn, not only those the eye's mirror pixels read (the same image)"),
-    ("epr", "fused on", {"fused": True}, "generate and splat in one kernel: no point cloud in memory"),
+    ("epr", "fused on", {"fused": True, **POINTS},
+     "generate and splat in one kernel: no point cloud in memory (points path)"),
     ("epr", "work_group 0", {"work_group": 0}, "the driver's work-group size instead of the per-device default"),
-    ("epr", "splat_lanes 1", {"splat_lanes": 1}, "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes"),
+    ("epr", "splat_lanes 1", {"splat_lanes": 1, **POINTS},
+     "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector lanes "
+     "(points path)"),
     ("epr", "raster_lanes 1", {"raster_lanes": 1}, "the eye pass's triangles one a work item, no vector cull"),
     ("epr", "view_cull off", {"view_cull": False}, "the eye pass tests every triangle, none skipped by its group's sphere"),
     ("epr", "inline_math off", {"inline_math": False}, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),

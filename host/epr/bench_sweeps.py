@@ -81,12 +81,13 @@ def tradeoff_configs(cres, dens, lods=()) -> dict:
         for c in cres:
             configs[(t, f"adaptive max {c}")] = dict(adaptive=True, max_cube_res=c, min_cube_res=min(16, c))
             configs[(t, f"fixed {c}")] = dict(adaptive=False, cube_res=c)
+    # density_scale spaces EPR's points: swept on its points path (direct_centers 64, as on GPUs), since
+    # on CPUs the count writes every pair it can itself by default
     for d in dens:
-        configs[("epr", f"adaptive max {max(cres)}, density {d:g}")] = dict(adaptive=True, max_cube_res=max(cres),
-                                                                           min_cube_res=min(16, max(cres)),
-                                                                           density_scale=d)
-        configs[("epr", f"fixed {max(cres)}, density {d:g}")] = dict(adaptive=False, cube_res=max(cres),
-                                                                     density_scale=d)
+        configs[("epr", f"adaptive max {max(cres)}, points, density {d:g}")] = dict(
+            adaptive=True, max_cube_res=max(cres), min_cube_res=min(16, max(cres)), density_scale=d, direct_centers=64)
+        configs[("epr", f"fixed {max(cres)}, points, density {d:g}")] = dict(
+            adaptive=False, cube_res=max(cres), density_scale=d, direct_centers=64)
     for t in ("vir", "epr"):
         for tol in lods:
             configs[(t, f"adaptive max {max(cres)}, lod_tolerance {tol:g}")] = dict(
