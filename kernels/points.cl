@@ -223,7 +223,11 @@ EPR_INLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, fl
     for (int y = ry.x; y <= ry.y; ++y) {
         float ty = ((float)y + 0.5f) * inv - 1.0f;
         int2 span = row_span(f, ty, e, res, rx); /* the rest of the row provably fails the edge test */
+        if (sat && span.x <= span.y && !read_in_box(sat, base, res, span, (int2)(y)))
+            continue; /* the eye reads none of it */
         for (int x0 = span.x; x0 <= span.y; x0 += 8) {
+            if (sat && !read_in_box(sat, base, res, (int2)(x0, min_i(x0 + 7, span.y)), (int2)(y)))
+                continue;
             int8 xi = x0 + lane;
             float8 tx = (__builtin_convertvector(xi, float8) + 0.5f) * inv - 1.0f;
             float8 dx, dy, dz; /* face_direction(f, tx, ty) */

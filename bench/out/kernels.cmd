@@ -1,1 +1,1 @@
-{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 19.95265483856201, "date": "2026-12-15T08:29:24+00:00"}
+{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 23.776193618774414, "date": "2026-12-15T10:06:24+00:00"}

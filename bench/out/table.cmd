@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 512x288 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 24.936036348342896, "date": "2026-12-15T08:27:38+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 512x288 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 35.58556008338928, "date": "2026-12-15T10:04:28+00:00"}
