@@ -1,1 +1,1 @@
-{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 38.55085492134094, "date": "2026-12-15T10:11:08+00:00"}
+{"command": "epr render -t epr --frames 48 --size 320x240 --cube-res 64 --quiet --out DIR/f_%04d.png [--cluster local:2]", "rc": 0, "seconds": 38.085912466049194, "date": "2026-12-15T10:31:44+00:00"}

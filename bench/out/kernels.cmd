@@ -1,1 +1,1 @@
-{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 23.776193618774414, "date": "2026-12-15T10:06:24+00:00"}
+{"command": "epr bench kernels --scale 1 --size 0.05 --iters 5 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 21.441304206848145, "date": "2026-12-15T10:32:12+00:00"}

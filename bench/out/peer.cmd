@@ -1,1 +1,1 @@
-{"command": "epr bench peer --size 0.1 --reflectors 20 --res 256 --frames 4 --out-dir bench/out", "rc": 0, "seconds": 42.12663650512695, "date": "2026-12-15T10:08:41+00:00"}
+{"command": "epr bench peer --size 0.1 --reflectors 20 --res 256 --frames 4 --out-dir bench/out", "rc": 0, "seconds": 29.26288652420044, "date": "2026-12-15T10:29:39+00:00"}

@@ -1,1 +1,1 @@
-{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 52.23110055923462, "date": "2026-12-15T10:07:59+00:00"}
+{"command": "epr bench scaling --size 0.05 --resolution 320x180 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 50.955018758773804, "date": "2026-12-15T10:29:10+00:00"}

@@ -1,1 +1,1 @@
-{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 1, "seconds": 54.97093105316162, "date": "2026-12-15T10:10:29+00:00"}
+{"command": "python bench/soak.py --technique mvr|vir|epr --frames 1000 --size 160x120 --cube-res 64", "rc": 0, "seconds": 42.2870557308197, "date": "2026-12-15T10:31:06+00:00"}

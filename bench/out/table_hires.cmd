@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 35.52322840690613, "date": "2026-12-15T10:05:03+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 1024x576 --frames 4 --warmup 1 --out-dir bench/out/hires", "rc": 0, "seconds": 35.153414249420166, "date": "2026-12-15T10:25:39+00:00"}

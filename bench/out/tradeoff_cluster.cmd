@@ -1,1 +1,1 @@
-{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --cluster local:2 --out-dir bench/out/cluster", "rc": 0, "seconds": 53.24988555908203, "date": "2026-12-15T10:09:34+00:00"}
+{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --cluster local:2 --out-dir bench/out/cluster", "rc": 0, "seconds": 44.41653537750244, "date": "2026-12-15T10:30:23+00:00"}
