@@ -33,7 +33,8 @@ import points_reference as R
 
 import epr
 from epr import structs
-from knobs import batch_config, points_path
+from epr.config import DIRECT_ALL
+from knobs import batch_config
 from epr.cubemap import decode
 from epr.lod import sampling_groups
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
@@ -738,15 +739,17 @@ def test_reach_cull_keeps_coverage_and_distances(device, name, res):
     assert e_on <= e_off * 1.01 + 0.01, (e_on, e_off)  # mean 8-bit error against MVR
 
 
+@pytest.mark.parametrize("direct", [64, DIRECT_ALL], ids=["64", "every-pair"])
 @pytest.mark.parametrize("fused", [False, True], ids=["three-kernel", "fused"])
 @pytest.mark.parametrize("name,res", [("default", 16), ("default", 64), ("room", 16), ("outside", 32)])
-def test_direct_texels_keep_coverage_and_distances(device, name, res, fused):
-    """The pairs count_points writes itself (direct_centers) cover the texels the points would,
-    at bit-identical distances (the high words); their colors are the vertex colors at the hit
-    instead of at a cell's point, so no farther from MVR's on average. Some texels must move."""
+def test_direct_texels_keep_coverage_and_distances(device, name, res, fused, direct):
+    """The pairs count_points writes itself (direct_centers; every pair it can, as CPUs run it, with
+    long box rows walked between their edge planes' bounds) cover the texels the points would, at
+    bit-identical distances (the high words); their colors are the vertex colors at the hit instead
+    of at a cell's point, so no farther from MVR's on average. Some texels must move."""
     _, mvr = render(device, name, "mvr", res)
     _, off = render(device, name, "epr", res, direct_centers=0, fused=fused)
-    _, on = render(device, name, "epr", res, direct_centers=64, fused=fused)
+    _, on = render(device, name, "epr", res, direct_centers=direct, fused=fused)
     assert off.stats["texels_direct"] == 0 < on.stats["texels_direct"]
     assert on.stats["points"] < off.stats["points"]
     covered, moved, e_off, e_on = same_distances_colors_moved(mvr, off, on)
