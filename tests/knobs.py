@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from points_reference import DIRECT_CENTERS
-
-from epr.config import RenderConfig
+from epr.config import DIRECT_SMALL, RenderConfig
 
 
 def batch_config() -> RenderConfig:
@@ -12,7 +10,7 @@ def batch_config() -> RenderConfig:
     --epr-config may change), with direct_centers, which a Renderer resolves per device, at the
     points path's 64 where the run left it to the device."""
     cfg = RenderConfig()
-    return cfg if cfg.direct_centers is not None else cfg.with_(direct_centers=DIRECT_CENTERS)
+    return cfg if cfg.direct_centers is not None else cfg.with_(direct_centers=DIRECT_SMALL)
 
 
 def points_path() -> dict:
@@ -20,4 +18,4 @@ def points_path() -> dict:
     set a smaller one, e.g. 0), so that not every pair of a small scene is written by the count (on
     CPU devices it writes every pair it can by default)."""
     dc = RenderConfig().direct_centers
-    return {"direct_centers": DIRECT_CENTERS if dc is None else min(dc, DIRECT_CENTERS)}
+    return {"direct_centers": DIRECT_SMALL if dc is None else min(dc, DIRECT_SMALL)}

@@ -14,9 +14,8 @@ import argparse
 
 from . import bench_common as bc
 
-# EPR's points path (as on GPUs): on CPUs the count writes every pair it can itself, so the knobs of
-# the points are read on this path, against its own row ("direct_centers 64")
-POINTS = {"direct_centers": 64}
+# the knobs of EPR's points are read on its points path, against that path's own row ("direct_centers 64")
+POINTS = bc.POINTS_PATH
 
 # (technique, label, knobs that differ from the defaults, what it is expected to do)
 VARIANTS = [
@@ -33,7 +32,7 @@ VARIANTS = [
      "points also go to (and are spaced for) maps in which no texel center sees their triangle (points path)"),
     ("epr", "direct_centers 0", {"direct_centers": 0},
      "points for every (triangle, map) pair: the count writes none itself"),
-    ("epr", "direct_centers 64", {"direct_centers": 64},
+    ("epr", "direct_centers 64", POINTS,
      "points for the pairs of more than 64 texel centers (across face seams: in all their faces' boxes), as on "
      "GPUs; the count writes the rest itself (on CPUs it writes every pair it can)"),
     ("epr", "read_mask off", {"read_mask": False},

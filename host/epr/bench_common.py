@@ -19,9 +19,13 @@ import time
 
 import numpy as np
 
+from .config import DIRECT_SMALL
 from .errors import EprError, InputError
 
 TECHS = ("mvr", "vir", "epr")
+# EPR's points path, as GPUs run it: on CPUs the count writes every pair it can itself, so the benches
+# read the points' own knobs, emit and splat with these
+POINTS_PATH = {"direct_centers": DIRECT_SMALL}
 
 # Verification thresholds (first frame, fixed cube-map resolution, point techniques vs MVR):
 AGREE_MIN = 0.99        # fraction of texels both cover whose distances agree within DIST_TOL

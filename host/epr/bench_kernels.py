@@ -198,7 +198,7 @@ def cases(scale: float, size: float, tmp: str, frames: int) -> dict:
 
 # (label, technique, knobs): each technique as configured by default on the device, and EPR's points
 # path (direct_centers 64, the default off CPUs), whose emit and splat a CPU's default leaves idle
-RUNS = [*((t, t, {}) for t in bc.TECHS), ("epr-points", "epr", {"direct_centers": 64})]
+RUNS = [*((t, t, {}) for t in bc.TECHS), ("epr-points", "epr", bc.POINTS_PATH)]
 
 def parser():
     p = argparse.ArgumentParser(prog="epr bench kernels", description=__doc__.split("\n")[0])

@@ -85,9 +85,9 @@ def tradeoff_configs(cres, dens, lods=()) -> dict:
     # on CPUs the count writes every pair it can itself by default
     for d in dens:
         configs[("epr", f"adaptive max {max(cres)}, points, density {d:g}")] = dict(
-            adaptive=True, max_cube_res=max(cres), min_cube_res=min(16, max(cres)), density_scale=d, direct_centers=64)
+            adaptive=True, max_cube_res=max(cres), min_cube_res=min(16, max(cres)), density_scale=d, **bc.POINTS_PATH)
         configs[("epr", f"fixed {max(cres)}, points, density {d:g}")] = dict(
-            adaptive=False, cube_res=max(cres), density_scale=d, direct_centers=64)
+            adaptive=False, cube_res=max(cres), density_scale=d, **bc.POINTS_PATH)
     for t in ("vir", "epr"):
         for tol in lods:
             configs[(t, f"adaptive max {max(cres)}, lod_tolerance {tol:g}")] = dict(

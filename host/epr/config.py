@@ -11,6 +11,9 @@ ATOMICS = ("auto", "64", "fallback")
 # direct_centers at which the count writes every (triangle, map) pair it can itself: more than the
 # texel centers of all six faces of the largest cube map (4096 a side)
 DIRECT_ALL = 6 * 4096 * 4096
+# direct_centers of EPR's points path (the default off CPUs): the count writes the small pairs, the
+# points the rest
+DIRECT_SMALL = 64
 
 
 @dataclass(frozen=True)

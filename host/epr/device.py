@@ -146,8 +146,8 @@ class Device:
         storing and splatting its points (whole cube maps about 2x faster, adaptive ones the same;
         see bench/RESULTS.md); 64 elsewhere (a GPU balances the points over its threads; untested
         there)."""
-        from .config import DIRECT_ALL
-        return DIRECT_ALL if self.caps.kind == "cpu" else 64
+        from .config import DIRECT_ALL, DIRECT_SMALL
+        return DIRECT_ALL if self.caps.kind == "cpu" else DIRECT_SMALL
 
     @property
     def default_splat_lanes(self) -> int:
