@@ -76,7 +76,7 @@ def test_renderer_config_and_knobs(scene):
 
 
 @pytest.mark.opencl
-@pytest.mark.parametrize("frame", [-1, 1.5, "0", None, True])
+@pytest.mark.parametrize("frame", [-1, 1.5, "0", True])  # None is frame 0 (or the caller's own input)
 def test_render_frame_index(device, scene, frame):
     r = epr.Renderer(scene, "mvr", 4, device=device, size=(4, 3))
     raises(lambda: r.render(frame), "frame", "non-negative integer frame index")

@@ -105,6 +105,11 @@ class SceneGeometry:
         self.scales = np.zeros(0)          # ... and each one's largest singular value
         local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         local_nrm = _f4(np.concatenate([n for _, _, n, _ in parts])) if parts else np.zeros((0, 4), np.float32)
+        self._local_pos_host = local_pos  # the item spheres of a deformed object are remade from it
+        # per object: whether its uploaded triangles are wound for a mirroring (det < 0) transform
+        self._mirrored = np.array([np.linalg.det(o.model_matrix()[:3, :3]) < 0 for o in objs], bool)
+        self._deformed = set()  # objects whose uploaded vertices are not their meshes' (deform)
+        self._rest_lod = {}     # ... and their own levels' (errors, radii), to restore
         vobj = np.repeat(np.array([i for i, _, _, _ in parts], np.uint32), nv)
         self.albedo_host = _f4(np.array([o.color for o in objs], np.float64).reshape(-1, 3))
         self.local_pos = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=local_pos)
@@ -147,15 +152,20 @@ class SceneGeometry:
             radius = float((np.linalg.norm(centers - mid, axis=1) + radii).max())
         self.scene_radius = max(radius, 1e-30)
 
-    def transform(self, frame: int, origin) -> float:
+    def transform(self, frame: int, origin, models=None) -> float:
         """Transform and shade the full meshes' vertices for `frame` relative to `origin`;
-        returns ms. Levels of detail wait for shade_levels, once the frame knows which it uses."""
+        returns ms. `models`: this frame's (N, 4, 4) model matrices of the objects' centered
+        local frames (None: the scene's animation at `frame`). Levels of detail wait for
+        shade_levels, once the frame knows which it uses."""
         scene = self.scene
         n_obj = len(scene.objects)
         if n_obj == 0:
             return 0.0
-        models = np.array(scene.model_matrices(frame), np.float64).reshape(n_obj, 4, 4)
+        if models is None:
+            models = scene.model_matrices(frame)
+        models = np.array(models, np.float64).reshape(n_obj, 4, 4)
         self.models = models
+        self._wind(np.linalg.det(models[:, :3, :3]) < 0)
         self.scales = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
         if self.n_vertices == 0:
             return 0.0
@@ -185,6 +195,70 @@ class SceneGeometry:
                                          self._item_object, self.xform, self._scale, self.items,
                                          local_size=self.local_size))
         return event_ms(ev)
+
+    def _wind(self, mirrored) -> None:
+        """Rewind the triangles (every level) of each object whose transform changed between
+        mirroring and not since they were uploaded, so fronts stay counter-clockwise."""
+        changed = np.nonzero(mirrored != self._mirrored)[0]
+        if not len(changed):
+            return
+        q = self.device.queue
+        for i in changed:
+            for start, count in zip(self.lod.starts[i], self.lod.counts[i]):
+                rows = self.tris_host[start:start + count]
+                rows[:, :3] = rows[:, 2::-1].copy()
+                if count:
+                    cl.enqueue_copy(q, self.tris, np.ascontiguousarray(rows), dst_offset=16 * start)
+        self._mirrored = np.array(mirrored, bool)
+
+    def deform(self, vertices) -> None:
+        """This frame's vertices of deforming objects: {object index: (V, 3) float64 positions in
+        its centered local frame, V and order its mesh's}; every object not named gets its mesh's
+        own again. A deformed object's normals are remade (smooth: area-weighted vertex normals;
+        faceted: face normals), its levels of detail are not used (only its full mesh is sampled)
+        and its bounding radius and view-cull spheres follow the new positions. Call before
+        transform."""
+        from .scene import face_normals, vertex_normals
+
+        objs = self.scene.objects
+        for i in sorted(self._deformed - set(vertices)):  # back to the rest shape
+            m = objs[i].mesh
+            self._upload_vertices(i, m.vertices, m.normals)
+            lv = self._rest_lod.pop(i)
+            self.lod.errors[i], self.lod.level_radius[i] = lv
+            self.lod.local_radius[i] = m.bounding_radius
+        for i, v in sorted(vertices.items()):
+            m = objs[i].mesh
+            v = np.asarray(v, np.float64)
+            if m.smooth:
+                n = vertex_normals(v, m.faces)
+            else:
+                n = np.repeat(face_normals(v, m.faces), 3, axis=0)  # unmerged: three vertices a face
+            self._upload_vertices(i, v, n)
+            if i not in self._rest_lod:
+                self._rest_lod[i] = (self.lod.errors[i], self.lod.level_radius[i])
+            r = float(np.sqrt((v ** 2).sum(axis=1).max()))
+            self.lod.errors[i], self.lod.level_radius[i] = [0.0], [r]
+            self.lod.local_radius[i] = r
+        self._deformed = set(vertices)
+
+    def _upload_vertices(self, i, v, n) -> None:
+        """Object i's full-mesh local positions and normals, and its view-cull spheres."""
+        q = self.device.queue
+        a, b = int(self.vertex_base[i]), int(self.vertex_base[i + 1])
+        pos = _f4(v)
+        self._local_pos_host[a:b] = pos
+        if b > a:
+            cl.enqueue_copy(q, self.local_pos, pos, dst_offset=16 * a)
+            cl.enqueue_copy(q, self.local_nrm, _f4(n), dst_offset=16 * a)
+        if self.n_items:
+            # the groups of eight triangles that hold any of object i's (a group spanning objects
+            # is never culled, but remade the same way)
+            t0, t1 = int(self.triangle_base[i]), int(self.triangle_base[i + 1])
+            g0, g1 = t0 // 8, min((t1 + 7) // 8, self.n_items)
+            if g1 > g0:
+                spheres, _ = _item_spheres(self._local_pos_host, self.tris_host[8 * g0:min(8 * g1, self.n_triangles)])
+                cl.enqueue_copy(q, self._item_local, spheres, dst_offset=16 * g0)
 
     def shade_levels(self, objects, levels) -> tuple[int, float]:
         """Transform and shade, with this frame's matrices (after transform), the vertices of

@@ -17,10 +17,12 @@ from .device import Device, default_device, event_ms, open_device
 from .errors import InputError
 from .eye import EyeStage
 from .geometry import SceneGeometry
+from .handover import CubeSlot, DeviceCubemaps
+from .inputs import animation_input, eye_angles
+from .inputs import resolve as resolve_input
 from .readmask import ReadMask
 from .techniques import TECHNIQUES, CubeLayout, FrameState
 from .texels import TexelTarget
-from .views import camera_basis
 
 EMPTY_CUBE = np.zeros((6, 0, 0), np.uint64)
 
@@ -33,6 +35,7 @@ class Frame:
     cube_centers: np.ndarray          # (K, 3) float64 world positions of the cube-map centers
     stats: dict = field(default_factory=dict)
     eye_words: np.ndarray | None = None  # (H, W) uint64 depth (along the view axis) | triangle id of the eye pass
+    device_cubemaps: object = None    # DeviceCubemaps: the atlas on the device (no copy) and each map's slot
 
 
 def _next_pow2(x: float) -> int:
@@ -103,15 +106,19 @@ class Renderer:
         self.focal_px = (self.height / 2.0) / tan_y
 
     # ---- per-frame layout ----
-    def cube_resolutions(self, centers_rel, radii, basis) -> np.ndarray:
-        """Per reflector: the fixed resolution, or (adaptive) one from its size in the eye's view."""
+    def cube_resolutions(self, centers_rel, radii, basis, fov=None, size=None) -> np.ndarray:
+        """Per reflector: the fixed resolution, or (adaptive) one from its size in the eye's view
+        (`fov` degrees and `size` (W, H): the frame's camera; None: the renderer's)."""
         k = len(radii)
         cfg = self.config
         if not cfg.adaptive:
             return np.full(k, cfg.cube_res, np.int64)
+        fov = self.scene.camera.fov if fov is None else fov
+        width, height = (self.width, self.height) if size is None else size
+        focal_px = eye_angles(fov, width, height)[1]
         right, up, forward = basis
-        tan_y = np.tan(np.radians(self.scene.camera.fov) / 2.0)
-        tan_x = tan_y * self.width / self.height
+        tan_y = np.tan(np.radians(fov) / 2.0)
+        tan_x = tan_y * width / height
         # inward normals of the four side planes of the view frustum (through the eye)
         planes = [np.cross(up, forward + right * tan_x), np.cross(forward - right * tan_x, up),
                   np.cross(forward + up * tan_y, right), np.cross(right, forward - up * tan_y)]
@@ -126,49 +133,96 @@ class Renderer:
             if np.dot(c, forward) < -r or any(np.dot(c, p) < -r for p in planes):
                 continue  # outside the view: no cube map this frame
             # a face spans about 0.8 of the reflector's on-screen radius at its center
-            r_px = self.focal_px * r / np.sqrt(d * d - r * r)
+            r_px = focal_px * r / np.sqrt(d * d - r * r)
             out[i] = min(max(_next_pow2(r_px), cfg.min_cube_res), cfg.max_cube_res)
         return out
 
-    def render(self, frame: int = 0, read_cubemaps: bool = True) -> Frame:
-        scene = self.scene
+    def render(self, frame: int | None = None, *, camera=None, poses=None, vertices=None,
+               read_cubemaps: bool | None = None, whole_cubemaps: bool | None = None) -> Frame:
+        """Render one frame; every input goes through one path (inputs.py).
+
+        frame: the scene's animation frame (None: 0); it gives whatever the call does not.
+        camera: an `epr.Camera` (eye/target/up or a view matrix, fov, size) for this frame.
+        poses: an `epr.Poses`, an (N, 4, 4) array of world matrices (one per object, of the
+        vertices as given), or {object name or index: 4x4} for some objects.
+        vertices: {object name or index: (V, 3) new positions} for deforming objects (the same
+        topology; the frame its pose maps).
+        read_cubemaps: read every cube map back into `Frame.cubemaps` (and the eye buffer into
+        `Frame.eye_words`); None: only when the call gives none of camera, poses, vertices (the
+        scene's own animation, as before), so a caller driving its own frames reads back only on
+        request. The cube maps are always handed over on the device (`Frame.device_cubemaps`).
+        whole_cubemaps: draw every texel of every cube map (None: when reading them back);
+        False lets EPR's read mask draw only the texels this frame's image reads.
+        """
+        if frame is None:
+            frame = 0
         if not isinstance(frame, (int, np.integer)) or isinstance(frame, bool) or frame < 0:
             raise InputError("frame", f"expected a non-negative integer frame index, got {frame!r}")
+        caller = camera is not None or poses is not None or vertices is not None
+        if read_cubemaps is None:
+            read_cubemaps = not caller
+        if whole_cubemaps is None:
+            whole_cubemaps = bool(read_cubemaps)
+        for name, v in (("read_cubemaps", read_cubemaps), ("whole_cubemaps", whole_cubemaps)):
+            if not isinstance(v, (bool, np.bool_)):
+                raise InputError(name, f"expected True or False, got {v!r}")
         t0 = time.perf_counter()
-        eye_pos, target = scene.eye(frame)
-        eye_pos = np.asarray(eye_pos, np.float64)
-        basis = camera_basis(eye_pos, target)
+        base = self.scene.frame_input(frame) if hasattr(self.scene, "frame_input") else animation_input(self.scene, frame)
+        inp = resolve_input(self.scene, base, camera, poses, vertices, self.scene.camera.fov, (self.width, self.height))
+        return self._render(int(frame), inp, bool(read_cubemaps), bool(whole_cubemaps), t0)
+
+    def _eye_stage(self, size) -> EyeStage:
+        """The eye stage of a frame size (the renderer's own, or one made for a camera's size, kept)."""
+        stages = self.__dict__.setdefault("_eye_stages", {})
+        stages.setdefault((self.width, self.height), self.eye)
+        if size not in stages:
+            stages[size] = EyeStage(self.device, self.config, self.geometry, size[0], size[1])
+        return stages[size]
+
+    def _render(self, frame: int, inp, read_cubemaps: bool, whole_cubemaps: bool, t0: float) -> Frame:
+        scene = self.scene
+        self._generation = getattr(self, "_generation", 0) + 1  # earlier frames' handed-over buffers go stale
+        eye_pos = np.asarray(inp.camera.eye, np.float64)
+        basis = inp.camera.basis()
+        fov, size = inp.fov, inp.size
+        self.eye = eye = self._eye_stage(size)
+        eye_pixel_angle = eye_angles(fov, size[0], size[1])[0]
         g = self.geometry
-        shade_ms = g.transform(frame, eye_pos)
+        if inp.vertices or g._deformed:
+            g.deform(inp.vertices)
+        shade_ms = g.transform(frame, eye_pos, inp.models)
         refl = list(scene.reflectors)
         # this frame's model matrices and scales, as transform made them
         centers = g.models[refl, :3, 3] if refl else np.zeros((0, 3))
-        radii = np.array([scene.objects[i].mesh.bounding_radius * g.scales[i] for i in refl])
+        radii = np.array([g.lod.local_radius[i] * g.scales[i] for i in refl])
         # the eye pass needs no cube map: run it first, so reflectors the eye does not see
         # (off screen or hidden behind others) get no cube map in adaptive mode
-        eye_ms = self.eye.eye_pass(scene.camera, basis, self.near)
-        res = self.cube_resolutions(centers - eye_pos, radii, basis)
+        eye_ms = eye.eye_pass(_Fov(fov), basis, self.near)
+        res = self.cube_resolutions(centers - eye_pos, radii, basis, fov, size)
         visibility_ms = 0.0
         if self.config.adaptive and self.config.occlusion_cull and refl:
-            seen, visibility_ms = self.eye.seen_objects(refl)
+            seen, visibility_ms = eye.seen_objects(refl)
             res = np.where(seen > 0, res, 0)
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
         self.atlas.ensure(layout.n_texels)
         clear_ms = event_ms(self.atlas.clear())
         # the texels the eye reads are known before any cube map is drawn; EPR draws only those
-        # (a frame whose cube maps are read back gets them whole)
-        use_mask = self.config.read_mask and self.config.technique == "epr" and not read_cubemaps \
+        # (a frame whose cube maps are wanted whole gets them whole)
+        use_mask = self.config.read_mask and self.config.technique == "epr" and not whole_cubemaps \
             and layout.n_texels > 0
         read, mask_ms = self.read_mask.begin(layout.n_texels) if use_mask else (None, 0.0)
-        lookup_ms = self.eye.lookups(layout, read)
+        lookup_ms = eye.lookups(layout, read)
         if use_mask:
-            mask_ms += self.read_mask.build(layout, self.eye.cube_table)
+            mask_ms += self.read_mask.build(layout, eye.cube_table)
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
-                           eye_pixel_angle=self.eye_pixel_angle, near=self.near, read_sat=read)
+                           eye_pixel_angle=eye_pixel_angle, near=self.near, read_sat=read)
         tstats = self.technique.render(state, self.atlas)
         resolve_ms = event_ms(self.atlas.finish())
-        estats = self.eye.composite(self.atlas, scene.background)
-        image = self.eye.read_image()
+        estats = eye.composite(self.atlas, scene.background)
+        image = eye.read_image()
+        slots = [CubeSlot(k, int(i), scene.objects[i].name, int(layout.offsets[k]), int(layout.res[k]),
+                          tuple(float(x) for x in centers[k])) for k, i in enumerate(refl)]
+        handed = DeviceCubemaps(self, self._generation, self.atlas.words, layout.n_texels, slots)
         cubes = []
         if read_cubemaps:
             for k in range(len(refl)):
@@ -191,7 +245,27 @@ class Renderer:
             "wall_ms": (time.perf_counter() - t0) * 1e3,
         }
         return Frame(index=int(frame), image=image, cubemaps=cubes, cube_centers=centers, stats=stats,
-                     eye_words=self.eye.read_words() if read_cubemaps else None)
+                     eye_words=eye.read_words() if read_cubemaps else None, device_cubemaps=handed)
+
+
+@dataclass(frozen=True)
+class _Fov:
+    """What the eye pass reads of a camera: its vertical field of view, degrees."""
+
+    fov: float
+
+
+def _build_levels(scene, dev):
+    """Every mesh's levels of detail (made once per mesh and kept on it, see lod.py), here with
+    progress rather than silently inside SceneGeometry."""
+    from .lod import mesh_levels
+    meshes = list({id(o.mesh): o.mesh for o in scene.objects if not hasattr(o.mesh, "_lod_levels")}.values())
+    if not meshes:
+        return
+    with progress.phase("levels of detail", total=len(meshes), unit="mesh", kind="lod") as ph:
+        for mesh in meshes:
+            mesh_levels(mesh, dev)
+            ph.advance()
 
 
 _checked: set = set()

@@ -198,6 +198,12 @@ class Scene:
         pos[1] = o.height
         return pos, o.target.copy()
 
+    def frame_input(self, frame):
+        """The animation at `frame` as the camera and poses a caller would hand
+        `Renderer.render` (epr.inputs.FrameInput: (Camera, Poses of the centered local frames))."""
+        from epr.inputs import animation_input
+        return animation_input(self, frame)
+
     def model_matrices(self, frame) -> np.ndarray:
         """(N,4,4) float64 model matrices at `frame` (only reflectors spin)."""
         spin = self.spin_deg(frame)
