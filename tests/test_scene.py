@@ -415,7 +415,14 @@ MESH_FILES = {
     "inf.obj": ("v 0 0 0\nv 1 0 0\nv inf 1 0\nf 1 2 3\n", "NaN or infinite"),
     "empty.obj": ("", "mesh is empty"),
     "nofaces.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\n", "mesh is empty"),
-    "range.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "cannot read mesh"),
+    # indices in the file's own numbering (OBJ: 1-based), with the line
+    "range.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "line 4: face index 7 is out of range"),
+    "range99.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99\n", "face index 99 is out of range: 3 vertices"),
+    "zero.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "face index 0 is out of range"),
+    "negative.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n", "face index -4 is out of range"),
+    "degenerate.obj": ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n", "no triangle has a nonzero area"),
+    "huge.obj": ("v 0 0 0\nv 1e38 0 0\nv 0 1e38 0\nf 1 2 3\n", "beyond epr's range"),
+    "tiny.obj": ("v 0 0 0\nv 1e-38 0 0\nv 0 1e-38 0\nf 1 2 3\n", "no triangle has a nonzero area"),
     "range.ply": ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                   "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
                   "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n", "face index out of range"),
@@ -435,6 +442,37 @@ def test_bad_mesh_file(tmp_path, fname):
     msg = str(e.value)
     assert msg.startswith(str(path) + ": ") and fname in msg and problem in msg, msg
     assert "object[0].mesh" in msg
+
+
+def test_text_meshes_in_any_common_encoding(tmp_path):
+    """An OBJ whose comment is Latin-1 (not UTF-8) loads like its UTF-8 twin; negative (relative)
+    indices count back from the last vertex."""
+    body = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n"
+    (tmp_path / "latin1.obj").write_bytes("# caf\u00e9 \u00a9 1998\n".encode("latin-1") + body.encode())
+    (tmp_path / "utf8.obj").write_bytes("# caf\u00e9 \u00a9 1998\n".encode("utf-8") + body.encode())
+    a = load_scene(write(tmp_path, '[[object]]\nmesh = "latin1.obj"\n')).objects[0].mesh
+    b = load_scene(write(tmp_path, '[[object]]\nmesh = "utf8.obj"\n')).objects[0].mesh
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+    assert a.faces.tolist() == [[0, 1, 2]]
+
+
+def test_what_epr_does_not_model_is_said_once(tmp_path):
+    """A material library (absent or present) and materials are named in one notice; a plain
+    mesh says nothing."""
+    import warnings
+
+    from epr.errors import InputNotice
+    (tmp_path / "here.mtl").write_text("newmtl wood\nKd 0.5 0.3 0.1\n")
+    (tmp_path / "m.obj").write_text("mtllib here.mtl\nmtllib gone.mtl\nusemtl wood\nv 0 0 0\nv 1 0 0\nv 0 1 0\n"
+                                    "vt 0 0\nf 1/1 2/1 3/1\nusemtl wood\n")
+    (tmp_path / "plain.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        load_scene(write(tmp_path, '[[object]]\nmesh = "m.obj"\n[[object]]\nmesh = "plain.obj"\n'))
+    notes = [str(w.message) for w in caught if issubclass(w.category, InputNotice)]
+    assert len(notes) == 1, notes
+    assert "m.obj" in notes[0] and "'here.mtl'" in notes[0] and "'gone.mtl' (absent)" in notes[0]
+    assert "'here.mtl' (absent)" not in notes[0] and "material 'wood'" in notes[0] and "\n" not in notes[0]
 
 
 def test_quads_are_triangulated(tmp_path):

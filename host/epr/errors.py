@@ -24,3 +24,13 @@ class InputError(EprError, ValueError):
 
 class DeviceError(EprError, RuntimeError):
     """The OpenCL device failed: no device, a kernel build error, out of resources, lost device."""
+
+
+class InputNotice(UserWarning):
+    """Something a scene's files ask for that epr does not model (a material, a texture): the
+    render goes on without it, and says so once. `source` names the file."""
+
+    def __init__(self, source, problem):
+        self.source = str(source)
+        self.problem = problem
+        super().__init__(f"{self.source}: {problem}")

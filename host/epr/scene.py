@@ -277,8 +277,17 @@ def _read_toml(path, shown):
         raise InputError(shown, f"invalid TOML: {e}") from None
 
 
+# Text mesh formats: read as UTF-8, else Latin-1 (every byte is a character), so a comment in any
+# common 8-bit encoding never stops a load. Binary formats (GLB, binary PLY/STL) go to trimesh as is.
+TEXT_MESH_SUFFIXES = (".obj", ".off")
+# Largest local coordinate magnitude accepted: beyond it float32 squares overflow on the device.
+MAX_MESH_COORDINATE = 1e12
+
+
 def load_mesh_file(path, source, where, smooth=True, given=None) -> Mesh:
-    """Read and check one mesh file; every problem is an InputError naming `source`."""
+    """Read and check one mesh file; every problem is an InputError naming `source`. What the
+    file asks for that epr does not model (materials, textures) is said once, as an
+    `InputNotice` warning."""
     import trimesh
 
     shown = f"{where} = {(given if given is not None else str(path))!r}"
@@ -286,17 +295,95 @@ def load_mesh_file(path, source, where, smooth=True, given=None) -> Mesh:
         raise InputError(source, f"{shown}: mesh file not found")
     if not path.is_file():
         raise InputError(source, f"{shown}: not a file")
-    if path.suffix.lower() not in MESH_SUFFIXES:
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
         raise InputError(source, f"{shown}: unsupported mesh format "
                                  f"(supported: {', '.join(MESH_SUFFIXES)})")
     try:
-        m = trimesh.load(str(path), force="mesh", process=False)
+        data = path.read_bytes()
+    except OSError as e:
+        raise InputError(source, f"{shown}: cannot read mesh ({e.strerror or e})") from None
+    text = None
+    if suffix in TEXT_MESH_SUFFIXES:
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            text = data.decode("latin-1")
+        if suffix == ".obj":
+            _check_obj_indices(text, source, shown)
+    try:
+        import io
+        stream = io.BytesIO(text.encode("utf-8") if text is not None else data)
+        m = trimesh.load(stream, file_type=suffix[1:], force="mesh", process=False,
+                         resolver=trimesh.resolvers.FilePathResolver(str(path)))
         v = np.asarray(m.vertices, np.float64)
         f = np.asarray(m.faces)
     except Exception as e:  # trimesh raises many kinds; all mean "cannot read this file"
         reason = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
         raise InputError(source, f"{shown}: cannot read mesh ({reason})") from None
-    return mesh_from_arrays(v, f, source, shown, smooth)
+    mesh = mesh_from_arrays(v, f, source, shown, smooth)
+    unmodeled = _unmodeled(text, path) if suffix == ".obj" else _unmodeled_visual(m)
+    if unmodeled:
+        import warnings
+
+        from epr.errors import InputNotice
+        warnings.warn(InputNotice(source, f"{shown}: epr draws it in the object's color and ignores "
+                                          f"{'; '.join(unmodeled)}"), stacklevel=2)
+    return mesh
+
+
+def _check_obj_indices(text, source, shown):
+    """Every face index of an OBJ within its vertices, in the file's own numbering (1-based, or
+    negative: relative to the last vertex so far); the error names the line."""
+    n = 0
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if line.startswith("v ") or line.startswith("v\t"):
+            n += 1
+        elif line.startswith("f ") or line.startswith("f\t"):
+            for token in line.split()[1:]:
+                head = token.split("/", 1)[0]
+                try:
+                    i = int(head)
+                except ValueError:
+                    raise InputError(source, f"{shown}: line {lineno}: face index {head!r} is not an integer") from None
+                if i == 0 or i > n or i < -n:
+                    raise InputError(source, f"{shown}: line {lineno}: face index {i} is out of range: "
+                                             f"{n} vertices defined so far (OBJ numbers them 1..{n}, or -1..-{n} "
+                                             "counting back)" if n else
+                                             f"{shown}: line {lineno}: face index {i} before any vertex")
+
+
+def _unmodeled(text, path) -> list[str]:
+    """What an OBJ names that epr does not model: material libraries (and whether each is
+    there) and materials. (Texture coordinates alone ask for nothing.)"""
+    libs, mats = [], []
+    for line in text.splitlines():
+        parts = line.split(maxsplit=1)
+        if not parts:
+            continue
+        if parts[0] == "mtllib" and len(parts) > 1:
+            libs.append(parts[1].strip())
+        elif parts[0] == "usemtl" and len(parts) > 1:
+            if parts[1].strip() not in mats:
+                mats.append(parts[1].strip())
+    out = []
+    for lib in libs:
+        out.append(f"material library {lib!r}" + ("" if (path.parent / lib).is_file() else " (absent)"))
+    if mats:
+        shown = ", ".join(repr(m) for m in mats[:3]) + (f" and {len(mats) - 3} more" if len(mats) > 3 else "")
+        out.append(f"material{'s' if len(mats) > 1 else ''} {shown}")
+    return out
+
+
+def _unmodeled_visual(mesh) -> list[str]:
+    """What a PLY/STL/GLB carries that epr does not model, as trimesh read it."""
+    visual = getattr(mesh, "visual", None)
+    kind = getattr(visual, "kind", None)
+    if kind == "texture":
+        return ["its material and texture"]
+    if kind in ("vertex", "face"):
+        return [f"its {kind} colors"]
+    return []
 
 
 def mesh_from_arrays(v, f, source, shown, smooth=True) -> Mesh:
@@ -312,9 +399,22 @@ def mesh_from_arrays(v, f, source, shown, smooth=True) -> Mesh:
     if not np.isfinite(v).all():
         raise InputError(source, f"{shown}: mesh has NaN or infinite vertex coordinates")
     if f.min() < 0 or f.max() >= len(v):
-        raise InputError(source, f"{shown}: face index out of range (0..{len(v) - 1}), "
+        raise InputError(source, f"{shown}: face index out of range (0..{len(v) - 1}, counting from 0), "
                                  f"found {int(f.min()) if f.min() < 0 else int(f.max())}")
-    return Mesh(v, f.astype(np.int32), smooth=smooth)
+    big = float(np.abs(v).max())
+    if big > MAX_MESH_COORDINATE:
+        raise InputError(source, f"{shown}: vertex coordinate {big:.3g} is beyond epr's range "
+                                 f"(|x| <= {MAX_MESH_COORDINATE:.0e}; scale the mesh down and use the object's scale)")
+    mesh = Mesh(v, f.astype(np.int32), smooth=smooth)
+    # what the device sees: float32 coordinates about the mesh's center
+    t = mesh.vertices.astype(np.float32)[mesh.faces]
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        area = np.abs(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])).max(axis=1)
+    if not np.any(area > 0):
+        raise InputError(source, f"{shown}: no triangle has a nonzero area at float32 precision "
+                                 f"(all {len(f)} are degenerate, or the mesh spans {2 * mesh.bounding_radius:.3g} "
+                                 "units: scale it up and use the object's scale)")
+    return mesh
 
 
 class _Loader:
