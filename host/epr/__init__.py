@@ -11,6 +11,7 @@ The Python API other programs use as a portable compute backend:
 from .config import RenderConfig
 from .cubemap import cubemap_directions, decode, encode
 from .errors import DeviceError, EprError, InputError
+from .build import SceneBuilder
 from .handover import CubeSlot, DeviceCubemaps
 from .inputs import Camera, FrameInput, Poses, look_at
 from .renderer import Frame, Renderer
@@ -18,6 +19,6 @@ from . import points as _points  # noqa: F401  (registers VIR and EPR)
 from .scene import load_scene
 
 __all__ = ["load_scene", "Renderer", "Frame", "RenderConfig", "decode", "encode", "cubemap_directions",
-           "Camera", "Poses", "FrameInput", "look_at", "DeviceCubemaps", "CubeSlot",
+           "SceneBuilder", "Camera", "Poses", "FrameInput", "look_at", "DeviceCubemaps", "CubeSlot",
            "EprError", "InputError", "DeviceError"]
 __version__ = "0.1.0"
