@@ -3,14 +3,18 @@
 A reflection in a 16² cube map shows an object a metre away at a few centimetres a texel, yet
 the object may be tessellated to millimetres: every triangle still costs a point (and a point
 costs a splat per cube map), so the point techniques become bound by the triangle count, not by
-the resolution they need. Each smooth mesh with enough faces gets coarser versions made by
-quadric edge-collapse decimation (`fast_simplification`), each about a quarter of the faces of
-the one before, with a measured geometric error. Every frame each object takes, for each cube
-map it can reach, the coarsest level whose error is within `lod_tolerance` of the smallest
-texel it can land in there (texel size grows with the distance from the cube map's center);
-the distinct (object, level) pairs in use are the frame's sampling groups, each splatted only
-into the maps that chose it (or, with `lod_per_map` off, one level per object: the finest any
-of its maps needs). The eye's own pass and MVR always draw the full meshes.
+the resolution they need. Each smooth mesh with enough faces is welded by position (files arrive
+as STL soups or split along UV seams) and gets coarser versions made by quadric edge-collapse
+decimation (`fast_simplification`), each about a quarter of the faces of the one before. Each
+level is measured against the full mesh on the surface, both ways (dense samples on the faces,
+each to the nearest part of the other surface facing the same way), and kept only while its
+area stays within AREA_TOLERANCE of the full mesh's: a level that dropped a surface is rejected
+with every coarser one. Every frame each object takes, for each cube map it can reach, the
+coarsest level whose error is within `lod_tolerance` of the smallest texel it can land in there
+(texel size grows with the distance from the cube map's center); the distinct (object, level)
+pairs in use are the frame's sampling groups, each splatted only into the maps that chose it
+(or, with `lod_per_map` off, one level per object: the finest any of its maps needs). The eye's
+own pass and MVR always draw the full meshes.
 """
 
 from __future__ import annotations
@@ -29,7 +33,13 @@ SMALLEST_TEXEL = 2.0 / 3.0
 # fast_simplification's aggressiveness (its default, 7, left errors of a mesh's own radius on the
 # finely turned lathes of the full-size breakfast room: 58 mm on a 4 cm table leg; 3 gave 2 mm)
 LOD_AGGRESSION = 3.0
-NEAREST = 3  # nearest vertices of the other mesh whose faces each vertex is measured against
+# A level may differ from the full mesh's area by at most this fraction (decimation moves a
+# smooth surface's area by far less; a level that dropped faces loses far more).
+AREA_TOLERANCE = 0.05
+SAMPLE_DENSITY = 2      # surface samples per face of the full mesh, about (plus its vertices)
+MAX_SUBDIVISION = 64    # the finest subdivision one face is sampled at
+NEIGHBORS = 8           # nearest samples of the other surface whose faces a sample is measured against
+WIDE_NEIGHBORS = 96     # ... for a sample none of whose NEIGHBORS' faces faces its way
 
 
 @dataclass(frozen=True)
@@ -37,7 +47,8 @@ class Level:
     vertices: np.ndarray  # (V, 3) float64, the mesh's local frame
     faces: np.ndarray     # (F, 3) int32
     normals: np.ndarray   # (V, 3) float64 unit vertex normals
-    error: float          # local units: the largest distance from a vertex of either mesh to the other's surface
+    error: float          # local units: the largest distance from a point of either surface to the other (SurfaceSamples)
+    area_ratio: float = 1.0  # its area over the full mesh's
 
 
 def mesh_levels(mesh, device) -> list[Level]:
@@ -45,91 +56,129 @@ def mesh_levels(mesh, device) -> list[Level]:
     (their errors measured on `device`)."""
     cached = getattr(mesh, "_lod_levels", None)
     if cached is None:
-        cached = mesh._lod_levels = _build(mesh, device)
+        cached = mesh._lod_levels = build_levels(mesh.vertices, mesh.faces, device, getattr(mesh, "smooth", True))
     return cached
 
 
-def _build(mesh, device) -> list[Level]:
+def weld(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """One vertex per distinct position (exact float64 equality; -0.0 is 0.0), and the faces that
+    still span three vertices. Meshes arrive split along UV seams and normal creases (OBJ, GLB)
+    or as unconnected triangle soups (STL): decimation needs the surface's connectivity, which
+    the split copies hide, while the attributes that split them are the full mesh's own."""
+    v = np.asarray(vertices, np.float64) + 0.0
+    f = np.asarray(faces, np.int64)
+    uniq, inverse = np.unique(v, axis=0, return_inverse=True)
+    f = inverse.reshape(-1)[f]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
+    return uniq, f[keep]
+
+
+def build_levels(vertices, faces, device, smooth=True) -> list[Level]:
+    """Levels of a mesh, each about a quarter of the faces of the one before, decimated from the
+    welded surface. Each is measured against the full mesh on its surface both ways
+    (`surface_error`) and kept only while its area stays within AREA_TOLERANCE of the full
+    mesh's and every sample of either surface finds the other facing the same way: a level that
+    dropped a surface (a face whose corners survived on neighbours, one of two opposite-winding
+    twins) is rejected with every coarser one."""
     import fast_simplification
 
     from .scene import vertex_normals
 
-    v, f = mesh.vertices, np.asarray(mesh.faces, np.int64)
-    if not getattr(mesh, "smooth", True) or len(f) < LOD_MIN_FACES:
+    f_full = np.asarray(faces, np.int64)
+    if not smooth or len(f_full) < LOD_MIN_FACES:
         return []
-    levels, target = [], len(f) // LOD_RATIO
-    full = _Surface(device, v, f)            # what every level's error is measured against
-    src_v, src_f = v, f                       # each level is decimated from the one before (cheaper)
-    to_src = np.arange(len(v), dtype=np.int64)  # original vertex -> vertex of src
+    v_full = np.asarray(vertices, np.float64)
+    full = SurfaceSamples(v_full, f_full)
+    src_v, src_f = weld(v_full, f_full)
+    levels, target = [], len(f_full) // LOD_RATIO
     while target >= LOD_COARSEST:
         try:
-            pts, faces, collapses = fast_simplification.simplify(src_v, src_f, target_count=target,
-                                                                 agg=LOD_AGGRESSION, return_collapses=True)
+            pts, lf = fast_simplification.simplify(src_v, src_f, target_count=target, agg=LOD_AGGRESSION)
         except (ValueError, RuntimeError, MemoryError) as e:  # a mesh it cannot take: keep what we have
             import warnings
-            warnings.warn(f"no coarser level of detail below {len(src_f)} faces for a mesh of {len(f)}: {e}",
+            warnings.warn(f"no coarser level of detail below {len(src_f)} faces for a mesh of {len(f_full)}: {e}",
                           RuntimeWarning, stacklevel=2)
             break
-        if len(faces) == 0 or len(faces) * 3 > len(src_f) * 2:
+        pts, lf = np.asarray(pts, np.float64), np.asarray(lf, np.int64)
+        if len(lf) == 0 or len(lf) * 3 > len(src_f) * 2:
             break  # it no longer simplifies: stop before making near-copies
-        # which vertex of the level each vertex of src collapsed into (the numbering of `faces`)
-        _, _, step = fast_simplification.replay_simplification(src_v, src_f, collapses)
-        step = np.asarray(step, np.int64)
-        to_src = np.where(to_src >= 0, step[np.maximum(to_src, 0)], -1)
-        faces = np.asarray(faces, np.int64)
-        # the error is always measured against the original mesh, not the level before
-        err = hausdorff_at_vertices(full, _Surface(device, np.asarray(pts, np.float64), faces), to_src)
-        levels.append(Level(np.asarray(pts, np.float64), faces.astype(np.int32), vertex_normals(pts, faces), err))
-        src_v, src_f = np.asarray(pts, np.float64), faces
-        target = len(faces) // LOD_RATIO
+        level = SurfaceSamples(pts, lf, full.spacing)
+        area = level.area / full.area if full.area > 0 else 0.0
+        # always against the full mesh, not the level before
+        err = max(full.distance_to(level, device), level.distance_to(full, device))
+        if not np.isfinite(err) or abs(area - 1.0) > AREA_TOLERANCE:
+            break  # it lost (or folded over) part of the surface: neither it nor a coarser one
+        levels.append(Level(pts, lf.astype(np.int32), vertex_normals(pts, lf), err, area))
+        src_v, src_f = pts, lf
+        target = len(lf) // LOD_RATIO
     return levels
 
 
-def _incident(faces, n_vertices):
-    """CSR of vertex -> incident faces: faces incident to vertex i are face_of[start[i]:start[i+1]]."""
-    flat = np.asarray(faces).ravel()
-    order = np.argsort(flat, kind="stable")
-    start = np.searchsorted(flat[order], np.arange(n_vertices + 1))
-    return start, order // 3
+class SurfaceSamples:
+    """Dense points on a mesh's surface, each with its face: the mesh's vertices, and per face
+    the centroids of its m x m subdivision, m its longest edge over twice `spacing` (the
+    default spacing gives about SAMPLE_DENSITY samples per face of this mesh in all)."""
 
-
-class _Surface:
-    """A mesh as the distance kernel and the nearest-vertex queries need it, built once: its
-    vertices' k-d tree, its vertex -> faces CSR and its device buffers."""
-
-    def __init__(self, device, verts, faces):
+    def __init__(self, vertices, faces, spacing=None):
         from scipy.spatial import cKDTree
 
-        self.device, self.verts, self.tree = device, verts, cKDTree(verts)
-        self.used = np.unique(faces)  # vertices some face uses
-        start, face_of = _incident(faces, len(verts))
-        f4 = np.zeros((len(faces), 4), np.uint32)
-        f4[:, :3] = faces
-        self._bufs = [self._buf(start, np.uint32), self._buf(face_of, np.uint32), self._buf(f4, np.uint32),
-                      self._buf(_float4(verts), np.float32)]
+        self.v, self.f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
+        tri = self.v[self.f]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        twice = np.linalg.norm(cross, axis=1)
+        self.area = float(twice.sum() / 2.0)
+        self.normals = np.divide(cross, twice[:, None], out=np.zeros_like(cross), where=twice[:, None] > 0)
+        if spacing is None:
+            spacing = np.sqrt(max(self.area, 1e-300) / (SAMPLE_DENSITY * max(len(self.f), 1)))
+        self.spacing = float(spacing)
+        edge = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+        m = np.clip(np.ceil(edge / (2.0 * self.spacing)), 1, MAX_SUBDIVISION).astype(np.int64)
+        pts, owner = [], []
+        for k in np.unique(m):
+            sel = np.nonzero(m == k)[0]
+            bary = _subdivision_centroids(int(k))  # (m^2, 3)
+            pts.append(np.einsum("sk,fkc->fsc", bary, tri[sel]).reshape(-1, 3))
+            owner.append(np.repeat(sel, len(bary)))
+        used = np.unique(self.f)
+        corner = np.full(len(self.v), -1, np.int64)  # a face of each vertex
+        corner[self.f.ravel()] = np.repeat(np.arange(len(self.f)), 3)
+        self.points = np.concatenate(pts + [self.v[used]])
+        self.face_of = np.concatenate(owner + [corner[used]])
+        self.point_normals = self.normals[self.face_of]
+        self.tree = cKDTree(self.points)
 
-    def _buf(self, a, dtype):
-        a = np.ascontiguousarray(a, dtype)
-        return cl.Buffer(self.device.ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR,
-                         hostbuf=a if a.size else np.zeros(1, dtype))
+    def distance_to(self, other: "SurfaceSamples", device) -> float:
+        """The largest distance from a sample of this surface to the part of `other` that faces
+        the same way (within 90 degrees), inf if some sample finds none among its candidates: the
+        faces of its NEIGHBORS nearest samples of `other` (WIDE_NEIGHBORS for a sample whose
+        nearest all face the other way: a thin wall's far side). Each distance is to part of that
+        surface, so never below the true one (to float32 rounding: lod.cl's kernel)."""
+        out = self._distances(np.arange(len(self.points)), other, NEIGHBORS, device)
+        far = np.nonzero(~np.isfinite(out))[0]
+        if len(far):
+            out[far] = self._distances(far, other, WIDE_NEIGHBORS, device)
+        worst = float(out.max()) if len(out) else 0.0
+        return worst if np.isfinite(worst) else float("inf")
 
-    def nearest(self, points) -> np.ndarray:
-        """(n, k): the indices of the NEAREST vertices of this mesh to each point."""
-        _, idx = self.tree.query(points, k=min(NEAREST, len(self.verts)))
-        return idx.reshape(len(points), -1)
-
-    def distance(self, points, keys) -> np.ndarray:
-        """Per point i: the distance to the nearest face around any vertex in row keys[i] (inf if
-        none), computed by lod.cl's kernel in float32."""
-        dev = self.device
-        n, k = keys.shape
-        out = np.empty(n, np.float32)
-        dist = cl.Buffer(dev.ctx, cl.mem_flags.WRITE_ONLY, max(4 * n, 4))
-        kern = dev.kernel("lod.cl", "vertex_surface_distance")
-        dev.launch(kern, n, np.uint32(n), np.uint32(k), self._buf(_float4(points), np.float32),
-                   self._buf(keys, np.uint32), *self._bufs, dist)
-        cl.enqueue_copy(dev.queue, out, dist)
+    def _distances(self, which, other, k, device) -> np.ndarray:
+        k = min(k, len(other.points))
+        pts = self.points[which]
+        _, idx = other.tree.query(pts, k=k)
+        cand = other.face_of[idx.reshape(len(pts), -1)].astype(np.uint32)
+        out = np.empty(len(pts), np.float32)
+        ctx = device.ctx
+        bufs = [_buffer(ctx, _float4(pts)), _buffer(ctx, _float4(self.point_normals[which])), _buffer(ctx, cand),
+                _buffer(ctx, _uint4(other.f)), _buffer(ctx, _float4(other.normals)), _buffer(ctx, _float4(other.v))]
+        dist = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, max(4 * len(out), 4))
+        device.launch(device.kernel("lod.cl", "surface_distance"), len(out), np.uint32(len(out)), np.uint32(k),
+                      *bufs, dist)
+        cl.enqueue_copy(device.queue, out, dist)
         return out.astype(np.float64)
+
+
+def _buffer(ctx, a):
+    a = np.ascontiguousarray(a)
+    return cl.Buffer(ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=a if a.size else np.zeros(4, a.dtype))
 
 
 def _float4(a) -> np.ndarray:
@@ -138,19 +187,19 @@ def _float4(a) -> np.ndarray:
     return out
 
 
-def hausdorff_at_vertices(full: _Surface, level: _Surface, mapping) -> float:
-    """Geometric error of a decimated mesh `level` of `full`, where full vertex i collapsed into
-    level vertex mapping[i]: the largest distance from a vertex of either mesh to the other's
-    surface. Each distance is taken to the faces around a few vertices of the other mesh (the
-    one it collapsed into and the nearest ones), i.e. to part of the surface, so it is an upper
-    bound at that vertex (to float32 rounding); exact where the nearest face is among them."""
-    keep = mapping >= 0
-    p0 = full.verts[keep]
-    fwd = level.distance(p0, np.column_stack([mapping[keep], level.nearest(p0)]))
-    p1 = level.verts[level.used]
-    back = full.distance(p1, full.nearest(p1))
-    err = max(float(fwd.max()) if len(fwd) else 0.0, float(back.max()) if len(back) else 0.0)
-    return err if np.isfinite(err) else float("inf")
+def _uint4(f) -> np.ndarray:
+    out = np.zeros((len(f), 4), np.uint32)
+    out[:, :3] = f
+    return out
+
+
+def _subdivision_centroids(m: int) -> np.ndarray:
+    """Barycentric coordinates of the centroids of the m^2 triangles of a face's m x m
+    subdivision."""
+    up = [((i + 1 / 3) / m, (j + 1 / 3) / m) for i in range(m) for j in range(m - i)]
+    down = [((i + 2 / 3) / m, (j + 2 / 3) / m) for i in range(m - 1) for j in range(m - 1 - i)]
+    uv = np.array(up + down, np.float64).reshape(-1, 2)
+    return np.column_stack([1.0 - uv.sum(axis=1), uv])
 
 
 @dataclass
