@@ -31,7 +31,7 @@ def raises(fn, *words):
 RENDERER_CASES = [  # (id, kwargs, words the message must contain)
     ("unknown-knob", dict(frobnicate=1), ["unknown option", "frobnicate", "known:"]),
     ("technique-xyz", dict(technique="xyz"), ["xyz", "mvr, vir, epr"]),
-    ("technique-none", dict(technique=None), ["technique", "mvr, vir, epr"]),
+    ("technique-int", dict(technique=7), ["technique", "mvr, vir, epr"]),
     ("cube_res-0", dict(cube_res=0), ["--cube-res", "integer in [1, 4096]", "0"]),
     ("cube_res--1", dict(cube_res=-1), ["--cube-res", "integer in [1, 4096]"]),
     ("cube_res-1.5", dict(cube_res=1.5), ["--cube-res", "integer", "1.5"]),
@@ -71,8 +71,31 @@ def test_renderer_scene_not_a_scene():
     raises(lambda: epr.Renderer("default"), "scene", "expected a Scene from epr.load_scene", "str")
 
 
-def test_renderer_config_and_knobs(scene):
-    raises(lambda: epr.Renderer(scene, config=epr.RenderConfig(), cube_res=8, adaptive=True), "config=", "not both")
+def test_explicit_arguments_win_over_config_defaults(scene):
+    # the call: a config that only turns inline_math off, and explicit technique/cube_res
+    r = epr.Renderer(scene, technique="vir", cube_res=16, config=epr.RenderConfig(inline_math=False),
+                     size=(32, 24))
+    assert (r.config.technique, r.config.cube_res, r.config.inline_math) == ("vir", 16, False)
+    r = epr.Renderer(scene, config=epr.RenderConfig(technique="epr"), cube_res=8, adaptive=True,
+                     min_cube_res=8, size=(32, 24))
+    assert (r.config.technique, r.config.cube_res, r.config.adaptive) == ("epr", 8, True)
+    # the same value twice is no conflict; omitted arguments leave the config alone
+    r = epr.Renderer(scene, "epr", config=epr.RenderConfig(technique="epr", cube_res=32), size=(32, 24))
+    assert (r.config.technique, r.config.cube_res) == ("epr", 32)
+    assert epr.Renderer(scene, size=(32, 24)).config.technique == "mvr"  # the documented default
+
+
+@pytest.mark.parametrize("kwargs,config,words", [
+    (dict(technique="vir"), dict(technique="epr"), ["technique='vir'", "config.technique='epr'"]),
+    (dict(cube_res=16), dict(cube_res=64), ["cube_res=16", "config.cube_res=64"]),
+    (dict(adaptive=False), dict(adaptive=True), ["adaptive=False", "config.adaptive=True"]),
+])
+def test_argument_contradicting_config_is_an_input_error(scene, kwargs, config, words):
+    raises(lambda: epr.Renderer(scene, config=epr.RenderConfig(**config), **kwargs), "Renderer", *words)
+
+
+def test_renderer_config_not_a_config(scene):
+    raises(lambda: epr.Renderer(scene, config={"technique": "vir"}), "config", "RenderConfig", "dict")
 
 
 @pytest.mark.opencl

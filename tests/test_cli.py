@@ -51,10 +51,21 @@ def scene(tmp_path):
 
 
 @pytest.fixture(autouse=True)
-def _in_tmp(tmp_path, monkeypatch):
+def _in_tmp(tmp_path, monkeypatch, pytestconfig):
     # default output paths (out/...) land in the test's directory, never in the repository
     monkeypatch.chdir(tmp_path)
-    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
+    # the command's default device is the device under test (PoCL unless --epr-device says
+    # otherwise), not whatever else this machine's OpenCL lists first
+    monkeypatch.setenv("PYOPENCL_CTX", device_under_test(pytestconfig))
+    # progress lines (phases past a second, which a loaded machine makes of anything) are not
+    # what these tests read: stderr holds the error alone (tests/test_cli_edges.py tests progress)
+    from epr import progress
+    monkeypatch.setattr(progress, "DELAY", 3600.0)
+
+
+def device_under_test(pytestconfig) -> str:
+    from conftest import _device_specs
+    return _device_specs(pytestconfig)[0]
 
 
 def run(capsys, *argv):
@@ -167,7 +178,7 @@ def test_every_technique_adaptive(capsys, tmp_path, scene, technique):
 def test_devices_lists_and_marks_default(capsys):
     rc, so, se = run(capsys, "devices")
     assert rc == 0, se
-    lines = so.strip().splitlines()
+    lines = [line for line in so.splitlines() if line.strip()]  # not strip(): an unmarked first line starts with "  "
     assert lines and sum(line.startswith("*") for line in lines) == 1
     specs = [s for s, _ in epr.device.list_devices()]
     assert all(any(f" {s} " in line for line in lines) for s in specs)
@@ -313,7 +324,7 @@ def _epr_command():
 
 
 def test_script_render_and_bad_input(tmp_path, scene):
-    env = {k: v for k, v in os.environ.items() if k != "PYOPENCL_CTX"}
+    env = dict(os.environ)  # PYOPENCL_CTX: the device under test (the autouse fixture)
     ok = subprocess.run([*_epr_command(), "render", scene, *FAST, "--out", str(tmp_path / "a.png"), "-q"],
                         capture_output=True, text=True, env=env, timeout=120)
     assert ok.returncode == 0, ok.stderr

@@ -14,18 +14,23 @@ is a bug to report.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import os
 import re
+import signal
 import statistics
 import sys
 
+from . import progress
 from .errors import DeviceError, EprError, InputError
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
 # API argument names in InputError.source -> the option a command-line user typed
 _OPTION_OF = {"atomics": "--atomics", "size": "--size", "frame": "--frames", "technique": "--technique",
-              "cube_res": "--cube-res", "density_scale": "--density-scale"}
+              "cube_res": "--cube-res", "density_scale": "--density-scale", "work_group": "--work-group",
+              "chunk_size": "--chunk-size", "memory_budget": "--memory-budget"}
 
 
 class UsageError(Exception):
@@ -45,32 +50,49 @@ class _Parser(argparse.ArgumentParser):
 
 def parse_size(text: str) -> tuple[int, int]:
     """'WxH' -> (W, H), both positive."""
-    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
+    m = re.fullmatch(r"\s*(\d{1,9})\s*[xX]\s*(\d{1,9})\s*", text or "")
     if not m:
-        raise InputError("--size", f"expected WIDTHxHEIGHT in pixels (e.g. 320x240), got {text!r}")
+        raise InputError("--size", f"expected WIDTHxHEIGHT in pixels (e.g. 320x240), got {_shown(text)}")
     w, h = int(m.group(1)), int(m.group(2))
     if w < 1 or h < 1 or w > 16384 or h > 16384:
         raise InputError("--size", f"width and height must be in [1, 16384], got {text!r}")
     return w, h
 
 
+MAX_FRAME = 2**31 - 1  # frame numbers: 0 .. MAX_FRAME (what 32-bit frame counters in image tools hold)
+MAX_CLUSTER_FRAMES = 1_000_000  # a cluster run: its driver keeps a record of every frame
+
+
+def _shown(text, limit: int = 40) -> str:
+    """`text` as a message quotes it: repr, a long one cut short with its length."""
+    text = str(text)
+    return repr(text) if len(text) <= limit else f"{text[:limit - 8]!r}... ({len(text)} characters)"
+
+
+def _frame_number(digits: str, text: str) -> int:
+    if len(digits) > len(str(MAX_FRAME)) or int(digits) > MAX_FRAME:
+        raise InputError("--frames", f"frame numbers run from 0 to {MAX_FRAME}, got {_shown(text)}")
+    return int(digits)
+
+
 def parse_frames(text: str) -> range:
-    """'N' -> frames 0..N-1; 'A:B' -> frames A..B-1 (half-open); never empty."""
+    """'N' -> frames 0..N-1; 'A:B' -> frames A..B-1 (half-open); never empty. A range object:
+    frames are planned lazily, so a long sequence costs no memory up front."""
     t = (text or "").strip()
     m = re.fullmatch(r"(\d+)", t)
     if m:
-        n = int(m.group(1))
+        n = _frame_number(m.group(1), text)
         if n < 1:
             raise InputError("--frames", f"must render at least one frame, got {text!r}")
         return range(0, n)
     m = re.fullmatch(r"(\d+)\s*:\s*(\d+)", t)
     if m:
-        a, b = int(m.group(1)), int(m.group(2))
+        a, b = _frame_number(m.group(1), text), _frame_number(m.group(2), text)
         if b <= a:
             raise InputError("--frames", f"the range A:B is half-open and needs A < B, got {text!r}")
         return range(a, b)
     raise InputError("--frames", f"expected a frame count N or a half-open range A:B "
-                                 f"(non-negative integers), got {text!r}")
+                                 f"(non-negative integers), got {_shown(text)}")
 
 
 def _int_option(name):
@@ -108,91 +130,163 @@ def _bytes_option(text: str) -> int:
     return int(value * mult)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="epr", description="Dynamic cube-mapped reflections on OpenCL (MVR, VIR, EPR).")
+class _Formatter(argparse.HelpFormatter):
+    """Wraps descriptions as usual, but keeps lines that start with a space (examples) as they are."""
+
+    def _fill_text(self, text, width, indent):
+        import textwrap
+        out = []
+        for line in text.splitlines():
+            out.append(indent + line if line.startswith(" ") or not line else
+                       textwrap.fill(line, width, initial_indent=indent, subsequent_indent=indent))
+        return "\n".join(out)
+
+
+class _HelpAll(argparse.Action):
+    """--help-all: the help with every option, the tuning ones included."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        full = build_parser(show_all=True)
+        full._subparsers._group_actions[0].choices["render"].print_help()
+        parser.exit(0)
+
+
+def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
+    """The `epr` parser. `show_all`: also describe the tuning options in `epr render --help`
+    (otherwise `--help-all` does)."""
+    p = _Parser(prog="epr", description="Dynamic cube-mapped reflections on OpenCL: render a scene's "
+                                        "mirrors three ways (MVR, VIR, EPR) and compare them.",
+                epilog="Run `epr COMMAND --help` for a command's options, e.g. `epr render --help`.",
+                formatter_class=_Formatter)
     from . import __version__
     p.add_argument("--version", action="version", version=f"epr {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     sub.required = True
 
-    r = sub.add_parser("render", help="render frames of a scene to images",
-                       description="Render frames of a scene (a TOML file, or a shipped name: "
-                                   "default, breakfast) to image files.")
-    r.add_argument("scene", nargs="?", default=None, metavar="SCENE",
-                   help="scene file or shipped scene name (default: default)")
-    r.add_argument("--technique", "-t", default="mvr", metavar="NAME",
-                   help="how the cube maps are made: mvr, vir or epr (default: mvr)")
-    r.add_argument("--frames", "-n", default="1", metavar="N|A:B",
-                   help="N frames from 0, or the half-open range A:B (default: 1)")
-    r.add_argument("--out", "-o", default=None, metavar="PATH",
-                   help="output image (.png .jpg .tif .exr); several frames need a %%04d field "
+    r = sub.add_parser("render", help="render frames of a scene to image files",
+                       description="Render frames of a scene (a TOML file, or a shipped name: default, "
+                                   "breakfast) to image files.",
+                       epilog="Examples:\n"
+                              "  epr render                               the default scene, one frame, "
+                              "out/frame.png\n"
+                              "  epr render breakfast -t epr --adaptive   the paper's breakfast room\n"
+                              "  epr render -t vir --frames 24 --out out/f_%04d.exr --stats out/stats.json\n"
+                              "Bad input exits with status 2 and one line naming the option or file; "
+                              "nothing is written.",
+                       formatter_class=_Formatter)
+    tune = (lambda text: text) if show_all else (lambda text: argparse.SUPPRESS)
+
+    g = r.add_argument_group("scene and camera")
+    g.add_argument("scene", nargs="?", default=None, metavar="SCENE",
+                   help="a scene file (.toml) or a shipped scene: default, breakfast (default: default)")
+    g.add_argument("--frames", "-n", default="1", metavar="N|A:B",
+                   help="which frames of the scene's animation: the first N, or A up to (not "
+                        "including) B; frame numbers go up to %d (default: 1)" % MAX_FRAME)
+    g.add_argument("--size", default=None, metavar="WxH",
+                   help="image size in pixels, e.g. 640x480 (default: the scene's camera.resolution)")
+
+    g = r.add_argument_group("output")
+    g.add_argument("--out", "-o", default=None, metavar="PATH",
+                   help="the image to write (.png .jpg .tif: sRGB 8-bit; .exr: linear float); for "
+                        "several frames put a frame-number field in it, like out/f_%%04d.png "
                         "(default: out/frame.png, or out/frame_%%04d.png for several frames)")
-    r.add_argument("--cube-res", type=_int_option("cube-res"), default=256, metavar="N",
-                   help="cube-map resolution, texels a side (default: 256)")
-    r.add_argument("--size", default=None, metavar="WxH",
-                   help="image size in pixels (default: the scene's camera.resolution)")
-    r.add_argument("--stats", default=None, metavar="PATH.json", help="write per-frame stats as JSON")
-    r.add_argument("--device", "-d", default=None, metavar="SPEC",
-                   help="OpenCL device: 'platform:device' indices (see `epr devices`) or a name "
-                        "substring (default: PYOPENCL_CTX, else a GPU, else PoCL)")
-    r.add_argument("--dump-cubemaps", default=None, metavar="DIR",
-                   help="also write every reflector's cube map as a cross image into DIR")
-    r.add_argument("--density-scale", type=_float_option, default=1.0, metavar="F",
-                   help="EPR sampling density relative to what the eye resolves (default: 1)")
-    r.add_argument("--adaptive", action=argparse.BooleanOptionalAction, default=False,
-                   help="per-reflector cube-map resolution from its size on screen (default: off)")
-    r.add_argument("--min-cube-res", type=_int_option("min-cube-res"), default=16, metavar="N",
-                   help="adaptive lower clamp (default: 16)")
-    r.add_argument("--max-cube-res", type=_int_option("max-cube-res"), default=512, metavar="N",
-                   help="adaptive upper clamp (default: 512)")
-    r.add_argument("--atomics", default="auto", choices=("auto", "64", "fallback"),
-                   help="64-bit atom_min, the two-pass 32-bit fallback, or auto (default)")
-    r.add_argument("--memory-budget", type=_bytes_option, default=None, metavar="BYTES",
-                   help="most memory a frame's point cloud may use, e.g. 512M or 2G; larger clouds "
-                        "are made and splatted in chunks (default: a quarter of the device's memory)")
-    r.add_argument("--work-group", type=_int_option("work-group"), default=None, metavar="N",
-                   help="work-group size of every kernel launch (default: 64 on CPU devices, the "
-                        "driver's choice elsewhere; 0: the driver's choice)")
-    r.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
-                   help="EPR: no point spacing finer than the cube map's texels (default: on)")
-    r.add_argument("--reach-cull", action=argparse.BooleanOptionalAction, default=True,
-                   help="EPR: a triangle's points skip the cube maps none of whose texel centers sees "
-                        "the triangle, and its spacing ignores them (default: on)")
-    r.add_argument("--read-mask", action=argparse.BooleanOptionalAction, default=True,
-                   help="EPR: draw only the cube-map texels the eye's reflections read (the image is the "
-                        "same; off when --cube-dir asks for whole cube maps; default: on)")
-    r.add_argument("--direct-centers", type=_int_option("direct-centers"), default=None, metavar="N",
-                   help="EPR: a triangle whose texel centers in a cube map fit a box of N or fewer is "
-                        "written there directly, ray-tested, instead of by its points (default: every "
-                        "triangle on CPU devices, 64 elsewhere; 0: off)")
-    r.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,
-                   help="VIR/EPR: sample each object's coarsest level of detail the cube maps allow "
-                        "(default: on; the eye's view always shows the full meshes)")
-    r.add_argument("--lod-tolerance", type=_float_option, default=1.0, metavar="T",
-                   help="largest geometric error of a level, in the smallest texels it can land in "
-                        "(default: 1; 0: always the full meshes)")
-    r.add_argument("--lod-per-map", action=argparse.BooleanOptionalAction, default=True,
-                   help="a level per object and cube map (far maps get coarser ones) instead of one "
-                        "per object for all its maps (default: on)")
-    r.add_argument("--fused", action=argparse.BooleanOptionalAction, default=False,
-                   help="VIR/EPR: generate and splat points in one kernel, no point cloud in memory "
-                        "(default: off; slower on CPUs, see bench/RESULTS.md)")
-    r.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
-                   help="render on a Dask cluster: a local one of N worker processes, or the "
-                        "scheduler at ADDRESS (needs the extra: pip install -e '.[cluster]')")
-    r.add_argument("--chunk-size", type=_int_option("chunk-size"), default=None, metavar="N",
-                   help="frames per cluster task (default: a quarter of the frames per worker)")
-    r.add_argument("--resume", action="store_true",
-                   help="skip frames whose image and stats are already complete")
-    r.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no summary")
+    g.add_argument("--stats", default=None, metavar="PATH.json",
+                   help="also write every frame's timings and counts to this JSON file")
+    g.add_argument("--dump-cubemaps", default=None, metavar="DIR",
+                   help="also write each mirror's cube map as a cross-shaped image into DIR")
+    g.add_argument("--resume", action="store_true",
+                   help="skip frames already written completely by an earlier run (for an "
+                        "interrupted sequence)")
+    g.add_argument("--quiet", "-q", action="store_true",
+                   help="print nothing but errors: no progress, no summary")
+
+    g = r.add_argument_group("speed and accuracy",
+                             "How the mirrors' cube maps are made: the technique and how much detail "
+                             "it spends.")
+    g.add_argument("--technique", "-t", default="mvr", metavar="NAME",
+                   help="mvr: draw the scene six times per mirror (exact, slowest with many mirrors); "
+                        "vir: points dense enough for every cube-map texel; epr: points only as dense "
+                        "as your eye can see in the mirror (fastest) (default: mvr)")
+    g.add_argument("--cube-res", type=_int_option("cube-res"), default=256, metavar="N",
+                   help="detail of each mirror's reflection: its cube map's texels per side "
+                        "(default: 256)")
+    g.add_argument("--adaptive", action=argparse.BooleanOptionalAction, default=False,
+                   help="give each mirror the cube-map detail its size on screen needs (and none "
+                        "when it is out of view) instead of --cube-res (default: off)")
+    g.add_argument("--min-cube-res", type=_int_option("min-cube-res"), default=16, metavar="N",
+                   help="with --adaptive: the least detail a visible mirror gets (default: 16)")
+    g.add_argument("--max-cube-res", type=_int_option("max-cube-res"), default=512, metavar="N",
+                   help="with --adaptive: the most detail a mirror gets (default: 512)")
+    g.add_argument("--density-scale", type=_float_option, default=1.0, metavar="F",
+                   help="epr: more than 1 samples finer than the eye needs (sharper, slower), less "
+                        "than 1 coarser (default: 1)")
+    g.add_argument("--lod", action=argparse.BooleanOptionalAction, default=True,
+                   help="vir/epr: reflect simplified copies of detailed objects where the cube map "
+                        "cannot tell the difference (default: on; what you see directly is never "
+                        "simplified)")
+    g.add_argument("--lod-tolerance", type=_float_option, default=1.0, metavar="T",
+                   help="with --lod: how far a simplified copy may stray, in cube-map texels "
+                        "(default: 1; 0: never simplify)")
+
+    g = r.add_argument_group("device")
+    g.add_argument("--device", "-d", default=None, metavar="SPEC",
+                   help="the OpenCL device to render on: an index pair like 0:1 or part of its name "
+                        "(`epr devices` lists them; default: PYOPENCL_CTX, else a GPU, else PoCL)")
+    g.add_argument("--memory-budget", type=_bytes_option, default=None, metavar="BYTES",
+                   help="most device memory a frame's points may take, e.g. 512M or 2G; more is "
+                        "processed in parts, same image (default: a quarter of the device's memory)")
+
+    g = r.add_argument_group("cluster",
+                             "Render a long sequence on Dask workers (needs: pip install -e '.[cluster]').")
+    g.add_argument("--cluster", default=None, metavar="local[:N]|ADDRESS",
+                   help="local: N worker processes on this machine (default N: one a core); or the "
+                        "address of a running Dask scheduler, e.g. tcp://host:8786")
+    g.add_argument("--chunk-size", type=_int_option("chunk-size"), default=None, metavar="N",
+                   help="frames in each task sent to a worker (default: about a quarter of each "
+                        "worker's share)")
+
+    g = r.add_argument_group("tuning",
+                             "Kernel choices for benchmarks and experiments; the defaults suit each "
+                             "device and give the same images." if show_all else
+                             "Kernel choices for benchmarks and experiments (--atomics, --work-group, "
+                             "--texel-clamp, --reach-cull, --read-mask, --direct-centers, --lod-per-map, "
+                             "--fused): see --help-all.")
+    g.add_argument("--help-all", action=_HelpAll, help="show every option, the tuning ones too, and exit")
+    g.add_argument("--atomics", default="auto", choices=("auto", "64", "fallback"),
+                   help=tune("how texels are written: 64 (one 64-bit atomic pass), fallback (two "
+                             "32-bit passes, for devices without 64-bit atomics) or auto (default)"))
+    g.add_argument("--work-group", type=_int_option("work-group"), default=None, metavar="N",
+                   help=tune("work items per work group of every kernel launch (default: 64 on CPU "
+                             "devices, the driver's choice elsewhere; 0: the driver's choice)"))
+    g.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
+                   help=tune("epr: never space points finer than the cube map's texels (default: on)"))
+    g.add_argument("--reach-cull", action=argparse.BooleanOptionalAction, default=True,
+                   help=tune("epr: skip a triangle's points for cube maps that cannot see it "
+                             "(default: on)"))
+    g.add_argument("--read-mask", action=argparse.BooleanOptionalAction, default=True,
+                   help=tune("epr: draw only the cube-map texels the reflections read (the same image; "
+                             "whole cube maps for --dump-cubemaps; default: on)"))
+    g.add_argument("--direct-centers", type=_int_option("direct-centers"), default=None, metavar="N",
+                   help=tune("epr: write a triangle covering at most N texel centers of a cube map "
+                             "directly instead of by points (default: every triangle on CPU devices, "
+                             "64 elsewhere; 0: never)"))
+    g.add_argument("--lod-per-map", action=argparse.BooleanOptionalAction, default=True,
+                   help=tune("with --lod: let far cube maps take coarser copies than near ones "
+                             "(default: on)"))
+    g.add_argument("--fused", action=argparse.BooleanOptionalAction, default=False,
+                   help=tune("vir/epr: make and splat points in one kernel, keeping no point cloud "
+                             "(same image; slower on CPUs; default: off)"))
     r.set_defaults(func=cmd_render)
 
-    d = sub.add_parser("devices", help="list OpenCL devices and what they can do",
+    d = sub.add_parser("devices", help="list the OpenCL devices and what they can do",
                        description="List every OpenCL device with its spec (for --device) and "
                                    "capabilities; '*' marks the one epr uses by default.")
     d.set_defaults(func=cmd_devices)
 
-    b = sub.add_parser("bench", help="run a benchmark (epr bench NAME [ARGS...])", add_help=False,
+    b = sub.add_parser("bench", help="run a benchmark: epr bench NAME [ARGS...]", add_help=False,
                        description="Run a benchmark script; arguments are passed through.")
     b.add_argument("args", nargs=argparse.REMAINDER)
     b.set_defaults(func=None)
@@ -204,18 +298,34 @@ def build_parser() -> argparse.ArgumentParser:
 # --------------------------------------------------------------------------------------------
 
 @dataclasses.dataclass
+class RenderOptions:
+    """The options of `epr render`, checked: no scene loaded, no device opened, nothing written."""
+
+    frames: range
+    size: tuple | None
+    config: object              # RenderConfig, validated
+    out_pattern: str
+    stats_path: str | None
+    cube_dir: str | None
+    cluster: tuple | None       # parse_cluster's (kind, arg), or None: in this process
+    chunk_size: int | None
+
+
+@dataclasses.dataclass
 class RenderPlan:
-    """Everything `epr render` will do, checked before any of it is done."""
+    """Everything `epr render` renders from, once the scene is loaded and the renderer made."""
 
     scene: object
-    renderer: object            # None when rendering on a cluster (workers make their own)
+    renderer: object            # on a cluster: the driver's check (workers make their own)
     frames: range
-    out_paths: list
     out_pattern: str
     stats_path: str | None
     cube_dir: str | None
     job: object                 # the FrameJob every frame is rendered from
     device: object              # the Device (here, or what the workers will look for)
+
+    def out_path(self, frame: int) -> str:
+        return self.job.image_path(frame)
 
 
 def _option_error(e: InputError) -> InputError:
@@ -223,12 +333,12 @@ def _option_error(e: InputError) -> InputError:
     return InputError(opt, e.problem) if opt else e
 
 
-def plan_render(args) -> RenderPlan:
-    """Validate every input of `epr render`; nothing is written here."""
+def check_options(args) -> RenderOptions:
+    """Every option of `epr render` on its own (cheap, and the clearest errors): before the scene
+    is read, a device opened, a cluster contacted or anything written."""
     from . import output
     from .config import RenderConfig
 
-    # the options alone first (cheap, and the clearest errors)
     frames = parse_frames(args.frames)
     size = parse_size(args.size) if args.size is not None else None
     try:
@@ -246,107 +356,335 @@ def plan_render(args) -> RenderPlan:
     if config.technique not in TECHNIQUES:
         raise InputError("--technique", f"{config.technique!r} is not available in this build "
                                         f"(available: {', '.join(sorted(TECHNIQUES))})")
-    out = args.out if args.out is not None else ("out/frame.png" if len(frames) == 1 else "out/frame_%04d.png")
-    out_paths = output.frame_paths(out, frames, "--out")
-    output.image_kind(out_paths[0], "--out")
-    if len(set(out_paths)) != len(out_paths):
-        raise InputError("--out", f"{out!r} gives several frames the same file name")
-    output.check_writable_file(out_paths[0], "--out")
-    if args.stats is not None:
-        output.check_writable_file(args.stats, "--stats")
-    if args.dump_cubemaps is not None:
-        output.check_writable_dir(args.dump_cubemaps, "--dump-cubemaps")
-
-    # then the scene (and its meshes), the device, and the renderer on it
-    from .device import default_device
-    from .renderer import Renderer
-    from .scene import load_scene
-    from .frames import FrameJob
-    scene = load_scene(args.scene)
+    # cluster options: all of them, before anything is started
+    cluster = None
     if args.cluster is not None:
         from .cluster import parse_cluster
-        parse_cluster(args.cluster)
-    device = default_device(args.device)
+        cluster = parse_cluster(args.cluster)
+        if len(frames) > MAX_CLUSTER_FRAMES:
+            raise InputError("--frames", f"a cluster run takes at most {MAX_CLUSTER_FRAMES} frames (its "
+                                         f"driver keeps a record of each), got {len(frames)}; split the "
+                                         f"range into runs of --frames A:B")
+    chunk_size = None
+    if args.chunk_size is not None:
+        if args.cluster is None:
+            raise InputError("--chunk-size", "sets the frames per cluster task: it needs --cluster")
+        from .cluster import check_chunk_size
+        chunk_size = check_chunk_size(args.chunk_size)
+    # outputs: every location writable, no two outputs the same file (frames planned lazily:
+    # a pattern's names are checked on its first frames, never listed)
+    out = args.out if args.out is not None else ("out/frame.png" if len(frames) == 1 else "out/frame_%04d.png")
+    output.frame_paths(out, frames[:2], "--out")  # several frames need a frame-number field
+    if len(frames) > 1:
+        output.frame_paths(out, [frames[0], frames[-1]], "--out")
+    first = output.frame_path(out, frames[0], "--out")
+    if os.path.isdir(first):
+        raise InputError("--out", f"{first!r} is a directory, expected an image file name like "
+                                  f"{os.path.join(first, 'frame.png')!r}")
+    output.image_kind(first, "--out")
+    output.check_writable_file(first, "--out")
+    if args.stats is not None:
+        output.check_writable_file(args.stats, "--stats")
+        from .frames import sidecar_path
+        if _in_frames(output.frame_of(out, args.stats), frames):
+            raise InputError("--stats", f"{args.stats!r} is also a frame's image (--out {out!r})")
+        if _in_frames(output.frame_of(sidecar_path(out), args.stats), frames):
+            raise InputError("--stats", f"{args.stats!r} is where a frame's own stats go (the sidecars "
+                                        f"--resume reads); choose another name")
+    if args.dump_cubemaps is not None:
+        output.check_writable_dir(args.dump_cubemaps, "--dump-cubemaps")
+    return RenderOptions(frames, size, config, out, args.stats, args.dump_cubemaps, cluster, chunk_size)
+
+
+def _in_frames(frame, frames) -> bool:
+    return frame is not None and frame in frames
+
+
+# --------------------------------------------------------------------------------------------
+# no output may be an input
+# --------------------------------------------------------------------------------------------
+
+def scene_inputs(scene_arg) -> list[tuple[str, str]]:
+    """The files a run reads, as (path, what it is): the scene file and the mesh files its
+    [[object]] entries name. Read from the TOML directly (cheap: before the scene is built); a
+    file that does not parse lists only itself (loading it reports the error)."""
+    import tomllib
+    from pathlib import Path
+
+    from .scene import _resolve
+    path, _ = _resolve(scene_arg)
+    path = Path(path)
+    found = [(str(path), "the scene file")]
     try:
-        # on a cluster the workers build their own; building one here checks the config early
-        renderer = Renderer(scene, device=device, size=size, config=config)
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except (OSError, ValueError):
+        return found
+    objects = data.get("object", [])
+    for i, o in enumerate(objects if isinstance(objects, list) else []):
+        mesh = o.get("mesh") if isinstance(o, dict) else None
+        if isinstance(mesh, str) and mesh:
+            found.append((str((path.parent / mesh).resolve()), f"the mesh {mesh!r} of object[{i}]"))
+    return found
+
+
+def check_outputs_not_inputs(opts: RenderOptions, scene_arg) -> None:
+    """InputError when a file this run would write is one it reads (the scene or a mesh)."""
+    from . import output
+    from .frames import sidecar_path
+    outputs = [("--out", opts.out_pattern), ("--out", sidecar_path(opts.out_pattern))]
+    if opts.stats_path is not None:
+        outputs.append(("--stats", opts.stats_path))
+    for path, what in scene_inputs(scene_arg):
+        if not os.path.exists(path):
+            continue  # loading the scene reports it
+        for option, pattern in outputs:
+            f = output.frame_of(pattern, path, option) if option == "--out" else \
+                (0 if _same_file(pattern, path) else None)
+            if f is not None and (option != "--out" or not output.has_frame_field(pattern) or
+                                  _in_frames(f, opts.frames)):
+                shown = output.frame_path(pattern, f, option) if option == "--out" else pattern
+                raise InputError(option, f"{shown!r} is {what}, an input of this run: "
+                                         "it would be overwritten; choose another path")
+        if opts.cube_dir is not None:
+            if os.path.realpath(opts.cube_dir) == os.path.dirname(os.path.realpath(path)) and \
+                    _CUBE_FILE.fullmatch(os.path.basename(path)):
+                raise InputError("--dump-cubemaps", f"{path!r} is {what}, an input of this run, and has the "
+                                                    "name of a cube-map image this option writes there "
+                                                    "(cube_<frame>_<slot>_<name>.png); choose another directory")
+
+
+_CUBE_FILE = re.compile(r"cube_\d{4,}_\d+_[A-Za-z0-9._-]+\.png")
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+# --------------------------------------------------------------------------------------------
+# planning and rendering
+# --------------------------------------------------------------------------------------------
+
+def _job(opts: RenderOptions, scene_source, config, size, device_spec):
+    from .frames import FrameJob
+    return FrameJob(scene=str(scene_source), config=config, size=size, device=device_spec,
+                    out_pattern=opts.out_pattern, cube_dir=opts.cube_dir)
+
+
+def _load_scene(scene_arg):
+    from .scene import load_scene
+    shown = scene_arg if scene_arg is not None else "default"
+    with progress.phase(f"loading scene {shown}", kind="scene"):
+        return load_scene(scene_arg)
+
+
+def build_plan(opts: RenderOptions, args, *, for_cluster: bool = False) -> RenderPlan:
+    """Load the scene (and its meshes), open the device and make the renderer on it (on a
+    cluster, the driver's renderer only checks: no levels of detail, the workers make their own)."""
+    from .device import default_device
+    from .renderer import Renderer
+    scene = _load_scene(args.scene)
+    device = default_device(args.device)
+    config = opts.config.with_(lod=False) if for_cluster else opts.config
+    try:
+        renderer = Renderer(scene, device=device, size=opts.size, config=config)
     except InputError as e:
         raise _option_error(e) from None
-    job = FrameJob(scene=str(scene.source), config=config, size=(renderer.width, renderer.height),
-                   device=args.device, out_pattern=out, cube_dir=args.dump_cubemaps)
-    return RenderPlan(scene, renderer, frames, out_paths, out, args.stats, args.dump_cubemaps, job, device)
+    if for_cluster:
+        renderer.config = dataclasses.replace(renderer.config, lod=opts.config.lod)
+    job = _job(opts, scene.source, opts.config, (renderer.width, renderer.height), args.device)
+    return RenderPlan(scene, renderer, opts.frames, opts.out_pattern, opts.stats_path, opts.cube_dir, job, device)
 
 
-def _progress(frames, quiet: bool):
-    if len(frames) < 2:
-        return iter(frames)
-    from tqdm import tqdm
-    return tqdm(frames, file=sys.stderr, unit="frame", desc="rendering", leave=False,
-                disable=quiet or not sys.stderr.isatty())
+def plan_render(args) -> RenderPlan:
+    """Validate every input of `epr render` and make its renderer; nothing is written here."""
+    opts = check_options(args)
+    check_outputs_not_inputs(opts, args.scene)
+    return build_plan(opts, args, for_cluster=opts.cluster is not None)
 
 
-def run_render(plan: RenderPlan, quiet: bool = False, resume: bool = False) -> list[dict]:
-    """Render the plan's frames in this process (skipping complete ones with `resume`)."""
+class _Summary:
+    """The frames of a run as they come: counts, and the figures the summary line quotes from
+    at most SAMPLE rendered frames (a uniform sample beyond that: memory stays bounded)."""
+
+    SAMPLE = 10_000
+
+    def __init__(self):
+        import random
+        self.rendered = self.skipped = 0
+        self.sample: list = []
+        self._rng = random.Random(0)
+
+    def add(self, st: dict, skipped: bool) -> None:
+        if skipped:
+            self.skipped += 1
+            return
+        self.rendered += 1
+        row = (st["wall_ms"], st["total_ms"], st.get("points", 0))
+        if len(self.sample) < self.SAMPLE:
+            self.sample.append(row)
+        else:
+            j = self._rng.randrange(self.rendered)
+            if j < self.SAMPLE:
+                self.sample[j] = row
+
+
+def stats_head(plan_or_none, opts: RenderOptions, args) -> dict:
+    """The stats document's fields before its frames."""
+    if plan_or_none is not None:
+        r = plan_or_none.renderer
+        config = dataclasses.asdict(r.config)
+        config.update(size=[r.width, r.height])
+        scene, device = str(plan_or_none.scene.source), r.device.caps.describe()
+    else:  # nothing rendered (--resume found every frame complete): what was asked for
+        from .device import default_device
+        from .scene import _resolve
+        config = dataclasses.asdict(opts.config)
+        config.update(size=list(opts.size) if opts.size else None)
+        scene, device = str(_resolve(args.scene)[1]), default_device(args.device).caps.describe()
+    config.update(frames=[opts.frames.start, opts.frames.stop], out=opts.out_pattern)
+    return {"scene": scene, "config": config, "device": device}
+
+
+def summary_line(opts: RenderOptions, plan, summary: _Summary) -> str:
+    n = summary.rendered + summary.skipped
+    what = f"{n} frame{'s' if n != 1 else ''}"
+    if summary.skipped:
+        what += f" ({summary.skipped} already complete and skipped, {summary.rendered} rendered)"
+    dest = opts.out_pattern if n > 1 else plan.out_path(opts.frames[0]) if plan else opts.out_pattern
+    if not summary.rendered:
+        return f"epr: {what}: nothing left to render -> {dest}"
+    r = plan.renderer
+    walls, devs, points = zip(*summary.sample)
+    sampled = f" (of a sample of {len(summary.sample)})" if len(summary.sample) < summary.rendered else ""
+    return (f"epr: {what}, {r.config.technique}, {r.device.caps.name}: median{sampled} "
+            f"{statistics.median(walls):.1f} ms/frame ({statistics.median(devs):.1f} ms on device), "
+            f"{int(statistics.median(points))} points/frame -> {dest}")
+
+
+def _stats_writer(opts, head):
+    from . import output
+    if opts.stats_path is None:
+        return contextlib.nullcontext(None)
+    return output.JsonFramesWriter(opts.stats_path, head)
+
+
+def _clean_stale(opts: RenderOptions) -> int:
+    """--resume: remove what interrupted writes of this job left (temporary files only)."""
+    from . import output
+    from .frames import stale_temp_files
+    found = stale_temp_files(_job(opts, "", opts.config, None, None))
+    if opts.stats_path is not None:
+        name = os.path.basename(opts.stats_path)
+        found += output.stale_temp_files(os.path.dirname(os.path.abspath(opts.stats_path)),
+                                         lambda n: n == name)
+    return output.remove_files(found)
+
+
+def run_in_process(opts: RenderOptions, args) -> tuple:
+    """Render the frames here, one at a time (skipping complete ones with --resume), the stats
+    streamed to --stats in frame order. (plan or None, summary)."""
     from .frames import frame_done, render_frame
-    per_frame = []
-    for frame in _progress(plan.frames, quiet):
-        st = frame_done(plan.job, frame) if resume else None
-        per_frame.append(st if st is not None else render_frame(plan.renderer, plan.job, frame))
-    return per_frame
+    probe = _job(opts, "", opts.config, None, None)
+    first_left = opts.frames.start
+    if args.resume:
+        with progress.phase("finding finished frames", total=len(opts.frames), unit="frame") as ph:
+            first_left = None
+            for f in opts.frames:
+                if frame_done(probe, f) is None:
+                    first_left = f
+                    break
+                ph.advance()
+    plan = build_plan(opts, args) if first_left is not None else None
+    summary = _Summary()
+    with _stats_writer(opts, stats_head(plan, opts, args)) as stats:
+        with progress.phase("rendering", total=len(opts.frames), unit="frame", kind="frames") as ph:
+            for f in opts.frames:
+                st = frame_done(probe, f) if args.resume else None
+                skipped = st is not None
+                if not skipped:
+                    st = render_frame(plan.renderer, plan.job, f)
+                summary.add(st, skipped)
+                if stats is not None:
+                    stats.add(st)
+                ph.advance()
+        if stats is not None:
+            stats.commit()
+    return plan, summary
 
 
-def run_cluster(plan: RenderPlan, spec: str, quiet: bool, resume: bool, chunk_size) -> list[dict]:
-    """Render the plan's frames on a Dask cluster; the same files as in-process."""
+def run_on_cluster(opts: RenderOptions, args) -> tuple:
+    """Render the frames on a Dask cluster: the frames left to render and the scheduler are
+    checked before the scene is loaded or anything built. (plan or None, summary)."""
     from .cluster import open_client, render_on_cluster
-    uses_gpu = plan.device.caps.kind == "gpu"
-    client, cluster = open_client(spec, uses_gpu)
-    bar = None
-    try:
-        from tqdm import tqdm
-        bar = tqdm(total=len(plan.frames), file=sys.stderr, unit="frame", desc="rendering", leave=False,
-                   disable=quiet or not sys.stderr.isatty())
-        return render_on_cluster(plan.job, plan.frames, client, resume=resume, chunk_size=chunk_size,
-                                 uses_gpu=uses_gpu, progress=bar)
-    finally:
-        if bar is not None:
-            bar.close()
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    from .device import default_device
+    from .frames import frame_done
+    probe = _job(opts, "", opts.config, None, None)
+    done = {}
+    if args.resume:
+        with progress.phase("finding finished frames", total=len(opts.frames), unit="frame") as ph:
+            for f in opts.frames:
+                st = frame_done(probe, f)
+                if st is not None:
+                    done[f] = st
+                ph.advance()
+    left = [f for f in opts.frames if f not in done]
+    plan, rendered = None, {}
+    if left:
+        uses_gpu = default_device(args.device).caps.kind == "gpu"
+        with progress.phase(f"connecting to the cluster ({args.cluster})"):
+            client, cluster = open_client(args.cluster, uses_gpu)
+        try:
+            plan = build_plan(opts, args, for_cluster=True)
+            with progress.phase("rendering", total=len(left), unit="frame", kind="frames") as ph:
+                bar = _Advance(ph)
+                for st in render_on_cluster(plan.job, left, client, chunk_size=opts.chunk_size,
+                                            uses_gpu=uses_gpu, progress=bar):
+                    rendered[st["frame"]] = st
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    summary = _Summary()
+    with _stats_writer(opts, stats_head(plan, opts, args)) as stats:
+        for f in opts.frames:
+            skipped = f in done
+            st = done[f] if skipped else rendered[f]
+            summary.add(st, skipped)
+            if stats is not None:
+                stats.add(st)
+        if stats is not None:
+            stats.commit()
+    return plan, summary
 
 
-def stats_document(plan: RenderPlan, per_frame: list[dict]) -> dict:
-    r = plan.renderer
-    config = dataclasses.asdict(r.config)
-    config.update(size=[r.width, r.height], frames=[plan.frames.start, plan.frames.stop],
-                  out=plan.out_pattern)
-    return {"scene": str(plan.scene.source), "config": config, "device": r.device.caps.describe(),
-            "frames": per_frame}
+class _Advance:
+    """render_on_cluster's progress argument (anything with update(n)) onto a progress phase."""
 
+    def __init__(self, ph):
+        self.ph = ph
 
-def summary_line(plan: RenderPlan, per_frame: list[dict]) -> str:
-    r = plan.renderer
-    wall = statistics.median(s["wall_ms"] for s in per_frame)
-    dev = statistics.median(s["total_ms"] for s in per_frame)
-    points = statistics.median(s.get("points", 0) for s in per_frame)
-    n = len(per_frame)
-    return (f"epr: {n} frame{'s' if n != 1 else ''}, {r.config.technique}, {r.device.caps.name}: "
-            f"median {wall:.1f} ms/frame ({dev:.1f} ms on device), {int(points)} points/frame "
-            f"-> {plan.out_pattern if n > 1 else plan.out_paths[0]}")
+    def update(self, n: int) -> None:
+        if n:
+            self.ph.advance(n)
 
 
 def cmd_render(args) -> int:
-    from . import output
-    plan = plan_render(args)
-    if args.cluster is None:
-        per_frame = run_render(plan, quiet=args.quiet, resume=args.resume)
-    else:
-        per_frame = run_cluster(plan, args.cluster, quiet=args.quiet, resume=args.resume,
-                                chunk_size=args.chunk_size)
-    if plan.stats_path is not None:
-        output.write_json(plan.stats_path, stats_document(plan, per_frame))
+    progress.configure(enabled=not args.quiet)
+    try:
+        opts = check_options(args)
+        check_outputs_not_inputs(opts, args.scene)
+        if args.resume:
+            _clean_stale(opts)
+        run = run_in_process if opts.cluster is None else run_on_cluster
+        plan, summary = run(opts, args)
+    finally:
+        progress.configure(enabled=False)
     if not args.quiet:
-        print(summary_line(plan, per_frame))
+        print(summary_line(opts, plan, summary))
     return EXIT_OK
 
 
@@ -394,10 +732,27 @@ def _fail(message: str, status: int) -> int:
     return status
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread like KeyboardInterrupt, so every `finally` runs: the
+    temporary file of a write in progress is removed, a cluster is closed."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv:  # `epr` alone: what it can do
+        build_parser().print_help(sys.stderr)
+        return EXIT_USAGE
+    previous = None
     try:
-        if argv and argv[0] == "bench":
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (epr.cli.main called from one): keep the default
+        pass
+    try:
+        if argv[0] == "bench":
             return cmd_bench(argv[1:])
         try:
             args = build_parser().parse_args(argv)
@@ -414,6 +769,11 @@ def main(argv=None) -> int:
         return _fail(str(e), EXIT_FAILURE)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
+    except Terminated:
+        return _fail("terminated", 128 + signal.SIGTERM)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -10,13 +10,16 @@ one task at a time uses it.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
+import re
 
 from .errors import InputError
 from .frames import FrameJob, frame_done, render_frame
 
 RETRIES = 3  # a chunk that raises is tried again this many times
+CONNECT_TIMEOUT = "10s"  # how long to wait for a scheduler at an address
 
 _worker_renderers: dict = {}  # per worker process: job -> Renderer, for the worker's life
 
@@ -43,16 +46,46 @@ def render_chunk(job: FrameJob, frames: list[int]) -> list[dict]:
     return out
 
 
+MAX_WORKERS = 256       # local:N: worker processes on this machine
+MAX_CHUNK = 1_000_000   # --chunk-size: frames a task
+# a scheduler address: [scheme://]host[:port] (Dask's default port is 8786)
+_ADDRESS = re.compile(r"(?:(?P<scheme>[a-z][a-z0-9+.-]*)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+)"
+                      r"(?::(?P<port>[0-9]+))?/?")
+_SCHEMES = ("tcp", "tls", "ucx", "ws", "wss")
+_ADDRESS_HELP = "expected local, local:N (N worker processes here) or a scheduler address like tcp://host:8786"
+
+
 def parse_cluster(spec: str):
-    """'local' / 'local:N' -> ('local', N or None); anything else is a scheduler address."""
+    """'local' / 'local:N' -> ('local', N or None); '[scheme://]host[:port]' -> ('address', spec).
+    Anything else is an InputError naming --cluster (checked without importing Dask)."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise InputError("--cluster", f"{_ADDRESS_HELP}, got {spec!r}")
     if spec == "local" or spec.startswith("local:"):
         n = spec.partition(":")[2]
-        if n and (not n.isdigit() or int(n) < 1):
-            raise InputError("--cluster", f"expected local or local:N with N >= 1 workers, got {spec!r}")
+        if n and (not n.isdigit() or not 1 <= int(n[:6]) <= MAX_WORKERS or len(n) > 6):
+            raise InputError("--cluster", f"expected local or local:N with 1 <= N <= {MAX_WORKERS} worker "
+                                          f"processes, got {spec!r}")
         return "local", (int(n) if n else None)
-    if not spec or spec.startswith("-"):
-        raise InputError("--cluster", f"expected local[:N] or a scheduler address, got {spec!r}")
+    m = _ADDRESS.fullmatch(spec)
+    if m is None:
+        raise InputError("--cluster", f"{_ADDRESS_HELP}, got {spec!r}")
+    if m.group("scheme") is not None and m.group("scheme") not in _SCHEMES:
+        raise InputError("--cluster", f"{spec!r}: unknown protocol {m.group('scheme')!r} "
+                                      f"(Dask speaks {', '.join(_SCHEMES)})")
+    port = m.group("port")
+    if port is not None and not (len(port) <= 5 and 1 <= int(port) <= 65535):
+        raise InputError("--cluster", f"{spec!r}: the port must be in [1, 65535], got {port}")
     return "address", spec
+
+
+def check_chunk_size(chunk_size, source: str = "--chunk-size"):
+    """None (chosen from the frames and workers) or an integer in [1, MAX_CHUNK]."""
+    if chunk_size is None:
+        return None
+    if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or not 1 <= chunk_size <= MAX_CHUNK:
+        raise InputError(source, f"frames per cluster task must be an integer in [1, {MAX_CHUNK}], "
+                                 f"got {chunk_size!r}")
+    return chunk_size
 
 
 def _import_dask():
@@ -70,14 +103,16 @@ def open_client(spec: str, uses_gpu: bool):
     kind, arg = parse_cluster(spec)
     if kind == "local":
         n = arg or max(1, os.cpu_count() or 1)
+        # silence_logs: Dask's start-up chatter (ports taken, dashboards) is nothing a user acts on
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None,
+                                           dashboard_address=None, silence_logs=logging.ERROR,
                                            resources={"GPU": 1} if uses_gpu else None)
         return distributed.Client(cluster), cluster
     try:
-        return distributed.Client(arg, timeout="10s"), None
-    except (OSError, TimeoutError) as e:
-        raise InputError("--cluster", f"cannot reach a Dask scheduler at {arg!r}: {e}") from None
+        return distributed.Client(arg, timeout=CONNECT_TIMEOUT), None
+    except (OSError, TimeoutError, ValueError) as e:
+        reason = " ".join(str(e).split()) or type(e).__name__
+        raise InputError("--cluster", f"cannot reach a Dask scheduler at {arg!r}: {reason}") from None
 
 
 def render_on_cluster(job: FrameJob, frames, client, *, resume: bool = False, chunk_size: int | None = None,
@@ -85,6 +120,7 @@ def render_on_cluster(job: FrameJob, frames, client, *, resume: bool = False, ch
     """Render `frames` of `job` on `client`'s cluster; stats per frame, in frame order."""
     from distributed import as_completed
 
+    check_chunk_size(chunk_size, "chunk_size")
     frames = list(frames)
     done = {f: st for f in frames if resume and (st := frame_done(job, f)) is not None}
     todo = [f for f in frames if f not in done]

@@ -84,6 +84,28 @@ class RenderConfig:
             raise InputError("--density-scale", f"must be a number in (0, 1000], got {self.density_scale!r}")
         return self
 
+    def merged(self, source: str = "Renderer", **given) -> "RenderConfig":
+        """This config with the fields in `given` (arguments a caller passed explicitly) set.
+
+        An explicit argument wins over a field the config leaves at its default; one that differs
+        from a field the config sets to something else is a conflict (an InputError naming both),
+        never silently decided. "Sets" means differs from `RenderConfig()`'s value."""
+        known = RenderConfig.__dataclass_fields__
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            raise InputError(source, f"unknown option(s) {', '.join(unknown)}; known: {', '.join(known)}")
+        defaults = RenderConfig()
+        changes = {}
+        for name, value in given.items():
+            mine = getattr(self, name)
+            if type(mine) is type(value) and mine == value:
+                continue
+            if mine != getattr(defaults, name):
+                raise InputError(source, f"{name}={value!r} conflicts with config.{name}={mine!r}; "
+                                         f"give {name} once (as an argument or in the config)")
+            changes[name] = value
+        return replace(self, **changes).validated()
+
     def with_(self, **kw) -> "RenderConfig":
         return replace(self, **kw).validated()
 

@@ -53,6 +53,23 @@ def frame_done(job: FrameJob, frame: int) -> dict | None:
     return st
 
 
+def stale_temp_files(job: FrameJob) -> list[str]:
+    """Temporary files an interrupted run of `job` left (an image, a sidecar or a cube cross
+    under its `.<name>.tmp-<pid><ext>` name), for --resume to remove: only names this job's
+    outputs can have."""
+    image_dir = os.path.dirname(os.path.abspath(job.out_pattern))
+    images = output.frame_regex(job.out_pattern)
+    found = output.stale_temp_files(image_dir, images.fullmatch)
+    found += output.stale_temp_files(os.path.join(image_dir, ".epr"),
+                                     lambda n: n.endswith(".json") and images.fullmatch(n[:-5]) is not None)
+    if job.cube_dir is not None:
+        found += output.stale_temp_files(job.cube_dir, _CUBE_NAME.fullmatch)
+    return found
+
+
+_CUBE_NAME = re.compile(r"cube_\d{4,}_\d+_[A-Za-z0-9._-]+\.png")
+
+
 def _safe_name(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._") or "reflector"
 

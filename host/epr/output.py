@@ -12,11 +12,14 @@ the linear values as 32-bit float.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import re
+import signal
 import tempfile
+import threading
 
 import numpy as np
 
@@ -98,6 +101,37 @@ def frame_paths(pattern, frames, source: str = "--out") -> list[str]:
     return [frame_path(pattern, f, source) for f in frames]
 
 
+def frame_regex(pattern, source: str = "--out") -> "re.Pattern":
+    """A regex matching the file names (the last path component) `pattern` gives any frame; its
+    group 1 is the frame number (for a pattern without a field, the one name)."""
+    name = os.path.basename(os.fspath(pattern))
+    _conversions(name, source)
+    out, pos = [], 0
+    for m in _CONV.finditer(name):
+        out.append(re.escape(name[pos:m.start()]))
+        out.append("%" if m.group(1) == "%" else r"(\d+)")
+        pos = m.end()
+    out.append(re.escape(name[pos:]))
+    return re.compile("".join(out))
+
+
+def frame_of(pattern, path, source: str = "--out") -> int | None:
+    """The frame whose output under `pattern` is the file `path` (compared with both resolved:
+    symbolic links followed), or None when no frame's is. A pattern without a field gives every
+    frame the same file: frame 0 stands for them."""
+    pattern = os.fspath(pattern)
+    real = os.path.realpath(os.fspath(path))
+    if os.path.realpath(os.path.dirname(os.path.abspath(pattern))) != os.path.dirname(real):
+        return None
+    m = frame_regex(pattern, source).fullmatch(os.path.basename(real))
+    if m is None:
+        return None
+    if not has_frame_field(pattern, source):
+        return 0
+    f = int(m.group(1))
+    return f if os.path.basename(frame_path(pattern, f, source)) == os.path.basename(real) else None
+
+
 def image_kind(path, source=None) -> str:
     """'srgb8' or 'linear_float' by extension; unknown extensions are an InputError."""
     ext = os.path.splitext(os.fspath(path))[1].lower()
@@ -136,12 +170,13 @@ def check_writable_dir(directory, source, shown=None) -> None:
     if not os.access(base, os.W_OK | os.X_OK):
         raise InputError(source, f"{shown}: the directory {base!r} is not writable")
     # os.access says yes to root even on a read-only file system: try for real (and clean up)
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".epr-probe-", dir=base)
-    except OSError as e:
-        raise InputError(source, f"{shown}: cannot write in {base!r} ({e.strerror or e})") from None
-    os.close(fd)
-    os.unlink(probe)
+    with signals_deferred():
+        try:
+            fd, probe = tempfile.mkstemp(prefix=".epr-probe-", dir=base)
+        except OSError as e:
+            raise InputError(source, f"{shown}: cannot write in {base!r} ({e.strerror or e})") from None
+        os.close(fd)
+        os.unlink(probe)
 
 
 def check_writable_file(path, source) -> None:
@@ -159,6 +194,67 @@ def check_writable_file(path, source) -> None:
 # --------------------------------------------------------------------------------------------
 # Atomic writes
 # --------------------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def signals_deferred():
+    """SIGINT and SIGTERM that arrive inside the block are acted on when it ends, so a write
+    and its clean-up (or its rename) are never cut in half: no temporary file left behind, no
+    half-closed image encoder (libpng's "No IDATs written into file"). Only the main thread
+    can hold signals; elsewhere the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    saved = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            saved[sig] = signal.signal(sig, lambda signum, frame: got.append(signum))
+        except (ValueError, OSError):  # not settable here
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+        for signum in got[:1]:
+            handler = saved.get(signum)
+            if callable(handler):
+                handler(signum, None)
+            elif handler == signal.SIG_DFL:
+                if signum == signal.SIGINT:
+                    raise KeyboardInterrupt
+                signal.raise_signal(signum)
+
+
+_TEMP = re.compile(r"\.(?P<name>.+)\.tmp-\d+(?:\.[A-Za-z0-9]+)?")
+
+
+def stale_temp_files(directory, is_ours) -> list[str]:
+    """The temporary files an interrupted write left in `directory` (`.<name>.tmp-<pid><ext>`)
+    whose destination name satisfies `is_ours(name)`."""
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return []
+    out = []
+    for n in names:
+        m = _TEMP.fullmatch(n)
+        if m and is_ours(m.group("name")):
+            out.append(os.path.join(directory, n))
+    return sorted(out)
+
+
+def remove_files(paths) -> int:
+    """Remove each file (missing ones ignored); how many were removed."""
+    n = 0
+    for p in paths:
+        try:
+            os.unlink(p)
+            n += 1
+        except FileNotFoundError:
+            pass
+    return n
+
 
 def _make_parent(path: str) -> str:
     parent = os.path.dirname(os.path.abspath(path))
@@ -215,6 +311,11 @@ def write_image(path, image) -> None:
     if c == 4:
         spec.alpha_channel = 3
     _make_parent(path)
+    with signals_deferred():
+        _write_image_file(oiio, path, spec, pixels)
+
+
+def _write_image_file(oiio, path, spec, pixels) -> None:
     tmp = _temp_name(path)
     out = None
     try:
@@ -290,16 +391,74 @@ def write_json(path, data) -> None:
     path = os.fspath(path)
     text = json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n"
     _make_parent(path)
-    tmp = _temp_name(path)
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-    except OSError as e:
-        _remove(tmp)
-        raise InputError(path, f"cannot write ({e.strerror or e})") from None
-    except BaseException:
-        _remove(tmp)
-        raise
-    _commit(tmp, path)
+    with signals_deferred():
+        tmp = _temp_name(path)
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as e:
+            _remove(tmp)
+            raise InputError(path, f"cannot write ({e.strerror or e})") from None
+        except BaseException:
+            _remove(tmp)
+            raise
+        _commit(tmp, path)
+
+
+class JsonFramesWriter:
+    """A JSON document `{**head, "frames": [...]}` written one frame at a time (memory bounded
+    however many frames), to a temporary file that `commit` moves into place; `discard` (or
+    leaving a `with` block by an exception) removes it, so the destination is never half
+    written."""
+
+    def __init__(self, path, head: dict):
+        self.path = os.fspath(path)
+        _make_parent(self.path)
+        self.tmp = _temp_name(self.path)
+        self.n = 0
+        with signals_deferred():
+            try:
+                self._f = open(self.tmp, "w", encoding="utf-8")
+                body = json.dumps(_json_safe(dict(head, frames=[])), indent=2, allow_nan=False)
+                # the document up to the frames array's "[": every frame goes after it
+                self._f.write(body[:body.rindex("[")] + "[")
+            except OSError as e:
+                self.discard()
+                raise InputError(self.path, f"cannot write ({e.strerror or e})") from None
+
+    def add(self, frame_stats: dict) -> None:
+        item = json.dumps(_json_safe(frame_stats), indent=2, allow_nan=False).replace("\n", "\n    ")
+        try:
+            self._f.write(("," if self.n else "") + "\n    " + item)
+        except OSError as e:
+            self.discard()
+            raise InputError(self.path, f"cannot write ({e.strerror or e})") from None
+        self.n += 1
+
+    def commit(self) -> None:
+        with signals_deferred():
+            try:
+                self._f.write(("\n  " if self.n else "") + "]\n}\n")
+                self._f.flush()
+                os.fsync(self._f.fileno())
+                self._f.close()
+            except OSError as e:
+                self.discard()
+                raise InputError(self.path, f"cannot write ({e.strerror or e})") from None
+            _commit(self.tmp, self.path)
+
+    def discard(self) -> None:
+        f = getattr(self, "_f", None)
+        if f is not None and not f.closed:
+            f.close()
+        _remove(self.tmp)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, tb):
+        if kind is not None:
+            self.discard()
+        return False

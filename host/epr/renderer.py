@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import structs
+from . import progress, structs
 from .config import RenderConfig
 from .device import Device, default_device, event_ms, open_device
 from .errors import InputError
@@ -45,20 +45,22 @@ def _next_pow2(x: float) -> int:
 class Renderer:
     """Renders frames of `scene` with one technique; see RenderConfig for the knobs."""
 
-    def __init__(self, scene, technique: str = "mvr", cube_res: int = 256, ctx=None, *, device=None,
-                 size: tuple[int, int] | None = None, config: RenderConfig | None = None, **knobs):
-        """`knobs` are RenderConfig fields (adaptive, min_cube_res, max_cube_res, density_scale,
-        atomics, texel_clamp, memory_budget, work_group, ...); or pass a whole `config`."""
-        if config is not None:
-            if knobs:
-                raise InputError("Renderer", "give either config= or knobs, not both")
-            self.config = config.validated()
-        else:
-            unknown = sorted(set(knobs) - set(RenderConfig.__dataclass_fields__))
-            if unknown:
-                raise InputError("Renderer", f"unknown option(s) {', '.join(unknown)}; known: "
-                                 f"{', '.join(RenderConfig.__dataclass_fields__)}")
-            self.config = RenderConfig(technique=technique, cube_res=cube_res, **knobs).validated()
+    def __init__(self, scene, technique: str | None = None, cube_res: int | None = None, ctx=None, *,
+                 device=None, size: tuple[int, int] | None = None, config: RenderConfig | None = None,
+                 **knobs):
+        """`technique` ("mvr", "vir" or "epr"; default "mvr"), `cube_res` (default 256) and
+        `knobs` are RenderConfig fields (adaptive, min_cube_res, max_cube_res, density_scale,
+        atomics, texel_clamp, memory_budget, work_group, ...); `config` a whole RenderConfig.
+        Given both, the arguments you pass win over the fields `config` leaves at their
+        defaults; an argument that contradicts a field `config` sets is an InputError."""
+        given = dict(knobs)
+        if technique is not None:
+            given["technique"] = technique
+        if cube_res is not None:
+            given["cube_res"] = cube_res
+        if config is not None and not isinstance(config, RenderConfig):
+            raise InputError("config", f"expected an epr.RenderConfig, got {type(config).__name__}")
+        self.config = (config if config is not None else RenderConfig()).merged("Renderer", **given)
         if not hasattr(scene, "objects") or not hasattr(scene, "camera"):
             raise InputError("scene", f"expected a Scene from epr.load_scene, got {type(scene).__name__}")
         if isinstance(device, Device):
@@ -87,16 +89,19 @@ class Renderer:
             self.config = self.config.with_(raster_lanes=dev.default_raster_lanes)
         if self.config.direct_centers is None:
             self.config = self.config.with_(direct_centers=dev.default_direct_centers)
-        _check_layouts_once(dev, self.config)
-        self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
-                                      local_size=self.config.work_group,
-                                      lod=self.config.lod and self.config.technique in ("vir", "epr"),
-                                      view_cull=self.config.view_cull)
-        self.technique = TECHNIQUES[self.config.technique](dev, self.config, self.geometry)
-        self.atlas = TexelTarget(dev, self.config, "the cube maps",
-                                 "--max-cube-res" if self.config.adaptive else "--cube-res")
-        self.eye = EyeStage(dev, self.config, self.geometry, self.width, self.height)
-        self.read_mask = ReadMask(dev, self.config)
+        use_lod = self.config.lod and self.config.technique in ("vir", "epr")
+        if use_lod:
+            _build_levels(scene, dev)
+        with progress.phase("building kernels", unit="program", kind="kernels"):
+            _check_layouts_once(dev, self.config)
+            self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
+                                          local_size=self.config.work_group, lod=use_lod,
+                                          view_cull=self.config.view_cull)
+            self.technique = TECHNIQUES[self.config.technique](dev, self.config, self.geometry)
+            self.atlas = TexelTarget(dev, self.config, "the cube maps",
+                                     "--max-cube-res" if self.config.adaptive else "--cube-res")
+            self.eye = EyeStage(dev, self.config, self.geometry, self.width, self.height)
+            self.read_mask = ReadMask(dev, self.config)
         self.near = self.config.near * self.geometry.scene_radius
         tan_y = np.tan(np.radians(cam.fov) / 2.0)
         tan_x = tan_y * self.width / self.height
