@@ -374,15 +374,19 @@ def check_options(args) -> RenderOptions:
     # outputs: every location writable, no two outputs the same file (frames planned lazily:
     # a pattern's names are checked on its first frames, never listed)
     out = args.out if args.out is not None else ("out/frame.png" if len(frames) == 1 else "out/frame_%04d.png")
-    output.frame_paths(out, frames[:2], "--out")  # several frames need a frame-number field
-    if len(frames) > 1:
-        output.frame_paths(out, [frames[0], frames[-1]], "--out")
-    first = output.frame_path(out, frames[0], "--out")
-    if os.path.isdir(first):
-        raise InputError("--out", f"{first!r} is a directory, expected an image file name like "
-                                  f"{os.path.join(first, 'frame.png')!r}")
-    output.image_kind(first, "--out")
-    output.check_writable_file(first, "--out")
+    from .export import check_video_out, is_video_path
+    if is_video_path(out):  # every frame into one video file (epr.export.VideoWriter)
+        check_video_out(out, cluster=args.cluster is not None, resume=args.resume)
+    else:
+        output.frame_paths(out, frames[:2], "--out")  # several frames need a frame-number field
+        if len(frames) > 1:
+            output.frame_paths(out, [frames[0], frames[-1]], "--out")
+        first = output.frame_path(out, frames[0], "--out")
+        if os.path.isdir(first):
+            raise InputError("--out", f"{first!r} is a directory, expected an image file name like "
+                                      f"{os.path.join(first, 'frame.png')!r}")
+        output.image_kind(first, "--out")
+        output.check_writable_file(first, "--out")
     if args.stats is not None:
         output.check_writable_file(args.stats, "--stats")
         from .frames import sidecar_path
@@ -600,19 +604,24 @@ def run_in_process(opts: RenderOptions, args) -> tuple:
                 ph.advance()
     plan = build_plan(opts, args) if first_left is not None else None
     summary = _Summary()
-    with _stats_writer(opts, stats_head(plan, opts, args)) as stats:
-        with progress.phase("rendering", total=len(opts.frames), unit="frame", kind="frames") as ph:
-            for f in opts.frames:
-                st = frame_done(probe, f) if args.resume else None
-                skipped = st is not None
-                if not skipped:
-                    st = render_frame(plan.renderer, plan.job, f)
-                summary.add(st, skipped)
-                if stats is not None:
-                    stats.add(st)
-                ph.advance()
-        if stats is not None:
-            stats.commit()
+    from .export import VideoWriter, is_video_path
+    video = VideoWriter(opts.out_pattern) if plan is not None and is_video_path(opts.out_pattern) else None
+    with contextlib.ExitStack() as finish:
+        if video is not None:
+            finish.enter_context(video)  # moved into place only once every frame is in
+        with _stats_writer(opts, stats_head(plan, opts, args)) as stats:
+            with progress.phase("rendering", total=len(opts.frames), unit="frame", kind="frames") as ph:
+                for f in opts.frames:
+                    st = frame_done(probe, f) if args.resume else None
+                    skipped = st is not None
+                    if not skipped:
+                        st = render_frame(plan.renderer, plan.job, f, video)
+                    summary.add(st, skipped)
+                    if stats is not None:
+                        stats.add(st)
+                    ph.advance()
+            if stats is not None:
+                stats.commit()
     return plan, summary
 
 

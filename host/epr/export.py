@@ -317,6 +317,27 @@ def is_video_path(path) -> bool:
     return os.path.splitext(os.fspath(path))[1].lower() in VIDEO_EXTENSIONS
 
 
+def check_video_out(path, *, cluster: bool = False, resume: bool = False) -> None:
+    """`epr render --out anim.mp4`'s checks, before anything is rendered (InputError naming --out)."""
+    from . import output
+
+    path = os.fspath(path)
+    if output.has_frame_field(path, "--out"):
+        raise InputError("--out", f"{path!r}: a video holds every frame in one file; drop the frame-number field")
+    if cluster:
+        raise InputError("--out", f"{path!r}: a video is written by one process; with --cluster write numbered "
+                                  "images (--out out/f_%04d.png)")
+    if resume:
+        raise InputError("--resume", f"a video ({path!r}) is written whole or not at all: it cannot be resumed")
+    if os.path.isdir(path):
+        raise InputError("--out", f"{path!r} is a directory, expected a video file name")
+    try:
+        import av  # noqa: F401
+    except ImportError:
+        raise InputError("--out", f"{path!r}: writing a video needs PyAV: pip install 'epr[video]'") from None
+    output.check_writable_file(path, "--out")
+
+
 # ---- files ---------------------------------------------------------------------------------
 
 def _safe(name) -> str:

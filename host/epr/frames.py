@@ -80,12 +80,17 @@ def cube_paths(cube_dir: str, frame: int, scene) -> list[str]:
             for k, i in enumerate(scene.reflectors)]
 
 
-def render_frame(renderer, job: FrameJob, frame: int) -> dict:
-    """Render `frame`, write its image (and cube crosses), then its stats sidecar; its stats."""
+def render_frame(renderer, job: FrameJob, frame: int, video=None) -> dict:
+    """Render `frame`, write its image (and cube crosses), then its stats sidecar; its stats.
+    With `video` (an epr.export.VideoWriter) the image goes to the video instead (no sidecar:
+    a video is one file, written whole or not at all)."""
     want_cubes = job.cube_dir is not None
     f = renderer.render(frame, read_cubemaps=want_cubes)
     path = job.image_path(frame)
-    output.write_image(path, f.image)
+    if video is not None:
+        video.write(f.image)
+    else:
+        output.write_image(path, f.image)
     st = dict(f.stats)
     st["output"] = path
     if want_cubes:
@@ -96,6 +101,9 @@ def render_frame(renderer, job: FrameJob, frame: int) -> dict:
             output.write_cubemap_cross(cpath, words)
             written.append(cpath)
         st["cubemap_files"] = written
+    if video is not None:
+        st["video_frame"] = video.frames - 1
+        return st
     st["output_bytes"] = os.path.getsize(path)
     output.write_json(sidecar_path(path), st)
     return st
