@@ -148,3 +148,31 @@ def write_corpus(folder) -> dict:
     out["genus.obj"] = folder / "genus.obj"
     _write_obj(out["genus.obj"], *_join(*tori))
     return out
+
+
+# Where the corpus room puts each mesh: (file, translate, scale). A scale undoes the tiny and
+# huge units, so every object is about the same size in the room.
+ROOM_PLACES = [("bracket.stl", [1.2, 1.0, 0.0], 0.8), ("knot.obj", [-1.2, 1.2, 0.3], 1.0),
+               ("sphere.ply", [0.0, 1.0, 1.3], 0.6), ("sphere.glb", [0.2, 0.5, -1.4], 0.5),
+               ("fins.obj", [-0.9, 0.6, -1.1], 0.8), ("twins.obj", [1.0, 2.2, -0.8], 0.7),
+               ("sheet.stl", [-1.3, 2.3, -0.2], 0.8), ("genus.obj", [0.9, 0.4, 1.1], 0.6),
+               ("tiny.obj", [0.3, 1.0, 0.45], 300.0), ("huge.obj", [-0.4, 1.5, 1.0], 3e-5)]
+ID_STEP = 20  # object i's albedo red channel is i * ID_STEP / 255: with ambient 1 its texels say who it is
+
+
+def write_corpus_room(folder) -> Path:
+    """A scene: a 4 x 3 x 4 room, every corpus mesh around a mirror ball at (0, 1.1, 0), lit by
+    ambient light only so each texel's red channel names its object (red // ID_STEP = index)."""
+    files = write_corpus(folder)
+    lines = ["[camera]\nresolution = [64, 48]\n[camera.orbit]\ncenter = [0.0, 1.0, 0.0]\nradius = 2.0\n"
+             "height = 1.3\n[light]\nambient = 1.0\n",
+             '[[object]]\nname = "room"\ngenerator = "room"\nparams = { extents = [4.0, 3.0, 4.0], segments = 4 }\n'
+             "translate = [0.0, 1.5, 0.0]\nsmooth = false\ncolor = [0.0, 0.0, 0.0]\n"]
+    for i, (name, at, scale) in enumerate(ROOM_PLACES, start=1):
+        lines.append(f'[[object]]\nname = "{name}"\nmesh = "{files[name].name}"\ntranslate = {at}\nscale = {scale}\n'
+                     f"rotate = [15.0, 30.0, 0.0]\ncolor = [{i * ID_STEP / 255!r}, 0.0, 0.0]\n")
+    lines.append('[[object]]\nname = "mirror"\ngenerator = "sphere"\nparams = { radius = 0.2, subdivisions = 3 }\n'
+                 "translate = [0.0, 1.1, 0.0]\nreflective = true\n")
+    path = Path(folder) / "corpus_room.toml"
+    path.write_text("\n".join(lines))
+    return path
