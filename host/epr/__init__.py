@@ -11,6 +11,7 @@ The Python API other programs use as a portable compute backend:
 from .config import RenderConfig
 from .cubemap import cubemap_directions, decode, encode
 from .errors import DeviceError, EprError, InputError
+from . import export
 from .build import SceneBuilder
 from .handover import CubeSlot, DeviceCubemaps
 from .inputs import Camera, FrameInput, Poses, look_at
