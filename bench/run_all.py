@@ -44,6 +44,8 @@ BENCHES = {
 # benches that rerun another bench's code at other settings write into their own folder
 SUBDIR = {"tradeoff_cluster": "cluster", "table_hires": "hires"}
 SOAK = ["--frames", "1000", "--size", "160x120", "--cube-res", "64"]
+BACKEND = ["--scene", "default", "--size", "320x240", "--cube-res", "128", "--techniques", "mvr,epr",
+           "--frames", "30", "--warmup", "3"]
 FPS_RENDER = ["render", "-t", "epr", "--frames", "48", "--size", "320x240", "--cube-res", "64", "--quiet"]
 
 
@@ -98,6 +100,17 @@ def run_soak(out, smoke):
           "last 10% | drift | device ms median / p95 | limits |", "|---|---|---|---|---|---|---|", *rows]
     record(out, "soak", "python bench/soak.py --technique mvr|vir|epr " + " ".join(args), rc, time.time() - t0,
            "\n".join(md) + "\n", "\n".join(logs))
+
+
+def run_backend(out, smoke):
+    """bench/backend.py: the caller's camera and poses vs the animation; cube maps handed over vs read back."""
+    args = ["--size", "64x48", "--cube-res", "16", "--frames", "2", "--warmup", "1"] if smoke else BACKEND
+    cmd = [sys.executable, os.path.join(HERE, "backend.py"), *args, "--json", os.path.join(out, "backend.json")]
+    print("running: python bench/backend.py", " ".join(args), file=sys.stderr, flush=True)
+    t0 = time.time()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    record(out, "backend", "python bench/backend.py " + " ".join(args), r.returncode, time.time() - t0,
+           r.stdout, r.stderr)
 
 
 def run_cluster_fps(out, smoke):
@@ -277,6 +290,7 @@ def write_report(out, path):
         parts += section(out, n, title, path)
     parts += section(out, "soak", "Soak: 1000 frames of the default scene", path)
     parts += section(out, "cluster_fps", "Rendering on a cluster: frames per second", path)
+    parts += section(out, "backend", "Backend use: the caller's inputs, cube maps handed over", path)
     with open(path, "w") as f:
         f.write("\n".join(parts))
     print(f"wrote {path}", file=sys.stderr)
@@ -285,15 +299,18 @@ def write_report(out, path):
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--smoke", action="store_true")
-    p.add_argument("--only", default=None, help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps'])}")
+    p.add_argument("--only", default=None,
+                   help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps', 'backend'])}")
     p.add_argument("--report-only", action="store_true", help="rewrite RESULTS.md from bench/out without running")
     a = p.parse_args()
     out = os.path.join(HERE, "out-smoke" if a.smoke else "out")
     os.makedirs(out, exist_ok=True)
-    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps"]
+    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps", "backend"]
     for n in ([] if a.report_only else names):
         if n == "soak":
             run_soak(out, a.smoke)
+        elif n == "backend":
+            run_backend(out, a.smoke)
         elif n == "cluster_fps":
             run_cluster_fps(out, a.smoke)
         else:

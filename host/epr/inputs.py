@@ -164,8 +164,7 @@ class Poses:
         if origin not in ORIGINS:
             raise InputError("poses.origin", f"expected one of {', '.join(ORIGINS)}, got {origin!r}")
         m = _array(matrices, "poses", (None, 4, 4))
-        for i in range(len(m)):
-            check_pose(m[i], f"poses[{i}]")
+        check_poses(m, "poses")
         self.matrices = m
         self.origin = origin
 
@@ -176,15 +175,34 @@ class Poses:
         return f"Poses({len(self.matrices)} objects, origin={self.origin!r})"
 
 
+def check_poses(m, name) -> None:
+    """Every matrix of (N, 4, 4) `m` a valid pose (all at once: one batched SVD); the first bad
+    one raises InputError naming `name[i]`."""
+    if not len(m):
+        return
+    bad_row = np.abs(m[:, 3] - (0.0, 0.0, 0.0, 1.0)).max(axis=1) > AFFINE_TOL
+    sv = np.linalg.svd(m[:, :3, :3], compute_uv=False)
+    bad_sv = (sv.min(axis=1) < MIN_SCALE) | (sv.max(axis=1) > MAX_SCALE)
+    bad_t = np.abs(m[:, :3, 3]).max(axis=1) > MAX_COORD
+    bad = np.nonzero(bad_row | bad_sv | bad_t)[0]
+    if not len(bad):
+        return
+    i = int(bad[0])
+    where = f"{name}[{i}]"
+    if bad_row[i]:
+        raise InputError(where, f"expected an affine matrix (last row 0, 0, 0, 1), got {m[i, 3].tolist()}")
+    if bad_sv[i]:
+        raise InputError(where, f"expected a linear part with singular values in [{MIN_SCALE:g}, {MAX_SCALE:g}] "
+                                f"(an invertible rotation/scale), got {sv[i].min():.3g} .. {sv[i].max():.3g}")
+    raise InputError(where, f"expected a translation within {MAX_COORD:g}, got {m[i, :3, 3].tolist()}")
+
+
 def check_pose(m, name) -> None:
-    if np.abs(m[3] - (0.0, 0.0, 0.0, 1.0)).max() > AFFINE_TOL:
-        raise InputError(name, f"expected an affine matrix (last row 0, 0, 0, 1), got {m[3].tolist()}")
-    sv = np.linalg.svd(m[:3, :3], compute_uv=False)
-    if sv.min() < MIN_SCALE or sv.max() > MAX_SCALE:
-        raise InputError(name, f"expected a linear part with singular values in [{MIN_SCALE:g}, {MAX_SCALE:g}] "
-                               f"(an invertible rotation/scale), got {sv.min():.3g} .. {sv.max():.3g}")
-    if np.abs(m[:3, 3]).max() > MAX_COORD:
-        raise InputError(name, f"expected a translation within {MAX_COORD:g}, got {m[:3, 3].tolist()}")
+    """One 4x4 pose (see check_poses); InputError naming `name`."""
+    try:
+        check_poses(np.asarray(m)[None], "_")
+    except InputError as e:
+        raise InputError(name, e.problem) from None
 
 
 class FrameInput(NamedTuple):
@@ -254,7 +272,8 @@ def _to_center(matrices, scene, indices):
 
 
 def resolve(scene, base: FrameInput, camera, poses, vertices, default_fov, default_size) -> ResolvedInput:
-    """This frame's input: `camera`/`poses` where given, else `base` (the scene's animation).
+    """This frame's input: `camera`/`poses` where given, else `base` (the scene's animation; may be
+    None when the call gives a camera and every pose).
 
     camera: a Camera, or None. poses: a Poses or an (N, 4, 4) array (every object, mesh frame),
     or a mapping {object index or name: 4x4 matrix (mesh frame)} overriding some objects of

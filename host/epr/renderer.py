@@ -172,7 +172,10 @@ class Renderer:
             if not isinstance(v, (bool, np.bool_)):
                 raise InputError(name, f"expected True or False, got {v!r}")
         t0 = time.perf_counter()
-        base = self.scene.frame_input(frame) if hasattr(self.scene, "frame_input") else animation_input(self.scene, frame)
+        # the animation gives what the call does not (nothing to make when it gives a whole frame)
+        need_base = camera is None or poses is None or isinstance(poses, dict)
+        base = (self.scene.frame_input(frame) if hasattr(self.scene, "frame_input")
+                else animation_input(self.scene, frame)) if need_base else None
         inp = resolve_input(self.scene, base, camera, poses, vertices, self.scene.camera.fov, (self.width, self.height))
         return self._render(int(frame), inp, bool(read_cubemaps), bool(whole_cubemaps), t0)
 
