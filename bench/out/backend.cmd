@@ -1,0 +1,1 @@
+{"command": "python bench/backend.py --scene default --size 320x240 --cube-res 128 --techniques mvr,epr --frames 30 --warmup 3", "rc": 0, "seconds": 22.955078125, "date": "2026-12-18T13:18:08+00:00"}
