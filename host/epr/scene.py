@@ -528,11 +528,10 @@ class _Loader:
             if key not in self.cache:
                 v, f = generate_mesh(gname, params, s, f"{where}.params")
                 self.cache[key] = mesh_from_arrays(v, f, s, f"{where}.generator", smooth)
-        mesh = self.cache[key]
-        r = rotation_xyz(rotate)
-        # Fold the centering offset into the translation: world = T + R S (v_local + offset).
-        translate = translate + r @ (scale * mesh.center_offset)
-        return SceneObject(name, mesh, translate, rotate, scale, color, reflective, smooth)
+        # the same placement as a scene built in code (epr.build.place folds the centering
+        # offset into the translation: world = T + R S (v_local + offset))
+        from epr.build import place
+        return place(name, self.cache[key], translate, rotate, scale, color, reflective, smooth)
 
 
 def load_scene(path_or_name=None, **overrides) -> Scene:
