@@ -17,12 +17,74 @@
  * leaves `inline` functions out of line too: perf put a third of a frame's kernel time in those
  * calls and their argument traffic. Clang's __builtin_ forms are LLVM intrinsics (one
  * instruction, the same IEEE results), always_inline is honored, and dot3/cross3/len3 are
- * written out. 0 (or a compiler other than clang) uses the OpenCL builtins. */
+ * written out. 0 uses the OpenCL builtins throughout. */
 #ifndef EPR_INLINE_MATH
 #define EPR_INLINE_MATH 1
 #endif
-#if EPR_INLINE_MATH && defined(__clang__)
+/* What the device's compiler accepts, probed by the host at device set-up (host/epr/device.py,
+ * Features): a tiny program per feature is built, loaded and run, and its -D option says whether
+ * it worked. The defaults apply when a kernel is built by hand.
+ * EPR_CLANG_MATH: clang's __builtin_sqrtf/fabsf/fminf/fmaxf/floorf/ceilf/rintf (Oclgrind builds
+ *   them but cannot load a kernel calling their LLVM intrinsics). 0: the OpenCL builtins of the
+ *   same names, which give the same bits (fabs, fmin, fmax, floor, ceil, rint are exact in
+ *   OpenCL C; sqrt is exact where the device rounds it correctly, see -cl-fp32-correctly-rounded-
+ *   divide-sqrt, and the lanes call the same epr_sqrt as the scalar code either way).
+ * EPR_CLANG_VECTORS: clang's __builtin_convertvector (the float8 lanes).
+ * EPR_ALWAYS_INLINE: always_inline on the helpers (inlining one that returns a struct makes
+ *   llvm.experimental.noalias.scope.decl, which Oclgrind cannot load unoptimized); 0: `inline`.
+ * EPR_CLANG_CAS: clang's __sync_val_compare_and_swap on a global ulong (Oclgrind runs it as a
+ *   no-op); 0: the extension's atom_cmpxchg.
+ * EPR_HAVE_CTZ: OpenCL C 2.0's ctz without asking for 2.0 (PoCL has it, Intel's runtime at its
+ *   default OpenCL C version does not); 0: epr_ctz counts with popcount. */
+#ifndef EPR_CLANG_MATH
+#ifdef __clang__
+#define EPR_CLANG_MATH 1
+#else
+#define EPR_CLANG_MATH 0
+#endif
+#endif
+#ifndef EPR_CLANG_VECTORS
+#ifdef __clang__
+#define EPR_CLANG_VECTORS 1
+#else
+#define EPR_CLANG_VECTORS 0
+#endif
+#endif
+#ifndef EPR_CLANG_CAS
+#ifdef __clang__
+#define EPR_CLANG_CAS 1
+#else
+#define EPR_CLANG_CAS 0
+#endif
+#endif
+#ifndef EPR_ALWAYS_INLINE
+#ifdef __clang__
+#define EPR_ALWAYS_INLINE 1
+#else
+#define EPR_ALWAYS_INLINE 0
+#endif
+#endif
+#ifndef EPR_HAVE_CTZ
+#if __OPENCL_C_VERSION__ >= 200
+#define EPR_HAVE_CTZ 1
+#else
+#define EPR_HAVE_CTZ 0
+#endif
+#endif
+#if EPR_HAVE_CTZ
+#define epr_ctz(x) ctz(x)
+#else
+/* trailing zeros of a nonzero x: the ones below its lowest set bit (ctz(0) is 32 in OpenCL;
+ * (0 & -0) - 1 is all ones, popcount 32: the same) */
+#define epr_ctz(x) popcount(((x) & (0u - (x))) - 1u)
+#endif
+#if EPR_INLINE_MATH
+#if EPR_ALWAYS_INLINE
 #define EPR_INLINE inline __attribute__((always_inline))
+#else
+#define EPR_INLINE inline
+#endif
+#if EPR_CLANG_MATH
 #define epr_fabs(x) __builtin_fabsf(x)
 #define epr_fmin(a, b) __builtin_fminf(a, b)
 #define epr_fmax(a, b) __builtin_fmaxf(a, b)
@@ -30,6 +92,15 @@
 #define epr_ceil(x) __builtin_ceilf(x)
 #define epr_rint(x) __builtin_rintf(x)
 #define epr_sqrt(x) __builtin_sqrtf(x)
+#else
+#define epr_fabs(x) fabs(x)
+#define epr_fmin(a, b) fmin(a, b)
+#define epr_fmax(a, b) fmax(a, b)
+#define epr_floor(x) floor(x)
+#define epr_ceil(x) ceil(x)
+#define epr_rint(x) rint(x)
+#define epr_sqrt(x) sqrt(x)
+#endif
 EPR_INLINE float dot2(float2 a, float2 b) { return a.x * b.x + a.y * b.y; }
 EPR_INLINE float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 EPR_INLINE float dot4(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w; }
@@ -55,9 +126,10 @@ EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
 #endif
 /* Vector code (the float8 lanes of the splat and the rasterizer's cull) spells out the scalar
  * helpers' arithmetic lane by lane; that is the same bits only when the helpers are the inline
- * ones above, so the lanes are used only then. */
+ * ones above (dot3, cross3, len3 written out), so the lanes are used only then, and only where
+ * clang's vector conversions are there. */
 #ifndef EPR_VECTOR_EXACT /* -DEPR_VECTOR_EXACT=0 forces the scalar code (tests compare the two) */
-#if EPR_INLINE_MATH && defined(__clang__)
+#if EPR_INLINE_MATH && EPR_CLANG_VECTORS
 #define EPR_VECTOR_EXACT 1
 #else
 #define EPR_VECTOR_EXACT 0
@@ -142,7 +214,7 @@ EPR_INLINE ulong pack_texel(float dist, uint payload)
 #if EPR_ATOMICS64
 /* 64-bit compare-and-swap of a texel word, returning the word it found: clang's builtin where the
  * inline arithmetic is (PoCL calls its atom_cmpxchg and atom_min out of line), else the extension's. */
-#if EPR_INLINE_MATH && defined(__clang__)
+#if EPR_INLINE_MATH && EPR_CLANG_CAS
 #define epr_cas64(p, expected, v) __sync_val_compare_and_swap((volatile global ulong *)(p), expected, v)
 #else
 #define epr_cas64(p, expected, v) atom_cmpxchg(p, expected, v)

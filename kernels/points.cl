@@ -539,7 +539,9 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
             float big = (float)m.x * (1.0f / REACH_BIG_TEXELS);
             int wide = r2 * big * big > dot3(mid - ck, mid - ck);
             /* without the reach cull and direct texels, every pair is the points' (as a wide one) */
-            wide |= !(EPR_REACH_CULL || EPR_DIRECT_CENTERS > 0);
+#if !EPR_REACH_CULL && EPR_DIRECT_CENTERS <= 0
+            wide = 1; /* (in the preprocessor: a constant `||` in C draws a compiler warning) */
+#endif
             int left = !wide || sat ? pair_for_points(a - ck, b - ck, c - ck, f->n, dot3(f->n, a - ck), (int)m.x, m.y,
                                                       ca, cb, cc, atlas, p->n_texels, &written, sat, wide)
                                     : PAIR_POINTS;
@@ -1432,7 +1434,7 @@ EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, u
     }
     uint todo = (1u << n) - 1u, written = 0;
     while (todo) {
-        int l0 = (int)ctz(todo);
+        int l0 = (int)epr_ctz(todo);
         uint group = 0;
         for (int l = l0; l < (int)n; ++l)
             if (tri_of[l] == tri_of[l0] && entry_of[l] == entry_of[l0])

@@ -1,20 +1,30 @@
 """The OpenCL device layer: choose a device, report what it can do, build programs once.
 
-`open_device()` honours `PYOPENCL_CTX` (and an explicit spec), else prefers a GPU, else PoCL.
+`open_device()` honours `PYOPENCL_CTX` (and an explicit spec), else prefers a GPU, else PoCL;
+simulators and emulators (Oclgrind, Intel's FPGA emulator) are taken only when named.
 Programs are built from the `.cl` files shipped in `epr.kernels` with `-I` pointing at them and
 `-D` options from a frozen config, and cached per (device, source, options).
+
+Portability: at set-up a Device test-builds and runs a few tiny probe programs (see `Features`)
+and adds `-D` options that take the portable path for whatever the compiler lacks (a clang
+builtin, OpenCL C 2.0's `ctz`), so every build works with the default settings on PoCL, Intel's
+CPU runtime and Oclgrind. Vendor strings decide nothing there; only what builds and runs does.
 """
 
 from __future__ import annotations
 
 import importlib.resources
+import logging
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import pyopencl as cl
 
 from .errors import DeviceError, InputError
+
+log = logging.getLogger(__name__)
 
 
 def kernel_dir() -> str:
@@ -28,12 +38,19 @@ class Capabilities:
 
     name: str
     platform: str
-    kind: str  # "gpu", "cpu", "accelerator" or "other"
+    kind: str  # "gpu", "cpu", "accelerator", "simulator" (Oclgrind, an FPGA emulator) or "other"
     int64_atomics: bool  # cl_khr_int64_base_atomics + extended (atom_min on ulong)
     global_mem_bytes: int
     max_alloc_bytes: int
     max_work_group_size: int
     compute_units: int
+    driver: str = ""      # driver version string (what the probe cache is keyed on, with the names)
+    opencl_c: str = ""    # the device's OpenCL C version string, e.g. "OpenCL C 1.2 PoCL"
+
+    @property
+    def simulator(self) -> bool:
+        """A simulator or emulator: correct but slow, never chosen unless named."""
+        return self.kind == "simulator"
 
     def describe(self) -> str:
         return (f"{self.name} [{self.platform}, {self.kind}, {self.compute_units} CUs, "
@@ -41,7 +58,22 @@ class Capabilities:
                 f"64-bit atomics {'yes' if self.int64_atomics else 'no'}]")
 
 
+# Platform or device names of simulators and emulators (they may claim to be GPUs: Oclgrind
+# reports every device type bit at once).
+_SIMULATOR_NAMES = ("oclgrind", "emulat")
+
+
+def _is_simulator(dev) -> bool:
+    text = f"{dev.name} {dev.platform.name}".lower()
+    if any(n in text for n in _SIMULATOR_NAMES):
+        return True
+    t = dev.type
+    return bool(t & cl.device_type.GPU and t & cl.device_type.CPU)  # no real device is both
+
+
 def _kind(dev) -> str:
+    if _is_simulator(dev):
+        return "simulator"
     t = dev.type
     if t & cl.device_type.GPU:
         return "gpu"
@@ -58,7 +90,8 @@ def capabilities(dev) -> Capabilities:
         name=dev.name.strip(), platform=dev.platform.name.strip(), kind=_kind(dev),
         int64_atomics="cl_khr_int64_base_atomics" in ext and "cl_khr_int64_extended_atomics" in ext,
         global_mem_bytes=int(dev.global_mem_size), max_alloc_bytes=int(dev.max_mem_alloc_size),
-        max_work_group_size=int(dev.max_work_group_size), compute_units=int(dev.max_compute_units))
+        max_work_group_size=int(dev.max_work_group_size), compute_units=int(dev.max_compute_units),
+        driver=str(dev.driver_version).strip(), opencl_c=str(dev.opencl_c_version).strip())
 
 
 def list_devices():
@@ -94,13 +127,229 @@ def _pick(spec: str | None):
         names = ", ".join(f"{s} ({d.name.strip()})" for s, d in devices)
         raise InputError("--device" if os.environ.get("PYOPENCL_CTX") != spec else "PYOPENCL_CTX",
                          f"no OpenCL device matches {spec!r}; available: {names}")
-    for _, d in devices:
+    # automatic choice: never a simulator or emulator (they are taken when named, above)
+    real = [d for _, d in devices if not _is_simulator(d)]
+    for d in real:
         if d.type & cl.device_type.GPU:
             return d
-    for _, d in devices:
+    for d in real:
         if "portable computing language" in d.platform.name.lower() or "pocl" in d.platform.name.lower():
             return d
-    return devices[0][1]
+    if real:
+        return real[0]
+    names = ", ".join(f"{s} ({d.name.strip()})" for s, d in devices)
+    raise DeviceError(f"OpenCL sees only simulators or emulators ({names}); name one with --device or "
+                      "PYOPENCL_CTX to use it, or install pocl-binary-distribution (pip) for a CPU device")
+
+
+# ---- portability probes ---------------------------------------------------------------------
+
+# Each probe is a tiny program that uses one feature the kernels can do without; it counts as
+# present only if it builds, its kernel is created and it computes the right numbers (Oclgrind
+# builds clang's __builtin_sqrtf and fails only when creating the kernel; it "runs" an unsupported
+# 64-bit compare-and-swap as a no-op).
+_PROBE_IDENTITY = """
+kernel void epr_probe(global uint *o)
+{
+#ifdef __clang__
+    o[0] = 1u; o[1] = __clang_major__;
+#else
+    o[0] = 0u; o[1] = 0u;
+#endif
+    o[2] = __OPENCL_C_VERSION__;
+}
+"""
+# clang's math builtins, as epr.h's inline math spells fabs, fmin, fmax, floor, ceil, rint, sqrt
+_PROBE_CLANG_MATH = """
+#ifndef __clang__
+#error not clang
+#endif
+kernel void epr_probe(global float *o)
+{
+    float x = o[0]; /* 2.25 */
+    o[1] = __builtin_sqrtf(x); o[2] = __builtin_fabsf(-x); o[3] = __builtin_fminf(x, 1.0f);
+    o[4] = __builtin_fmaxf(x, 3.0f); o[5] = __builtin_floorf(x); o[6] = __builtin_ceilf(x);
+    o[7] = __builtin_rintf(x + 0.25f);
+}
+"""
+_PROBE_CLANG_MATH_WANT = (2.25, 1.5, 2.25, 1.0, 3.0, 2.0, 3.0, 2.0)
+# clang's vector conversion, as the float8 lanes use it
+_PROBE_CLANG_VECTORS = """
+#ifndef __clang__
+#error not clang
+#endif
+kernel void epr_probe(global float *o)
+{
+    int8 i = __builtin_convertvector(vload8(0, o), int8) + (int8)(1, 2, 3, 4, 5, 6, 7, 8);
+    vstore8(__builtin_convertvector(i, float8), 0, o);
+}
+"""
+# always_inline of a helper returning a struct (the kernels' helpers return points and frames
+# so): inlining it adds llvm.experimental.noalias.scope.decl, which Oclgrind cannot load unoptimized
+_PROBE_ALWAYS_INLINE = """
+typedef struct { float4 a, b, c, d; uint n, m, k, l; } probe_t;
+inline __attribute__((always_inline)) probe_t probe_make(const probe_t *t, uint x)
+{
+    probe_t r = *t;
+    r.n += x; r.m = t->n;
+    return r;
+}
+kernel void epr_probe(global uint *u)
+{
+    probe_t s;
+    s.a = s.b = s.c = s.d = (float4)(0.0f); s.n = u[0]; s.m = u[1]; s.k = s.l = 0u;
+    probe_t r = probe_make(&s, u[1]);
+    u[2] = r.n + r.m;
+}
+"""
+# clang's 64-bit compare-and-swap builtin, as the texel writes' CAS loop uses it
+_PROBE_CLANG_CAS = """
+#ifndef __clang__
+#error not clang
+#endif
+#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
+kernel void epr_probe(global ulong *u)
+{
+    u[1] = __sync_val_compare_and_swap((volatile global ulong *)u, 7UL, 5UL);
+}
+"""
+# optimized code that the runtime can load: LLVM's optimizer turns this saturating subtraction
+# into llvm.usub.sat and inlining a struct passed by value into llvm.experimental.noalias.scope.decl,
+# intrinsics Oclgrind's interpreter lacks; where it fails, the kernels build with -cl-opt-disable
+_PROBE_OPTIMIZED = """
+typedef struct { float4 a; uint n, m; } probe_t;
+inline uint probe_left(probe_t s, uint x) { return s.n > x ? s.n - x : 0u; }
+kernel void epr_probe(global uint *u)
+{
+    probe_t s;
+    s.a = (float4)(0.0f); s.n = u[0]; s.m = 1u;
+    uint r = 0u;
+    for (uint i = 0u; i < u[1]; ++i)
+        r += probe_left(s, i);
+    u[2] = r;
+}
+"""
+# OpenCL C 2.0's ctz, without asking for 2.0 (PoCL has it at 1.2, Intel's runtime does not)
+_PROBE_CTZ = """
+kernel void epr_probe(global uint *u) { u[1] = ctz(u[0]); }
+"""
+
+
+@dataclass(frozen=True)
+class Features:
+    """What this device's OpenCL C compiler accepts, found by test-building and running probes.
+    Each field is a -D option of every build (`options`); epr.h takes the portable path for a
+    0 (the OpenCL builtins for clang's, a popcount for ctz)."""
+
+    compiler: str       # "clang N" (from __clang_major__) or "unknown"
+    opencl_c: int       # __OPENCL_C_VERSION__ with no -cl-std (120 = OpenCL C 1.2)
+    clang_math: bool    # __builtin_sqrtf/fabsf/fminf/fmaxf/floorf/ceilf/rintf build, load and compute
+    clang_vectors: bool  # __builtin_convertvector
+    clang_cas: bool     # __sync_val_compare_and_swap on a global ulong (64-bit atomics devices only)
+    ctz: bool           # ctz() with the default OpenCL C version
+    optimized: bool = True  # optimized builds load and run (else every build adds -cl-opt-disable)
+    always_inline: bool = True  # __attribute__((always_inline)) on helpers returning structs
+
+    @property
+    def options(self) -> tuple[str, ...]:
+        opts = (f"-DEPR_CLANG_MATH={int(self.clang_math)}", f"-DEPR_CLANG_VECTORS={int(self.clang_vectors)}",
+                f"-DEPR_CLANG_CAS={int(self.clang_cas)}", f"-DEPR_HAVE_CTZ={int(self.ctz)}",
+                f"-DEPR_ALWAYS_INLINE={int(self.always_inline)}")
+        return opts if self.optimized else (*opts, "-cl-opt-disable")
+
+    def describe(self) -> str:
+        missing = [n for n in ("clang_math", "clang_vectors", "clang_cas", "ctz", "optimized", "always_inline")
+                   if not getattr(self, n)]
+        return (f"{self.compiler}, OpenCL C {self.opencl_c // 100}.{self.opencl_c % 100 // 10}; portable path for "
+                f"{', '.join(missing) if missing else 'nothing'}")
+
+
+class _StderrCapture:
+    """Collects what the OpenCL runtime itself writes to file descriptor 2 meanwhile (Oclgrind
+    prints its kernel-creation failures there rather than in a build log)."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+
+    def __enter__(self):
+        import tempfile
+        self.text = ""
+        self._file = None
+        if not self.enabled:
+            return self
+        try:
+            import sys
+            sys.stderr.flush()
+            self._file = tempfile.TemporaryFile(mode="w+b")
+            self._saved = os.dup(2)
+            os.dup2(self._file.fileno(), 2)
+        except (OSError, ValueError):
+            self._file = None
+        return self
+
+    def __exit__(self, *exc):
+        if self._file is not None:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+            self._file.seek(0)
+            self.text = self._file.read().decode("utf-8", "replace")
+            self._file.close()
+        return False
+
+
+def _run_probe(ctx, queue, source: str, host, options=()):
+    """`host` after one work item of the probe's epr_probe(global T *) ran on it, or None when the
+    probe does not build, load or run. The runtime's own output meanwhile goes to the debug log."""
+    import numpy as np
+    host = np.array(host)
+    with _StderrCapture() as cap, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            prog = cl.Program(ctx, source).build(options=list(options))
+            kern = cl.Kernel(prog, "epr_probe")
+            buf = cl.Buffer(ctx, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
+            kern(queue, (1,), None, buf)
+            cl.enqueue_copy(queue, host, buf)
+            queue.finish()
+            result = host
+        except (cl.Error, AttributeError, RuntimeError):
+            result = None
+    if cap.text.strip():
+        log.debug("probe output on %s: %s", ctx.devices[0].name.strip(), cap.text.strip())
+    return result
+
+
+_features: dict = {}
+
+
+def probe_features(ctx, queue, caps: Capabilities) -> Features:
+    """The Features of ctx's device: probed once per (platform, device, driver) per process."""
+    import numpy as np
+    key = (caps.platform, caps.name, caps.driver)
+    f = _features.get(key)
+    if f is not None:
+        return f
+    ident = _run_probe(ctx, queue, _PROBE_IDENTITY, np.zeros(3, np.uint32))
+    compiler = f"clang {int(ident[1])}" if ident is not None and ident[0] else "unknown"
+    opencl_c = int(ident[2]) if ident is not None else 0
+    math = _run_probe(ctx, queue, _PROBE_CLANG_MATH, np.array([2.25] + [0.0] * 7, np.float32))
+    vec = _run_probe(ctx, queue, _PROBE_CLANG_VECTORS, np.full(8, 2.75, np.float32))
+    cas = _run_probe(ctx, queue, _PROBE_CLANG_CAS, np.array([7, 0], np.uint64)) if caps.int64_atomics else None
+    ctz = _run_probe(ctx, queue, _PROBE_CTZ, np.array([8, 0], np.uint32))
+    opt = _run_probe(ctx, queue, _PROBE_OPTIMIZED, np.array([5, 3, 0], np.uint32))
+    optimized = opt is not None and int(opt[2]) == 5 + 4 + 3
+    # built as the kernels will be: unoptimized where optimized code does not load
+    inl = _run_probe(ctx, queue, _PROBE_ALWAYS_INLINE, np.array([5, 3, 0], np.uint32),
+                     () if optimized else ("-cl-opt-disable",))
+    f = _features[key] = Features(
+        compiler=compiler, opencl_c=opencl_c,
+        clang_math=math is not None and tuple(float(x) for x in math) == _PROBE_CLANG_MATH_WANT,
+        clang_vectors=vec is not None and tuple(float(x) for x in vec) == tuple(float(3 + i) for i in range(8)),
+        clang_cas=cas is not None and tuple(int(x) for x in cas) == (5, 7),
+        ctz=ctz is not None and int(ctz[1]) == 3, optimized=optimized,
+        always_inline=inl is not None and int(inl[2]) == 5 + 3 + 5)
+    log.info("%s: %s", caps.name, f.describe())
+    return f
 
 
 @dataclass
@@ -110,9 +359,15 @@ class Device:
     ctx: cl.Context
     queue: cl.CommandQueue
     caps: Capabilities
+    features: Features | None = None  # None: probed from the device (probe_features)
     _programs: dict = field(default_factory=dict)
     builds: int = 0  # programs actually compiled (cache misses), for tests and stats
+    build_logs: dict = field(default_factory=dict)  # (file, options) -> a successful build's non-empty log
     _placeholder: object = None
+
+    def __post_init__(self):
+        if self.features is None:
+            self.features = probe_features(self.ctx, self.queue, self.caps)
 
     def placeholder(self) -> cl.Buffer:
         """A small buffer for a kernel's buffer argument that the launch leaves unused (a flag or
@@ -157,7 +412,10 @@ class Device:
         return 8 if self.caps.kind == "cpu" else 1
 
     def program(self, filename: str, options: tuple[str, ...] = ()) -> cl.Program:
-        """Build `kernels/<filename>` with `-I kernels` and `options`; cached per (device, options)."""
+        """Build `kernels/<filename>` with `-I kernels`, this device's portability options
+        (`features.options`) and `options`; cached per (device, options). A successful build's log
+        (compiler warnings) goes to the debug log, not to the terminal: the kernels build clean,
+        and PYOPENCL_COMPILER_OUTPUT=1 shows whatever a compiler says all the same."""
         key = (filename, tuple(options))
         prog = self._programs.get(key)
         if prog is not None:
@@ -169,18 +427,41 @@ class Device:
                 source = f.read()
         except OSError as e:
             raise DeviceError(f"kernel source {path} cannot be read: {e.strerror}") from None
-        opts = [f"-I{kdir}", *options]
+        opts = [f"-I{kdir}", *self.features.options, *options]
         t0 = time.perf_counter()
-        try:
-            prog = cl.Program(self.ctx, source).build(options=opts)
-        except cl.Error as e:
-            log = _build_log(e)
-            raise DeviceError(f"building kernels/{filename} for {self.caps.name} failed "
-                              f"(options: {' '.join(options) or 'none'}):\n{log}") from None
+        verbose = bool(os.environ.get("PYOPENCL_COMPILER_OUTPUT"))
+        # the compiler's own prints (PoCL's clang says "1 warning generated." on stderr) are
+        # captured with the log; a failure shows both
+        with warnings.catch_warnings(), _StderrCapture(enabled=not verbose) as cap:
+            if not verbose:
+                warnings.simplefilter("ignore", cl.CompilerWarning)
+            try:
+                prog = cl.Program(self.ctx, source).build(options=opts)
+            except cl.Error as e:
+                prog = e
+        said = cap.text.strip()
+        if isinstance(prog, cl.Error):
+            raise DeviceError(self._build_failure(filename, opts, _build_log(prog) + ("\n" + said if said else "")))
         self.build_seconds = time.perf_counter() - t0
         self.builds += 1
+        text = "\n".join(x for x in (self.build_log(prog), said) if x)
+        if text:
+            self.build_logs[key] = text
+            log.debug("build log of kernels/%s on %s (options %s):\n%s", filename, self.caps.name, " ".join(opts), text)
         self._programs[key] = prog
         return prog
+
+    def build_log(self, prog) -> str:
+        """The compiler's log of a built program on this device, stripped ("" when silent)."""
+        try:
+            return str(prog.get_build_info(self.device, cl.program_build_info.LOG) or "").strip()
+        except cl.Error:
+            return ""
+
+    def _build_failure(self, filename: str, opts, log_text: str, what: str = "building") -> str:
+        first = _first_error(log_text)
+        return (f"{what} kernels/{filename} for {self.caps.name} [{self.caps.platform}] failed: {first}\n"
+                f"(options: {' '.join(opts)})\n{log_text}")
 
     def launch(self, kernel, n_items, *args, local_size: int | None = None, wait_for=None):
         """Enqueue `kernel` over n_items work items (an int, or (w, h) for 2-D), rounded up to
@@ -198,10 +479,26 @@ class Device:
             raise DeviceError(f"kernel {kernel.function_name} failed on {self.caps.name}: {_status(e)}") from None
 
     def kernel(self, filename: str, name: str, options: tuple[str, ...] = ()):
+        """Kernel `name` of `kernels/<filename>` built with `options` (cached). A kernel the
+        runtime cannot create (Oclgrind refuses one calling an LLVM intrinsic it lacks) is a
+        DeviceError naming the file, kernel, device, options and what the runtime said."""
         key = ("kernel", filename, tuple(options), name)
         k = self._programs.get(key)
         if k is None:
-            k = self._programs[key] = getattr(self.program(filename, options), name)
+            prog = self.program(filename, options)
+            with _StderrCapture() as cap:
+                try:
+                    k = cl.Kernel(prog, name)
+                except cl.Error as e:
+                    k = e
+            said = cap.text.strip()
+            if said:
+                log.debug("creating kernel %s of kernels/%s on %s: %s", name, filename, self.caps.name, said)
+            if isinstance(k, cl.Error):
+                opts = [f"-I{kernel_dir()}", *self.features.options, *options]
+                raise DeviceError(self._build_failure(filename, opts, "\n".join(x for x in (said, _status(k)) if x),
+                                                      what=f"creating kernel {name} of")) from None
+            self._programs[key] = k
         return k
 
 
@@ -252,6 +549,22 @@ def _build_log(err) -> str:
     # pyopencl puts the compiler output in the exception text; keep it whole (it is the point)
     text = str(err)
     return text.strip() or repr(err)
+
+
+def _first_error(text: str) -> str:
+    """The first line of a compiler log that reports an error (else its first non-empty line):
+    clang's "file:line:col: error: ...", else a runtime's own words (Oclgrind's "Undefined
+    external function: ..." under its FATAL ERROR banner)."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    for ln in lines:
+        if "error:" in ln.lower():
+            return ln
+    for ln in lines:
+        low = ln.lower()
+        if any(w in low for w in ("undefined", "unsupported", "error")) and not low.startswith("oclgrind fatal") \
+                and "clbuildprogram failed" not in low:
+            return ln
+    return lines[0] if lines else "(no log)"
 
 
 def open_device(spec: str | None = None, ctx: cl.Context | None = None) -> Device:
