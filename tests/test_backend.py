@@ -309,3 +309,16 @@ def test_bad_vertices_and_frame(device, scene):
         with pytest.raises(epr.InputError) as e:
             r.render(**kw)
         assert str(e.value).startswith(message), str(e.value)
+
+
+def test_eye_buffers_for_other_sizes_are_bounded(device, scene):
+    from epr.renderer import EYE_SIZES_KEPT
+
+    r = epr.Renderer(scene, "mvr", 8, device=device)
+    cam, poses = scene.frame_input(0)
+    own = r.eye
+    for w in range(20, 20 + 2 * (EYE_SIZES_KEPT + 2), 2):
+        f = r.render(camera=epr.Camera(cam.eye, cam.target, size=(w, 16)), poses=poses)
+        assert f.image.shape == (16, w, 3)
+    assert len(r._eye_stages) == EYE_SIZES_KEPT + 1 and r._eye_stages[SIZE] is own
+    _bits(r.render(0, read_cubemaps=False), epr.Renderer(scene, "mvr", 8, device=device).render(0, read_cubemaps=False))

@@ -25,6 +25,7 @@ from .techniques import TECHNIQUES, CubeLayout, FrameState
 from .texels import TexelTarget
 
 EMPTY_CUBE = np.zeros((6, 0, 0), np.uint64)
+EYE_SIZES_KEPT = 3  # eye buffers kept for camera sizes other than the renderer's own
 
 
 @dataclass
@@ -180,10 +181,16 @@ class Renderer:
         return self._render(int(frame), inp, bool(read_cubemaps), bool(whole_cubemaps), t0)
 
     def _eye_stage(self, size) -> EyeStage:
-        """The eye stage of a frame size (the renderer's own, or one made for a camera's size, kept)."""
+        """The eye stage of a frame size: the renderer's own, or one made for a camera's size and
+        kept for the next frames of that size (the last few sizes only: a window being resized
+        does not pile up eye buffers)."""
         stages = self.__dict__.setdefault("_eye_stages", {})
-        stages.setdefault((self.width, self.height), self.eye)
+        own = (self.width, self.height)
+        stages.setdefault(own, self.eye)  # the first frame's: render has not replaced self.eye yet
         if size not in stages:
+            others = [k for k in stages if k != own]
+            if len(others) >= EYE_SIZES_KEPT:
+                del stages[others[0]]  # the oldest other size
             stages[size] = EyeStage(self.device, self.config, self.geometry, size[0], size[1])
         return stages[size]
 
