@@ -573,22 +573,14 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
 #endif
 }
 
-/* Raise s until the lattice's bounding rectangle has at most max_points cells; returns whether
- * it had to (the triangle is "capped": sampled coarser than its technique asks). */
-EPR_INLINE int cap_spacing(float L, float h, uint max_points, float *s)
+/* Whether a lattice of spacing s over the triangle's frame (L x h) could need more than max_points
+ * cells (its bounding rectangle's, an upper bound of the count); the first test keeps h / s finite. */
+EPR_INLINE int over_cap(float L, float h, uint max_points, float s)
 {
-    int capped = 0;
     float lim = (float)max_points;
-    float smin = epr_fmax(L, h) / lim; /* never below one cell per point of the cap along an edge */
-    if (!(*s >= smin)) { *s = smin; capped = 1; }
-    for (int it = 0; it < 8; ++it) {
-        float est = (epr_ceil(h / *s) + 1.0f) * (epr_ceil(L / *s) + 1.0f);
-        if (est <= lim)
-            break;
-        *s *= sqrt(est / lim) * 1.001f;
-        capped = 1;
-    }
-    return capped;
+    if (!(s >= epr_fmax(L, h) / lim))
+        return 1;
+    return (epr_ceil(h / s) + 1.0f) * (epr_ceil(L / s) + 1.0f) > lim;
 }
 
 /* Cells of row j: [i0, i0 + n) */
@@ -608,19 +600,23 @@ EPR_INLINE uint lattice_rows(const lattice_t *f, float s)
     return (uint)max_i((int)epr_ceil(f->h / s), 1);
 }
 
-/* A triangle's lattice frame and spacing (0: no points), the cap applied (and counted). */
+/* A triangle's lattice frame and spacing (0: no points). A triangle whose lattice would need more
+ * than the cap's points gets none: its list entry goes to capped_list (its count in *capped), and the
+ * host rasterizes it into the maps left in its reach mask (points.py), never sampling it coarser. */
 EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos, global const float4 *color, uint4 tri,
                                  global const uint *mask, global const float4 *refl, global const uint4 *meta,
                                  global uint *capped, global uint *direct, lattice_t *f, global uint *reach,
                                  TEXEL_BUF atlas, global const uint *read_sat, global const uint *group_read,
-                                 float4 sphere)
+                                 float4 sphere, global uint *capped_list, uint entry)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
     float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat, group_read,
                                sphere);
-    if (s > 0.0f && cap_spacing(f->L, f->h, p->max_points, &s))
-        atomic_inc(capped);
+    if (s > 0.0f && over_cap(f->L, f->h, p->max_points, s)) {
+        capped_list[atomic_inc(capped)] = entry; /* at most one slot per entry: the list never overflows */
+        return 0.0f;
+    }
     return s;
 }
 
@@ -634,10 +630,11 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
                          global float *spacing, /* per listed triangle: s (0: no points) */
                          global uint *reach,    /* per listed triangle: mask_words, the slots its points splat into */
                          TEXEL_BUF atlas,       /* EPR: the texels of the pairs it writes itself */
-                         global uint *counters, /* [0]: triangles whose spacing hit the cap; [1]: texels written */
+                         global uint *counters, /* [0]: triangles over the cap (capped_list); [1]: texels written */
                          global const uint *read_sat,      /* EPR with p.read_mask: the read mask's face tables */
                          global const uint *group_reads,   /* with it: per group, group_reads' slots */
-                         global const float4 *group_spheres) /* with it: per group, its bounding sphere */
+                         global const float4 *group_spheres, /* with it: per group, its bounding sphere */
+                         global uint *capped_list)           /* the entries over the cap (counters[0] of them) */
 {
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
@@ -647,7 +644,8 @@ kernel void count_points(points_params p, global const uint2 *tri_list, global c
     lattice_t f;
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
                               counters + 1, &f, reach + t * p.mask_words, atlas, read_sat,
-                              group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0]);
+                              group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0],
+                              capped_list, t);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);
@@ -1496,13 +1494,14 @@ kernel void splat_points(points_params p, global const point_t *points, global c
 
 /* fused: count, emit and splat in one kernel, one work item per listed triangle; the cloud never
  * goes through memory (the same points as the three-kernel path, so the same cube maps).
- * counters: [0] capped triangles, [1] points, [2] texels written by points, [3] by the pairs it wrote
+ * counters: [0] triangles over the cap (capped_list), [1] points, [2] texels written by points, [3] by the pairs it wrote
  * itself (pair_for_points). */
 kernel void generate_splat(points_params p, global const uint2 *tri_list, global const float4 *pos,
                            global const float4 *color, global const uint4 *tris, global const float4 *refl,
                            global const uint4 *meta, global const uint *group_masks, global uint *reach,
                            TEXEL_BUF atlas, global uint *counters, global const uint *read_sat,
-                           global const uint *group_reads, global const float4 *group_spheres)
+                           global const uint *group_reads, global const float4 *group_spheres,
+                           global uint *capped_list) /* the entries over the cap (counters[0] of them) */
 {
     uint j0 = get_global_id(0);
     if (j0 >= p.n_triangles)
@@ -1513,7 +1512,8 @@ kernel void generate_splat(points_params p, global const uint2 *tri_list, global
     lattice_t f;
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
                               counters + 3, &f, reach + j0 * p.mask_words, atlas, read_sat,
-                              group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0]);
+                              group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0],
+                              capped_list, j0);
     if (!(s > 0.0f))
         return;
     color_ramp_t ramp = color_ramp(&f, color);

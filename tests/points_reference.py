@@ -1,7 +1,7 @@
 """float64 numpy reference of kernels/points.cl's sampling: a literal port, function by function.
 
 Names follow the kernels with a leading underscore (gsplat's convention): `_closest_on_triangle`,
-`_lattice_frame`, `_pair_for_points`, `_triangle_spacing`, `_cap_spacing`, `_row_cells`, `_lattice_rows`,
+`_lattice_frame`, `_pair_for_points`, `_triangle_spacing`, `_over_cap`, `_row_cells`, `_lattice_rows`,
 `_count_points`, `_clamp_to_triangle`, `_emit_points`. Everything is scalar Python on float64
 numbers (the float32 inputs are widened first), written to be read next to the kernel, not fast.
 
@@ -358,21 +358,15 @@ def _triangle_spacing(f: Lattice, a, b, c, obj, refl, meta, eye, eye_angle, dens
     return max(s_epr, s_vir) if epr else s_vir
 
 
-def _cap_spacing(L, h, max_points, s, margin: Margin | None = None, scale=0.0):
-    """Raise s until the lattice's bounding rectangle has <= max_points cells; (s, capped)."""
-    capped = False
+def _over_cap(L, h, max_points, s, margin: Margin | None = None, scale=0.0) -> bool:
+    """Whether the lattice's bounding rectangle at spacing s has more than max_points cells
+    (the kernel's over_cap: such a triangle gets no points and is rasterized)."""
     lim = float(max_points)
-    smin = max(L, h) / lim
-    if not (s >= smin):
-        s, capped = smin, True
-    for _ in range(8):
-        est = (math.ceil(_ratio(h / s, scale / s, margin, "cap h/s")) + 1.0) * \
-              (math.ceil(_ratio(L / s, scale / s, margin, "cap L/s")) + 1.0)
-        if est <= lim:
-            break
-        s *= math.sqrt(est / lim) * 1.001
-        capped = True
-    return s, capped
+    if not (s >= max(L, h) / lim):
+        return True
+    est = (math.ceil(_ratio(h / s, scale / s, margin, "cap h/s")) + 1.0) * \
+          (math.ceil(_ratio(L / s, scale / s, margin, "cap L/s")) + 1.0)
+    return est > lim
 
 
 def _row_cells(f: Lattice, s, j, margin: Margin | None = None, scale=0.0):
@@ -407,7 +401,8 @@ def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_point
     """count_points for one triangle (tri: 3 vertex indices + object id).
 
     With `spacing` given (e.g. the kernel's own float32 spacing), the spacing and cap steps are
-    skipped and the lattice is counted at that spacing (it is then the spacing after the cap)."""
+    skipped and the lattice is counted at that spacing. A triangle over the cap gets spacing 0
+    and no points (`capped`)."""
     out = Sampled(margin=Margin(rel_tol=RATIO_REL_TOL if spacing is None else RATIO_REL_TOL_AT_S))
     f = _lattice_frame(pos, tri, out.margin)
     out.lattice = f
@@ -421,8 +416,8 @@ def _count_points(pos, tri, refl, meta, eye, eye_angle, density_scale, max_point
         colors = [_v(color[int(i)]) if color is not None else np.zeros(3) for i in tri[:3]]
         s = _triangle_spacing(f, a, b, c, tri[3], refl, meta, eye, eye_angle, density_scale, epr, out.margin,
                               texel_clamp, reach_cull, out.reach, direct_centers, colors, out.direct, big_texels)
-        if s > 0.0:
-            s, out.capped = _cap_spacing(f.L, f.h, max_points, s, out.margin, scale)
+        if s > 0.0 and _over_cap(f.L, f.h, max_points, s, out.margin, scale):
+            out.capped, s = True, 0.0
     else:
         s = float(spacing)
     out.spacing = s

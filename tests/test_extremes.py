@@ -388,47 +388,34 @@ def _huge_triangle():
 
 @pytest.mark.parametrize("technique", TECHS)
 def test_enormous_triangle_spans_all_six_faces(device, tmp_path, technique):
-    """MVR and EPR match the ray cast on all six faces. The triangle needs ~1e10 points for VIR
-    (and EPR), so it is capped at MAX_POINTS_PER_TRIANGLE, counted and warned once: EPR's
-    footprints still tile it (exact coverage, larger cells); VIR, one texel per point, keeps
-    correct distances where it writes but leaves holes — the documented approximation. EPR as
-    CPUs run it by default (the count writing every pair itself) needs no points and no cap."""
+    """Every technique matches the ray cast on all six faces. The triangle needs ~1e10 points for
+    VIR (and EPR's points path): over MAX_POINTS_PER_TRIANGLE it gets none and is rasterized into
+    the maps its points would have served instead (counted as capped, no warning: nothing is
+    lost), so VIR leaves no hole. EPR as CPUs run it by default (the count writing every pair
+    itself) needs no points and no raster."""
     scene = write_scene(tmp_path, "huge", [_huge_triangle()])
     r = epr.Renderer(scene, technique, 16, device=device, size=SIZE, **(points_path() if technique == "epr" else {}))
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         f = r.render(0)
         f2 = r.render(0)
-    caught = [x for x in w if issubclass(x.category, RuntimeWarning) and "sampled coarser" in str(x.message)]
+    assert not [x for x in w if issubclass(x.category, RuntimeWarning)]
     assert_frame_sane(f, r)
     check_points(r, f)
     ref = ref_cube(scene, r, 16)
     assert all(ref.front_hit[k].any() for k in range(6)), "the triangle must reach every face"
+    check_cube(f.cubemaps[0], ref, 16, technique, what="huge")
+    np.testing.assert_array_equal(f.cubemaps[0], f2.cubemaps[0])
     if technique == "mvr":
-        assert not caught
-        check_cube(f.cubemaps[0], ref, 16, technique, what="huge")
         return
     assert f.stats["capped_triangles"] == 1 == f2.stats["capped_triangles"]
-    assert len(caught) == 1, "the cap is warned about once per renderer"
-    assert f.stats["points"] <= epr.points.MAX_POINTS_PER_TRIANGLE
+    assert f.stats["points"] == 0 and f.stats["raster_ms"] > 0
     if technique == "epr":
-        check_cube(f.cubemaps[0], ref, 16, technique, what="huge")
         d = epr.Renderer(scene, technique, 16, device=device, size=SIZE, direct_centers=DIRECT_ALL)
-        with warnings.catch_warnings(record=True) as w:
-            warnings.simplefilter("always")
-            fd = d.render(0)
-        assert not [x for x in w if "sampled coarser" in str(x.message)]
+        fd = d.render(0)
         assert fd.stats["points"] == 0 and fd.stats["capped_triangles"] == 0
         assert_frame_sane(fd, d)
         check_cube(fd.cubemaps[0], ref, 16, technique, what="huge, written by the count")
-    else:
-        dist, _ = epr.decode(f.cubemaps[0])
-        hit = np.isfinite(dist)
-        assert not (hit & ~ref.front_hit).any()
-        assert hit.sum() > 0
-        rel = np.abs(dist[hit] - ref.front_dist[hit]) / ref.front_dist[hit]
-        assert (rel <= R.distance_tolerance(ref, 16)[hit] + 1e-5).mean() >= MIN_FRACTION
-    np.testing.assert_array_equal(f.cubemaps[0], f2.cubemaps[0])
 
 
 @pytest.mark.parametrize("technique", TECHS)
@@ -733,7 +720,8 @@ def test_eye_resolution_1x1(device, tmp_path, technique):
 def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, technique):
     """One scene holding every extreme at once (a triangle 1e5 away, one 2^-17 from the center,
     one enormous, a needle, zero-area ones, one inside the bounding sphere), with density_scale
-    at its bounds: no inf or NaN anywhere in the point buffer, no triangle over the cap."""
+    at its bounds: no inf or NaN anywhere in the point buffer, no triangle over the cap sampled
+    (those get no points: they are rasterized)."""
     a = 2.0 ** -16
     tris = [front([[-1e5, -1e5, 1e5], [1e5, -1e5, 1e5], [0.0, 1e5, 1e5]]),
             front([[-a, -a, -a / 2], [a, -a, -a / 2], [0.0, a, -a]]),
@@ -755,6 +743,9 @@ def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, techniqu
         offs, sp = r.technique.read_counts()
         counts = np.diff(offs.astype(np.int64))
         assert counts[4] == 0 and sp[4] == 0  # the zero-area one
+        assert counts.max() <= epr.points.MAX_POINTS_PER_TRIANGLE
+        if density >= 1.0 or technique == "vir":
+            assert counts[2] == 0 and sp[2] == 0  # the enormous one: over the cap, rasterized, no points
     if technique == "epr":  # as CPUs render it by default: the count writes every pair it can itself
         for density in (1e-3, 1.0, 1e3):
             r, f = render(scene, technique, 32, device, density_scale=density, direct_centers=DIRECT_ALL)

@@ -135,8 +135,9 @@ class Batch:
             gk = device.kernel("points.cl", "group_reads", opts)
             gk(q, (len(masks), len(self.meta)), None, params, bspheres, brefl, bmeta, bsat, breads,
                np.uint32(len(masks)))
+        bcapped = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1))  # the entries over the cap
         k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, brefl, bmeta, bmasks, bcount, bsp, breach,
-          batlas, bcap, bsat, breads, bspheres)
+          batlas, bcap, bsat, breads, bspheres, bcapped)
         reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach), (atlas, batlas)):
             cl.enqueue_copy(q, host, dev)
@@ -413,15 +414,11 @@ def test_spacing_matches_reference(batches, is_epr):
     m = (rs > 0) & ~capped
     rel = np.abs(spacing[m] - rs[m]) / rs[m]
     assert rel.max() <= 1e-5, (rel.max(), kinds[m][np.argmax(rel)])
-    # capped: the contract, not the search's exact path
+    # over the cap: no points at all (the renderer rasterizes it), never a coarser lattice
+    assert capped.any(), "the batch's huge triangle is over the cap"
     for t in np.nonzero(capped)[0]:
-        f, s = refs[t].lattice, float(spacing[t])
-        uncapped = R._triangle_spacing(f, *(R._v(b.pos[i]) for i in b.tris[t, :3]), b.tris[t, 3], b.refl,
-                                       b.meta, b.eye, b.eye_angle, b.density, bool(is_epr),
-                                       texel_clamp=batch_config().texel_clamp,
-                                       reach_cull=batch_config().reach_cull)
-        assert s >= uncapped * (1 - 1e-6)
-        assert counts[t] <= b.max_points
+        assert spacing[t] == 0 and counts[t] == 0
+    assert counts.max() <= b.max_points
 
 
 @TECH
@@ -487,8 +484,10 @@ def test_own_and_facing_away_triangles_get_no_points(device, batches, is_epr):
     T2[:, [1, 2]] = T[:, [2, 1]]
     b2 = Batch(P, T2, REFL, META)
     c2, s2, *_ = b2.run(device, is_epr, emit=False)
-    # (EPR: or the count wrote every map's texels itself, leaving no map to its points)
-    assert np.all((c2 > 0) | (is_epr & (b2.reach[is_epr] == 0).all(axis=1)))
+    # (EPR: or the count wrote every map's texels itself, leaving no map to its points; either: or
+    # it is over the cap, no points and its maps kept, for the renderer to rasterize it)
+    over_cap = (c2 == 0) & (s2 == 0) & (b2.reach[is_epr] != 0).any(axis=1)
+    assert np.all((c2 > 0) | (is_epr & (b2.reach[is_epr] == 0).all(axis=1)) | over_cap)
     assert np.mean(c2 > 0) > 0.5
     # the object of the nearest reflector only: skipped for it, sampled for the others (EPR: or
     # not at all, when the count writes every other map's texels itself)
@@ -576,7 +575,8 @@ def test_vir_points_lie_on_their_triangle(batches):
 
 
 def test_huge_triangle_respects_the_real_cap(device):
-    """A 1e4-unit triangle next to a 512^2 cube map asks for ~1e13 points: the cap holds."""
+    """A 1e4-unit triangle next to a 512^2 cube map asks for ~1e13 points: it is over the cap,
+    so it gets none (the renderer rasterizes it); the reference says the same."""
     P = np.array([[-5e3, -0.05, -5e3], [5e3, -0.05, -5e3], [0.0, -0.05, 5e3]], F32)
     T = np.array([[0, 2, 1, 0]], np.uint32)  # faces +y, toward the center at the origin
     refl = np.array([[0.0, 0.0, 0.0, 0.01]], F32)
@@ -584,9 +584,8 @@ def test_huge_triangle_respects_the_real_cap(device):
     for is_epr in (0, 1):
         b = Batch(P, T, refl, meta, max_points=MAX_POINTS_PER_TRIANGLE)
         c, s, capped, *_ = b.run(device, is_epr, emit=False)
-        assert capped == 1 and 0 < c[0] <= MAX_POINTS_PER_TRIANGLE
-        r = b.reference(0, is_epr, spacing=s[0])
-        assert r.margin.value < 1 or r.count == c[0]
+        assert capped == 1 and c[0] == 0 and s[0] == 0
+        assert b.reference(0, is_epr).capped
 
 
 hypothesis = pytest.importorskip("hypothesis")
@@ -816,22 +815,25 @@ def test_bitwise_deterministic_and_atomics_paths_agree(device, technique):
         assert np.array_equal(ref.image.view(np.uint32), f.image.view(np.uint32))
 
 
-def test_capped_triangles_counted_and_warned_once(device, monkeypatch):
-    """With the cap lowered to 64 points, the big room walls are capped: the stats count exactly
-    the triangles the float64 port caps, and the RuntimeWarning comes once per renderer."""
-    monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
+def test_capped_triangles_counted_and_rasterized(device, monkeypatch):
+    """With the cap lowered to 64 points, the big room walls are over it: the stats count exactly
+    the triangles the float64 port caps, those get no points (no triangle is sampled coarser), no
+    warning is given, and they are rasterized instead: the cube maps cover every texel the
+    uncapped VIR covers."""
     scene = _scene("points_wall")
+    full = epr.Renderer(scene, technique="vir", cube_res=32, size=SIZE, device=device, fused=False).render(1)
+    monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
     r = epr.Renderer(scene, technique="vir", cube_res=32, size=SIZE, device=device, fused=False)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         f0 = r.render(0)
         f1 = r.render(1)
-    caught = [x for x in w if issubclass(x.category, RuntimeWarning) and "sampled coarser" in str(x.message)]
-    assert len(caught) == 1
+    assert not [x for x in w if issubclass(x.category, RuntimeWarning)]
     assert f0.stats["capped_triangles"] > 0 and f1.stats["capped_triangles"] > 0
     offs, sp = r.technique.read_counts()
     counts = np.diff(offs.astype(np.int64))
     assert counts.max() <= 64
+    assert int((counts == 0).sum()) >= f1.stats["capped_triangles"]
     # frame 1 is the last rendered: recount with the port
     pos, tris = r.geometry.read_positions(), r.geometry.tris_host
     refl, meta, _ = R.reflector_tables(scene, 1, [32] * len(scene.reflectors))
@@ -840,6 +842,9 @@ def test_capped_triangles_counted_and_warned_once(device, monkeypatch):
     n_capped = sum(x.capped for x in refs)
     border = sum(x.margin.value < 1 for x in refs)
     assert abs(f1.stats["capped_triangles"] - n_capped) <= border
+    for a, b in zip(full.cubemaps, f1.cubemaps):
+        lost = (a != epr.cubemap.EMPTY) & (b == epr.cubemap.EMPTY)
+        assert lost.sum() == 0, lost.sum()
 
 
 def test_reflector_inside_its_own_closed_box_sees_the_room(device):

@@ -16,7 +16,7 @@ from . import structs
 from .device import Uploads, event_ms, span_ms
 from .errors import InputError
 from .lod import sampling_groups
-from .techniques import Technique, register
+from .techniques import Technique, raster_cube_maps, register
 
 MF = cl.mem_flags
 F4 = (np.float32, 4)
@@ -31,8 +31,9 @@ POINT = np.dtype([("pos", F4), ("axis_u", F4), ("normal", F4), ("color", np.uint
 structs.register("points_params", POINTS_PARAMS)
 structs.register("point_t", POINT)
 
-# Documented bound on points per triangle: a triangle that would need more is sampled coarser
-# (counted in the stats as capped, and warned about once).
+# Most points one triangle is sampled with: a triangle whose lattice would need more (one near a
+# cube map's center: VIR's spacing shrinks with the distance) is rasterized instead, into the maps
+# its points would have served (counted in the stats as capped_triangles), never sampled coarser.
 MAX_POINTS_PER_TRIANGLE = 1 << 20
 
 _scans: dict = {}
@@ -50,12 +51,12 @@ class PointTechnique(Technique):
 
     def __init__(self, device, config, geometry):
         super().__init__(device, config, geometry)
-        self.warned_cap = False
         n = max(len(geometry.tris_host), 1)  # a frame lists each (object, level) at most once
         ctx = device.ctx
         self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
         self.spacing = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 16)
+        self.capped_list = cl.Buffer(ctx, MF.READ_WRITE, 4 * n)  # list entries over the cap (count_points)
         self._recount = None        # the fallback's later passes: count_points' outputs, thrown away
         self._upload = Uploads(device)
         self.refl = self.meta = None  # this frame's reflector tables (see _tables)
@@ -148,7 +149,7 @@ class PointTechnique(Technique):
         if params["read_mask"] and len(self.group_objects):
             self._mark_group_reads(params, state, base)
         if self.config.fused:
-            return self._render_fused(params, target, stats)
+            return self._render_fused(params, state, target, stats)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
               cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (n_tri + 1))]
         # EPR's count writes the texels of the pairs it keeps from the points: in the fallback it
@@ -170,7 +171,7 @@ class PointTechnique(Technique):
         gen_ms = event_ms(ev) + span_ms(before, after) + self._group_ms
         n_points = int(total[0])
         stats["capped_triangles"] = int(counted[0])
-        self._cap_warning(int(counted[0]))
+        capped = self._capped(int(counted[0]), state)
         stats["points"] = n_points
         stats["texels_direct"] = int(counted[1])
         chunks = self._chunks(n_points) if n_points else []
@@ -196,6 +197,7 @@ class PointTechnique(Technique):
                 splat_ms += event_ms([dev.launch(splat, items, params, self.points, g.pos, g.tris, self.refl,
                                                  self.meta, self.reach, target.draw_buffer, self.counters,
                                                  self._read_sat, local_size=ls)])
+            stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(capped, state, target, p)
             params["first_triangle"], params["n_triangles"], params["first_point"] = 0, n_tri, 0
         written = np.empty(2, np.uint32)
         cl.enqueue_copy(q, written, self.counters)
@@ -206,9 +208,10 @@ class PointTechnique(Technique):
 
     def _count(self, kernel, params, target, counts, spacing, reach, counters):
         g = self.geometry
+        capped_list = self.capped_list if counters is self.counters else self._recount[5]
         return self.device.launch(kernel, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                   self.meta, self.group_masks, counts, spacing, reach, target.draw_buffer, counters,
-                                  self._read_sat, self._group_reads, self._group_spheres,
+                                  self._read_sat, self._group_reads, self._group_spheres, capped_list,
                                   local_size=self.config.work_group)
 
     def _recount_buffers(self):
@@ -219,10 +222,10 @@ class PointTechnique(Technique):
             ctx = self.device.ctx
             self._recount = (self.reach_words, cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1)),
                              cl.Buffer(ctx, MF.READ_WRITE, 4 * n), cl.Buffer(ctx, MF.READ_WRITE, 4 * self.reach_words),
-                             cl.Buffer(ctx, MF.READ_WRITE, 16))
-        return self._recount[1:]
+                             cl.Buffer(ctx, MF.READ_WRITE, 16), cl.Buffer(ctx, MF.READ_WRITE, 4 * n))
+        return self._recount[1:5]
 
-    def _render_fused(self, params, target, stats):
+    def _render_fused(self, params, state, target, stats):
         """One kernel per texel pass makes every point and splats it at once: no cloud in memory,
         so no budget to split it by. Its time is all splat_ms (pointgen_ms stays 0)."""
         g, dev, q = self.geometry, self.device, self.device.queue
@@ -234,11 +237,12 @@ class PointTechnique(Technique):
                 k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
                 ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                      self.meta, self.group_masks, self.reach, target.draw_buffer, self.counters,
-                                     self._read_sat, self._group_reads, self._group_spheres,
+                                     self._read_sat, self._group_reads, self._group_spheres, self.capped_list,
                                      local_size=self.config.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
-        self._cap_warning(int(written[0]))
+            stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(
+                self._capped(int(written[0]), state), state, target, p)
         splat_ms += self._group_ms
         stats.update(points=int(written[1]), capped_triangles=int(written[0]),
                      texels_written=int(written[2]) + int(written[3]), texels_direct=int(written[3]),
@@ -269,12 +273,39 @@ class PointTechnique(Technique):
         self._group_reads = self._reads_buf
         self._group_ms = event_ms(ev)
 
-    def _cap_warning(self, capped):
-        if capped and not self.warned_cap:
-            import warnings
-            warnings.warn(f"{capped} triangles needed more than {MAX_POINTS_PER_TRIANGLE} points each and were "
-                          "sampled coarser (see stats 'capped_triangles')", RuntimeWarning, stacklevel=4)
-            self.warned_cap = True
+    def _capped(self, n_capped, state):
+        """This frame's triangles over the cap: (their triangles as uint4 rows, each with the
+        slots its reach mask leaves it, or None)."""
+        if not n_capped:
+            return None
+        q = self.device.queue
+        entries = np.empty(n_capped, np.uint32)
+        cl.enqueue_copy(q, entries, self.capped_list)
+        entries.sort()  # atomic order varies; the draw does not depend on it, the upload's bytes need not
+        reach = np.empty(self.n_sampled * self.mask_words, np.uint32)
+        cl.enqueue_copy(q, reach, self.reach)
+        reach = reach.reshape(self.n_sampled, self.mask_words)[entries]
+        tris = self.geometry.tris_host[self.tri_ids[entries]]
+        return tris, reach
+
+    def _raster_capped(self, capped, state, target, p) -> float:
+        """Rasterize the triangles over the cap (pass p) into each map their reach masks leave them."""
+        if capped is None:
+            return 0.0
+        tris, reach = capped
+        layout = state.layout
+        ms = 0.0
+        for k in layout.active:
+            rows = np.nonzero((reach[:, k >> 5] >> np.uint32(k & 31)) & np.uint32(1))[0]
+            if not len(rows):
+                continue
+            buf = self._upload("capped_tris", np.ascontiguousarray(tris[rows]))
+            # never culled: the bound is infinite (the view cull is for whole meshes' groups)
+            items = np.zeros(((len(rows) + 7) // 8, 4), np.float32)
+            items[:, 3] = np.inf
+            ms += raster_cube_maps(self, state, target, [k], buf, len(rows), self._upload("capped_items", items),
+                                   passes=[p])
+        return ms
 
     def _chunks(self, n_points):
         """[(first triangle, end triangle, first point, end point)] within the point budget."""

@@ -75,23 +75,34 @@ class MVR(Technique):
 
     def render(self, state, target):
         g = self.geometry
-        events = []
-        layout = state.layout
-        kernels = [self.device.kernel("raster.cl", "raster_color", target.options(p)) for p in target.passes]
-        for k in layout.active:
-            res = int(layout.res[k])
-            for face in range(6):
-                rx, ry, rw = cube_face_rows(face, res)
-                v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=layout.centers_rel[k],
-                                 width=res, height=res, near=state.near, skip_object=int(layout.objects[k]),
-                                 n_triangles=g.n_triangles, out_offset=int(layout.offsets[k]) + face * res * res,
-                                 n_texels=target.n_texels)
-                for kern in kernels:
-                    if g.n_triangles:
-                        events.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v, g.pos,
-                                                         g.color, g.tris, target.draw_buffer, g.items,
-                                                         local_size=self.config.work_group))
-        return {"raster_ms": event_ms(events), "points": 0, "views": 6 * len(layout.active)}
+        ms = raster_cube_maps(self, state, target, state.layout.active, g.tris, g.n_triangles, g.items)
+        return {"raster_ms": ms, "points": 0, "views": 6 * len(state.layout.active)}
+
+
+def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items, passes=None) -> float:
+    """Rasterize triangles `tris` (n_triangles of them, vertices in the geometry's pos/color) into
+    all six faces of the cube maps of `slots`, each pass of the target's; returns device ms. MVR
+    draws the whole scene this way; the point techniques draw the triangles too large for points
+    (points.py) this way. `items`: per eight triangles, the view cull's bounding sphere; `passes`:
+    which of the target's passes (default all, in order)."""
+    g, dev, cfg = technique.geometry, technique.device, technique.config
+    layout = state.layout
+    kernels = [dev.kernel("raster.cl", "raster_color", target.options(p))
+               for p in (target.passes if passes is None else passes)]
+    events = []
+    for k in slots:
+        res = int(layout.res[k])
+        for face in range(6):
+            rx, ry, rw = cube_face_rows(face, res)
+            v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=layout.centers_rel[k],
+                             width=res, height=res, near=state.near, skip_object=int(layout.objects[k]),
+                             n_triangles=n_triangles, out_offset=int(layout.offsets[k]) + face * res * res,
+                             n_texels=target.n_texels)
+            for kern in kernels:
+                if n_triangles:
+                    events.append(dev.launch(kern, cfg.raster_items(n_triangles), v, g.pos, g.color, tris,
+                                             target.draw_buffer, items, local_size=cfg.work_group))
+    return event_ms(events)
 
 
 TECHNIQUES = {"mvr": MVR}
