@@ -14,6 +14,7 @@ import logging
 import math
 import os
 import re
+import uuid
 
 from .errors import InputError
 from .frames import FrameJob, frame_done, render_frame
@@ -34,13 +35,17 @@ def _renderer(job: FrameJob):
     return r
 
 
-def render_chunk(job: FrameJob, frames: list[int]) -> list[dict]:
-    """Worker side: render `frames`, skipping any a previous attempt completed."""
+def render_chunk(job: FrameJob, frames: list[int], run: str | None = None) -> list[dict]:
+    """Worker side: render `frames`, skipping any that a previous attempt of this chunk in the
+    same run (`run`: the driver's id, kept in each frame's stats) completed. Frames complete from
+    an earlier run are rendered again: the driver leaves them out itself with --resume."""
     import socket
     r = _renderer(job)
     out = []
     for frame in frames:
-        st = frame_done(job, frame) or render_frame(r, job, frame)
+        st = frame_done(job, frame)
+        if st is None or run is None or st.get("run") != run:
+            st = render_frame(r, job, frame, extra={"run": run} if run is not None else None)
         st = dict(st, worker=f"{socket.gethostname()}:{os.getpid()}")
         out.append(st)
     return out
@@ -128,7 +133,8 @@ def render_on_cluster(job: FrameJob, frames, client, *, resume: bool = False, ch
     size = chunk_size or max(1, math.ceil(len(todo) / (4 * n_workers)))
     chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
     resources = {"GPU": 1} if uses_gpu else None
-    futures = [client.submit(render_chunk, job, c, key=f"epr-render-{c[0]}-{c[-1]}-{os.getpid()}",
+    run = uuid.uuid4().hex  # this call's frames, told apart on the workers from earlier runs'
+    futures = [client.submit(render_chunk, job, c, run, key=f"epr-render-{c[0]}-{c[-1]}-{run[:12]}",
                              retries=RETRIES, pure=False, resources=resources) for c in chunks]
     results = dict(done)
     if progress is not None:

@@ -80,10 +80,10 @@ def cube_paths(cube_dir: str, frame: int, scene) -> list[str]:
             for k, i in enumerate(scene.reflectors)]
 
 
-def render_frame(renderer, job: FrameJob, frame: int, video=None) -> dict:
-    """Render `frame`, write its image (and cube crosses), then its stats sidecar; its stats.
-    With `video` (an epr.export.VideoWriter) the image goes to the video instead (no sidecar:
-    a video is one file, written whole or not at all)."""
+def render_frame(renderer, job: FrameJob, frame: int, video=None, extra: dict | None = None) -> dict:
+    """Render `frame`, write its image (and cube crosses), then its stats sidecar (with `extra`'s
+    fields added); its stats. With `video` (an epr.export.VideoWriter) the image goes to the
+    video instead (no sidecar: a video is one file, written whole or not at all)."""
     want_cubes = job.cube_dir is not None
     f = renderer.render(frame, read_cubemaps=want_cubes)
     path = job.image_path(frame)
@@ -93,6 +93,8 @@ def render_frame(renderer, job: FrameJob, frame: int, video=None) -> dict:
         output.write_image(path, f.image)
     st = dict(f.stats)
     st["output"] = path
+    if extra:
+        st.update(extra)
     if want_cubes:
         written = []
         for cpath, words in zip(cube_paths(job.cube_dir, frame, renderer.scene), f.cubemaps):
