@@ -240,8 +240,10 @@ kernel void composite(composite_params p,
 }
 
 /* Which objects the eye pass shows (so which reflectors the eye actually sees this frame):
- * seen[object] becomes nonzero. Only the first pixel of an object pays an atomic; a per-pixel
- * count would make every pixel contend for its object's word. */
+ * seen[object] becomes nonzero. Only the first pixel of each run of an object's pixels (in pixel
+ * order) pays an atomic: a pixel whose predecessor shows the same object leaves it to that one
+ * (a per-pixel atomic would make every pixel contend for its object's word; reading `seen` first,
+ * as this did, is a data race with the others' atomics, which Oclgrind reports). */
 kernel void objects_seen(global const ulong *eye, global const uint4 *tris, global uint *seen, uint n_pixels)
 {
     uint i = get_global_id(0);
@@ -251,6 +253,10 @@ kernel void objects_seen(global const ulong *eye, global const uint4 *tris, glob
     if (w == EPR_EMPTY_WORD)
         return;
     uint o = tris[(uint)(w & 0xffffffffUL)].w;
-    if (seen[o] == 0u)
-        atomic_or(seen + o, 1u);
+    if (i > 0) {
+        ulong prev = eye[i - 1];
+        if (prev != EPR_EMPTY_WORD && tris[(uint)(prev & 0xffffffffUL)].w == o)
+            return;
+    }
+    atomic_or(seen + o, 1u);
 }

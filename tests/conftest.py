@@ -1,6 +1,7 @@
 """Shared fixtures: the OpenCL device(s) under test, the test scenes, cached reference cube maps.
 
 Device selection: every test that takes the `device` fixture runs once per device spec.
+Intel's CPU runtime, where installed in this environment, is registered (`_register_intel_runtime`).
 The specs come from `--epr-device SPEC[,SPEC...]`, else from PYOPENCL_CTX (comma-separated specs
 allowed, e.g. PYOPENCL_CTX="0:0,1:0"), else PoCL (the CPU device every machine here has).
 A spec is what `epr.device.default_device` accepts: "platform:device" indices or a substring
@@ -21,6 +22,19 @@ SCENES = HERE / "scenes"
 sys.path.insert(0, str(HERE))  # `import reference` from the test modules
 
 POCL = "portable computing language"
+
+
+def _register_intel_runtime():
+    """Intel's OpenCL CPU runtime from pip (the `portability` extra) installs an ICD file naming a
+    path of its build machine; the loader finds the library through OCL_ICD_FILENAMES instead.
+    Set it (before pyopencl first asks for platforms) when the library is in this environment, so
+    `--epr-device "Intel(R) OpenCL"` works as is. The default device stays PoCL."""
+    lib = Path(sys.prefix) / "lib" / "libintelocl.so"
+    if lib.exists() and "OCL_ICD_FILENAMES" not in os.environ:
+        os.environ["OCL_ICD_FILENAMES"] = str(lib)
+
+
+_register_intel_runtime()
 
 
 def pytest_addoption(parser):

@@ -67,8 +67,12 @@ def check_layouts(device, options=()) -> None:
 
     names = sorted(STRUCTS)
     count = sum(1 + len(STRUCTS[n].names) for n in names)
+    import warnings
     try:
-        prog = cl.Program(device.ctx, _layout_source(names)).build(options=[f"-I{kernel_dir()}", *options])
+        with warnings.catch_warnings():  # a chatty compiler's log (Intel's) is no news: the build worked
+            warnings.simplefilter("ignore", cl.CompilerWarning)
+            prog = cl.Program(device.ctx, _layout_source(names)).build(
+                options=[f"-I{kernel_dir()}", *device.features.options, *options])
     except cl.Error as e:
         raise DeviceError(f"building the struct layout check (kernels/epr.h) for {device.caps.name} failed:\n{e}") from None
     out = np.zeros(count, np.uint32)
