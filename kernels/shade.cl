@@ -148,3 +148,17 @@ kernel void item_spheres(uint n_items, global const float4 *in_object, global co
     float r = s.w * scale[o];
     out[i] = (float4)(w, r * (1.0f + 1e-5f) + 1e-5f * (len3(w) + r));
 }
+
+/* Positions only, about another point than the frame's origin (xform composed for it in float64
+ * on the host): a cube map's center, so its views place the geometry near it at float32 precision
+ * about it, not about the eye. The same expressions as shade_vertex's positions. */
+kernel void transform_positions(uint n_vertices, global const float4 *local_pos, global const uint *vertex_object,
+                                global const float4 *xform, global float4 *out_pos)
+{
+    uint i = get_global_id(0);
+    if (i >= n_vertices)
+        return;
+    uint o = vertex_object[i];
+    float4 v = (float4)(local_pos[i].xyz, 1.0f);
+    out_pos[i] = (float4)(dot4(xform[3 * o], v), dot4(xform[3 * o + 1], v), dot4(xform[3 * o + 2], v), 1.0f);
+}

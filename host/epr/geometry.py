@@ -124,6 +124,7 @@ class SceneGeometry:
         self.pos = cl.Buffer(ctx, MF.READ_WRITE, size)
         self.nrm = cl.Buffer(ctx, MF.READ_WRITE, size)
         self.color = cl.Buffer(ctx, MF.READ_WRITE, size)
+        self._options = options
         self._kernel = device.kernel("shade.cl", "transform_shade", options)
         self._list_kernel = device.kernel("shade.cl", "transform_shade_list", options)
         self.n_items = 0
@@ -195,6 +196,32 @@ class SceneGeometry:
                                          self._item_object, self.xform, self._scale, self.items,
                                          local_size=self.local_size))
         return event_ms(ev)
+
+    def positions_about(self, point, all_vertices=False) -> tuple:
+        """This frame's vertex positions (the full meshes', or with all_vertices every level's
+        too) and the rasterizer's group spheres, relative to world `point` (a cube map's center),
+        composed in float64 and rounded once: (positions, spheres, device ms). Geometry near the
+        point is then placed to float32 precision about it, whatever its distance from the eye.
+        The buffers are reused by the next call (the queue is in order)."""
+        n = self.n_vertices if all_vertices else self.n_full_vertices
+        ctx, q = self.device.ctx, self.device.queue
+        if getattr(self, "_about_pos", None) is None:
+            self._about_pos = cl.Buffer(ctx, MF.READ_WRITE, 16 * max(self.n_vertices, 1))
+            self._about_xform = cl.Buffer(ctx, MF.READ_ONLY, 3 * 16 * max(len(self.scene.objects), 1))
+            self._about_items = cl.Buffer(ctx, MF.READ_WRITE, 16 * self.n_items) if self.n_items else self.items
+            self._about_kernel = self.device.kernel("shade.cl", "transform_positions", self._options)
+        rel = np.array(self.models, np.float64)
+        rel[:, :3, 3] -= np.asarray(point, np.float64)
+        cl.enqueue_copy(q, self._about_xform, np.ascontiguousarray(rel[:, :3, :4], np.float32))
+        ev = []
+        if n:
+            ev.append(self.device.launch(self._about_kernel, n, np.uint32(n), self.local_pos, self.vertex_object,
+                                         self._about_xform, self._about_pos, local_size=self.local_size))
+        if self.n_items:
+            ev.append(self.device.launch(self._item_kernel, self.n_items, np.uint32(self.n_items), self._item_local,
+                                         self._item_object, self._about_xform, self._scale, self._about_items,
+                                         local_size=self.local_size))
+        return self._about_pos, self._about_items, event_ms(ev)
 
     def _wind(self, mirrored) -> None:
         """Rewind the triangles (every level) of each object whose transform changed between

@@ -304,7 +304,7 @@ class PointTechnique(Technique):
             items = np.zeros(((len(rows) + 7) // 8, 4), np.float32)
             items[:, 3] = np.inf
             ms += raster_cube_maps(self, state, target, [k], buf, len(rows), self._upload("capped_items", items),
-                                   passes=[p])
+                                   passes=[p], all_vertices=True)
         return ms
 
     def _chunks(self, n_points):

@@ -75,34 +75,41 @@ class MVR(Technique):
 
     def render(self, state, target):
         g = self.geometry
-        ms = raster_cube_maps(self, state, target, state.layout.active, g.tris, g.n_triangles, g.items)
+        ms = raster_cube_maps(self, state, target, state.layout.active, g.tris, g.n_triangles)
         return {"raster_ms": ms, "points": 0, "views": 6 * len(state.layout.active)}
 
 
-def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items, passes=None) -> float:
-    """Rasterize triangles `tris` (n_triangles of them, vertices in the geometry's pos/color) into
-    all six faces of the cube maps of `slots`, each pass of the target's; returns device ms. MVR
-    draws the whole scene this way; the point techniques draw the triangles too large for points
-    (points.py) this way. `items`: per eight triangles, the view cull's bounding sphere; `passes`:
-    which of the target's passes (default all, in order)."""
+def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items=None, passes=None,
+                     all_vertices=False) -> float:
+    """Rasterize triangles `tris` (n_triangles of them, the geometry's vertices; with all_vertices
+    levels of detail among them) into all six faces of the cube maps of `slots`, each pass of the
+    target's (or those of `passes`, in order); returns device ms. Each map's views take the
+    vertices relative to its own center (SceneGeometry.positions_about), so geometry near a cube
+    map is placed to float32 precision about it. MVR draws the whole scene this way; the point
+    techniques draw the triangles too large for points (points.py) this way. `items`: per eight
+    triangles, the view cull's bounding sphere (None: the geometry's, about each center)."""
     g, dev, cfg = technique.geometry, technique.device, technique.config
     layout = state.layout
     kernels = [dev.kernel("raster.cl", "raster_color", target.options(p))
                for p in (target.passes if passes is None else passes)]
-    events = []
+    events, ms = [], 0.0
     for k in slots:
+        if not n_triangles:
+            continue
         res = int(layout.res[k])
+        pos, spheres, about_ms = g.positions_about(layout.centers[k], all_vertices)
+        ms += about_ms
         for face in range(6):
             rx, ry, rw = cube_face_rows(face, res)
-            v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=layout.centers_rel[k],
+            v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=(0.0, 0.0, 0.0),
                              width=res, height=res, near=state.near, skip_object=int(layout.objects[k]),
                              n_triangles=n_triangles, out_offset=int(layout.offsets[k]) + face * res * res,
                              n_texels=target.n_texels)
             for kern in kernels:
-                if n_triangles:
-                    events.append(dev.launch(kern, cfg.raster_items(n_triangles), v, g.pos, g.color, tris,
-                                             target.draw_buffer, items, local_size=cfg.work_group))
-    return event_ms(events)
+                events.append(dev.launch(kern, cfg.raster_items(n_triangles), v, pos, g.color, tris,
+                                         target.draw_buffer, spheres if items is None else items,
+                                         local_size=cfg.work_group))
+    return ms + event_ms(events)
 
 
 TECHNIQUES = {"mvr": MVR}
