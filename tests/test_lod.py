@@ -138,3 +138,25 @@ def test_coarse_cube_maps_sample_fewer_triangles(device, default_scene):
         assert f.stats["triangles"] == default_scene.triangle_count
     assert got[16] < got[512] <= default_scene.triangle_count
     assert got[16] < 0.7 * default_scene.triangle_count
+
+
+def test_stats_report_each_objects_levels_and_choices(device, default_scene):
+    """frame.stats["lod"]: per object with coarser levels, each level's faces and measured error
+    (scene units), and which level each cube map it lands in sampled, as LodTable.choose says."""
+    r = epr.Renderer(default_scene, technique="epr", cube_res=16, size=(64, 48), device=device, lod=True,
+                     lod_tolerance=1.0)
+    f = r.render(0)
+    report = f.stats["lod"]
+    assert report, "the default scene has meshes with coarser levels"
+    g = r.geometry
+    names = [o.name for o in default_scene.objects]
+    choice = r.technique.lod_choice
+    for name, entry in report.items():
+        i = names.index(name)
+        assert entry["faces"] == g.lod.counts[i] and entry["faces"][0] == len(default_scene.objects[i].mesh.faces)
+        assert entry["error"][0] == 0.0 and all(e > 0 for e in entry["error"][1:])
+        for refl, level in entry["maps"].items():
+            k = [names[j] for j in default_scene.reflectors].index(refl)  # slots: the scene's reflector order
+            assert level == choice[i, k] and 0 <= level < len(entry["faces"])
+        assert name not in entry["maps"]  # never its own map
+    assert any(level > 0 for e in report.values() for level in e["maps"].values())

@@ -249,6 +249,20 @@ class LodTable:
         return (first + np.arange(int(counts.sum()))).astype(np.uint32), group
 
 
+def lod_report(table: LodTable, choice, names, scales, layout) -> dict:
+    """Per object with coarser levels: each level's faces and measured error (scene units at this
+    frame's scale), and the level each cube map it lands in sampled this frame (by reflector
+    name; maps it cannot land in are left out). For frame.stats["lod"]."""
+    out = {}
+    for i, errs in enumerate(table.errors):
+        if len(errs) < 2:
+            continue
+        maps = {names[int(layout.objects[k])]: int(choice[i, k]) for k in range(choice.shape[1]) if choice[i, k] >= 0}
+        out[names[i]] = {"faces": [int(c) for c in table.counts[i]],
+                         "error": [float(e) * float(scales[i]) for e in errs], "maps": maps}
+    return out
+
+
 def sampling_groups(choice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct (object, level) pairs of a `choice` (LodTable.choose), each with the bit
     mask of the reflector slots it is splatted into (slot k: bit k % 32 of word k // 32).

@@ -15,7 +15,7 @@ from pyopencl.scan import ExclusiveScanKernel
 from . import structs
 from .device import Uploads, event_ms, span_ms
 from .errors import InputError
-from .lod import sampling_groups
+from .lod import lod_report, sampling_groups
 from .techniques import Technique, raster_cube_maps, register
 
 MF = cl.mem_flags
@@ -80,6 +80,7 @@ class PointTechnique(Technique):
         map is not sampled)."""
         g, cfg = self.geometry, self.config
         choice = g.lod.choose(g.models, layout, cfg.lod_tolerance if cfg.lod else 0.0, per_map=cfg.lod_per_map)
+        self.lod_choice = choice
         key = (choice.shape, choice.tobytes())
         if self.tri_list is not None and key == self._tri_key:
             return
@@ -136,6 +137,8 @@ class PointTechnique(Technique):
         self._triangle_list(layout)
         n_tri = self.n_sampled
         stats["triangles_sampled"] = n_tri
+        names = [o.name for o in g.scene.objects]
+        stats["lod"] = lod_report(g.lod, self.lod_choice, names, g.scales, layout)
         stats["level_vertices"], stats["level_shade_ms"] = g.shade_levels(self.group_objects, self.group_levels)
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
