@@ -291,6 +291,7 @@ def write_report(out, path):
     parts += section(out, "soak", "Soak: 1000 frames of the default scene", path)
     parts += section(out, "cluster_fps", "Rendering on a cluster: frames per second", path)
     parts += section(out, "backend", "Backend use: the caller's inputs, cube maps handed over", path)
+    parts += ["## Portability: PoCL, Intel's CPU runtime, Oclgrind", ""] + _note("portability")
     with open(path, "w") as f:
         f.write("\n".join(parts))
     print(f"wrote {path}", file=sys.stderr)

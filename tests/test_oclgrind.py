@@ -112,10 +112,12 @@ def test_every_kernel_clean_under_oclgrind(tmp_path):
           f"{len(launched)} kernels, 0 reports ({pyopencl_own} in pyopencl's own queries and scan kernels)")
 
 
-# Known and open: Oclgrind reports that cube_lookups' branch on `cube[slot].y > 0`
-# (composite.cl, the reflector slot's cube-map resolution) depends on an uninitialized value, in
-# every technique; not yet explained (the table is uploaded whole each frame). Reports there make
-# the test xfail, naming them; a report in any other kernel fails it.
+# Known and open: Oclgrind reports, in cube_lookups only and in every technique, a branch on an
+# uninitialized value (composite.cl's `slot >= 0 && cube[slot].y > 0`) and reads at uninitialized
+# addresses, both derived from the eye word `w` (tris[w & 0xffffffff]). Every eye word is written by
+# a fill (clear) and then 64-bit atom_min; the images are right and bitwise equal across PoCL and
+# Intel, so the suspicion is Oclgrind's shadow tracking of those 64-bit atomics, not proven. Reports
+# there make the test xfail, naming them; a report in any other kernel fails it.
 KNOWN_UNINITIALIZED = ("cube_lookups",)
 
 
