@@ -113,6 +113,17 @@ def run_backend(out, smoke):
            r.stdout, r.stderr)
 
 
+def run_corpus(out, smoke):
+    """bench/lod_corpus.py: levels of detail and per-object cube-map coverage on the mesh corpus."""
+    args = ["--skip-cost"] if smoke else ["--frames", "6", "--warmup", "1"]
+    cmd = [sys.executable, os.path.join(HERE, "lod_corpus.py"), *args, "--json", os.path.join(out, "corpus.json")]
+    print("running: python bench/lod_corpus.py", " ".join(args), file=sys.stderr, flush=True)
+    t0 = time.time()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    record(out, "corpus", "python bench/lod_corpus.py " + " ".join(args), r.returncode, time.time() - t0,
+           r.stdout, r.stderr)
+
+
 def run_cluster_fps(out, smoke):
     """Wall time of one sequence in-process and on a local 2-worker cluster, interleaved."""
     epr_cmd = [os.path.join(os.path.dirname(sys.executable), "epr")]
@@ -291,6 +302,7 @@ def write_report(out, path):
     parts += section(out, "soak", "Soak: 1000 frames of the default scene", path)
     parts += section(out, "cluster_fps", "Rendering on a cluster: frames per second", path)
     parts += section(out, "backend", "Backend use: the caller's inputs, cube maps handed over", path)
+    parts += section(out, "corpus", "Real meshes: levels of detail and per-object coverage against Embree", path)
     parts += ["## Portability: PoCL, Intel's CPU runtime, Oclgrind", ""] + _note("portability")
     with open(path, "w") as f:
         f.write("\n".join(parts))
@@ -301,17 +313,19 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--only", default=None,
-                   help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps', 'backend'])}")
+                   help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps', 'backend', 'corpus'])}")
     p.add_argument("--report-only", action="store_true", help="rewrite RESULTS.md from bench/out without running")
     a = p.parse_args()
     out = os.path.join(HERE, "out-smoke" if a.smoke else "out")
     os.makedirs(out, exist_ok=True)
-    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps", "backend"]
+    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps", "backend", "corpus"]
     for n in ([] if a.report_only else names):
         if n == "soak":
             run_soak(out, a.smoke)
         elif n == "backend":
             run_backend(out, a.smoke)
+        elif n == "corpus":
+            run_corpus(out, a.smoke)
         elif n == "cluster_fps":
             run_cluster_fps(out, a.smoke)
         else:

@@ -94,3 +94,15 @@ def test_a_level_that_drops_faces_is_rejected(device):
     assert holed.distance_to(full, device) < 1e-5  # what is left is on the full surface
     flipped = lod.SurfaceSamples(v, np.concatenate([f[: len(f) // 2], f[len(f) // 2:, ::-1]]), full.spacing)
     assert flipped.distance_to(full, device) == np.inf  # half the surface faces the wrong way
+
+
+def test_levels_do_not_depend_on_the_files_units(device, corpus):
+    """The knot in millimetres, metres and tens of kilometres gets the same levels, scaled: the
+    decimator works in units of the mesh's radius."""
+    got = {}
+    for name in ("knot.obj", "tiny.obj", "huge.obj"):
+        mesh, levels = corpus_levels(corpus[name], device)
+        got[name] = ([len(lv.faces) for lv in levels], [lv.error / mesh.bounding_radius for lv in levels])
+    assert got["knot.obj"][0] and got["tiny.obj"][0] == got["knot.obj"][0] == got["huge.obj"][0]
+    np.testing.assert_allclose(got["tiny.obj"][1], got["knot.obj"][1], rtol=1e-4)
+    np.testing.assert_allclose(got["huge.obj"][1], got["knot.obj"][1], rtol=1e-4)

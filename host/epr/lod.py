@@ -33,6 +33,11 @@ SMALLEST_TEXEL = 2.0 / 3.0
 # fast_simplification's aggressiveness (its default, 7, left errors of a mesh's own radius on the
 # finely turned lathes of the full-size breakfast room: 58 mm on a 4 cm table leg; 3 gave 2 mm)
 LOD_AGGRESSION = 3.0
+# Meshes are decimated scaled to this radius, so they get the same levels whatever the file's
+# units. (At 0.1, the size of the breakfast room's objects, the levels are coarser: 22.7K
+# triangles sampled on Table 1's frame instead of 36.3K, but a 114-texel sphere then loses a
+# silhouette texel at 64^2 at tolerance 0.1, which the coverage tests forbid.)
+LOD_UNIT_RADIUS = 1.0
 # A level may differ from the full mesh's area by at most this fraction (decimation moves a
 # smooth surface's area by far less; a level that dropped faces loses far more).
 AREA_TOLERANCE = 0.05
@@ -90,16 +95,19 @@ def build_levels(vertices, faces, device, smooth=True) -> list[Level]:
     v_full = np.asarray(vertices, np.float64)
     full = SurfaceSamples(v_full, f_full)
     src_v, src_f = weld(v_full, f_full)
+    unit = max(float(np.abs(v_full).max()), 1e-300) / LOD_UNIT_RADIUS
     levels, target = [], len(f_full) // LOD_RATIO
     while target >= LOD_COARSEST:
         try:
-            pts, lf = fast_simplification.simplify(src_v, src_f, target_count=target, agg=LOD_AGGRESSION)
+            # at a fixed size: the decimator's thresholds are absolute, the levels must not depend
+            # on the file's units
+            pts, lf = fast_simplification.simplify(src_v / unit, src_f, target_count=target, agg=LOD_AGGRESSION)
         except (ValueError, RuntimeError, MemoryError) as e:  # a mesh it cannot take: keep what we have
             import warnings
             warnings.warn(f"no coarser level of detail below {len(src_f)} faces for a mesh of {len(f_full)}: {e}",
                           RuntimeWarning, stacklevel=2)
             break
-        pts, lf = np.asarray(pts, np.float64), np.asarray(lf, np.int64)
+        pts, lf = np.asarray(pts, np.float64) * unit, np.asarray(lf, np.int64)
         if len(lf) == 0 or len(lf) * 3 > len(src_f) * 2:
             break  # it no longer simplifies: stop before making near-copies
         level = SurfaceSamples(pts, lf, full.spacing)

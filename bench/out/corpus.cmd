@@ -1,0 +1,1 @@
+{"command": "python bench/lod_corpus.py --frames 6 --warmup 1", "rc": 0, "seconds": 112.40056681632996, "date": "2026-12-18T13:46:16+00:00"}
