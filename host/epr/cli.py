@@ -157,6 +157,7 @@ class _HelpAll(argparse.Action):
 def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     """The `epr` parser. `show_all`: also describe the tuning options in `epr render --help`
     (otherwise `--help-all` does)."""
+    from .config import RenderConfig  # its defaults are the options' (config.py imports nothing heavy)
     p = _Parser(prog="epr", description="Dynamic cube-mapped reflections on OpenCL: render a scene's "
                                         "mirrors three ways (MVR, VIR, EPR) and compare them.",
                 epilog="Run `epr COMMAND --help` for a command's options, e.g. `epr render --help`.",
@@ -227,9 +228,9 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                    help="vir/epr: reflect simplified copies of detailed objects where the cube map "
                         "cannot tell the difference (default: on; what you see directly is never "
                         "simplified)")
-    g.add_argument("--lod-tolerance", type=_float_option, default=1.0, metavar="T",
+    g.add_argument("--lod-tolerance", type=_float_option, default=RenderConfig.lod_tolerance, metavar="T",
                    help="with --lod: how far a simplified copy may stray, in cube-map texels "
-                        "(default: 1; 0: never simplify)")
+                        f"(default: {RenderConfig.lod_tolerance:g}; larger is faster, 0: never simplify)")
 
     g = r.add_argument_group("device")
     g.add_argument("--device", "-d", default=None, metavar="SPEC",

@@ -27,7 +27,9 @@ class RenderConfig:
     density_scale: float = 1.0     # EPR: >1 samples finer than the eye needs, <1 coarser
     texel_clamp: bool = True       # EPR: no point spacing finer than the cube map's largest texel
     lod: bool = True               # point techniques: sample each object's coarsest level of detail the cube maps allow
-    lod_tolerance: float = 1.0     # LOD: largest geometric error, in smallest texels at the object's distance
+    # LOD: largest geometric error, in smallest texels at the object's distance; 0.1 keeps every object of
+    # the test corpus on >= 99.5% of its ray-cast texels at 64^2 (1 loses silhouette texels: bench/RESULTS.md)
+    lod_tolerance: float = 0.1
     lod_per_map: bool = True       # LOD: a level per (object, cube map), not one per object for all its maps
     fused: bool = False            # point techniques: generate and splat in one kernel (no point cloud in memory)
     early_z: bool = True           # point splats read a texel before its atomic, skip if nearer is there
