@@ -17,6 +17,7 @@ from .handover import CubeSlot, DeviceCubemaps
 from .inputs import Camera, FrameInput, Poses, look_at
 from .renderer import Frame, Renderer
 from . import points as _points  # noqa: F401  (registers VIR and EPR)
+from . import raytrace as _raytrace  # noqa: F401  (registers the Embree references; embreex only when used)
 from .scene import load_scene
 
 __all__ = ["load_scene", "Renderer", "Frame", "RenderConfig", "decode", "encode", "cubemap_directions",

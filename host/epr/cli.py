@@ -210,7 +210,9 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     g.add_argument("--technique", "-t", default="mvr", metavar="NAME",
                    help="mvr: draw the scene six times per mirror (exact, slowest with many mirrors); "
                         "vir: points dense enough for every cube-map texel; epr: points only as dense "
-                        "as your eye can see in the mirror (fastest) (default: mvr)")
+                        "as your eye can see in the mirror (fastest); raytrace: exact one-bounce reflections through "
+                        "Embree, the reference (needs the embreex package); ideal: cube maps of one exact ray per "
+                        "texel (default: mvr)")
     g.add_argument("--cube-res", type=_int_option("cube-res"), default=256, metavar="N",
                    help="detail of each mirror's reflection: its cube map's texels per side "
                         "(default: 256)")

@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 from .errors import InputError
 
-TECHNIQUES = ("mvr", "vir", "epr")
+TECHNIQUES = ("mvr", "vir", "epr", "raytrace", "ideal")  # the last two: Embree references (raytrace.py)
 ATOMICS = ("auto", "64", "fallback")
 # direct_centers at which the count writes every (triangle, map) pair it can itself: more than the
 # texel centers of all six faces of the largest cube map (4096 a side)

@@ -195,6 +195,8 @@ class Renderer:
         return stages[size]
 
     def _render(self, frame: int, inp, read_cubemaps: bool, whole_cubemaps: bool, t0: float) -> Frame:
+        if getattr(self.technique, "makes_image", False):  # raytrace (raytrace.py): the image itself, no cube maps
+            return self.technique.frame(self, frame, inp, t0)
         scene = self.scene
         self._generation = getattr(self, "_generation", 0) + 1  # earlier frames' handed-over buffers go stale
         eye_pos = np.asarray(inp.camera.eye, np.float64)
