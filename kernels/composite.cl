@@ -260,3 +260,170 @@ kernel void objects_seen(global const ulong *eye, global const uint4 *tris, glob
     }
     atomic_or(seen + o, 1u);
 }
+
+/* ---- distance-aware lookups (distance impostors, Szirmay-Kalos et al. 2005) ----
+ * Nearest cube mapping treats the environment as infinitely far: it reads the texel in the
+ * reflected direction r whatever the mirror point h. The stored distance says where the surface
+ * of each direction is, so the lookup can instead find where the ray h + t r meets that surface.
+ * Seen from the cube's center c, the ray's points sweep the great-circle arc from u0 = (h - c)/|h - c|
+ * (t = 0) to r (t -> infinity): the point at angle phi from u0 along it has direction
+ * u0 sin(alpha - phi) + r sin(phi) (alpha = the angle between u0 and r) and, by the sine rule,
+ * 1/|point - c| = sin(alpha - phi) / (|h - c| sin(alpha)). The ray is in front of the stored surface
+ * while g(phi) = 1/stored(phi) - 1/|point - c| < 0 (an empty texel: 1/stored = 0) and behind it once
+ * g >= 0 (always at phi = alpha, the plain lookup's direction). The search takes `steps` equal steps
+ * in phi, then refines the first bracket by regula falsi; every texel it reads lies on the arc,
+ * which mark_arcs marks for the read mask. Holes (an empty texel found) and degenerate arcs fall
+ * back to the plain lookup. */
+#define ARC_REFINE 3 /* regula falsi steps after the bracket is found */
+
+/* The mirror ray of pixel (x, y) on triangle tri (as cube_lookups makes it): the hit point h
+ * relative to the eye, and the reflected direction (returned). */
+EPR_INLINE float3 mirror_ray(const composite_params *p, int x, int y, global const float4 *pos,
+                             global const float4 *nrm, uint4 tri, float3 *h)
+{
+    float3 b;
+    float3 d = pixel_hit(p, x, y, pos, tri, &b);
+    float3 n = b.x * nrm[tri.x].xyz + b.y * nrm[tri.y].xyz + b.z * nrm[tri.z].xyz;
+    float nl = len3(n);
+    n = nl > 0.0f ? n / nl : -d;
+    if (dot3(n, d) > 0.0f)
+        n = -n;
+    *h = b.x * pos[tri.x].xyz + b.y * pos[tri.y].xyz + b.z * pos[tri.z].xyz;
+    return d - 2.0f * dot3(d, n) * n;
+}
+
+/* The arc of a mirror ray about cube center c: u0, unit r, alpha, 1/(|h - c| sin alpha); 0 when it
+ * is degenerate (the ray runs radially, or through the center). */
+EPR_INLINE int mirror_arc(float3 h, float3 r, float3 c, float3 *u0, float3 *ru, float *alpha, float *k)
+{
+    float3 q = h - c;
+    float rho = len3(q), rl = len3(r);
+    if (!(rho > 0.0f) || !(rl > 0.0f))
+        return 0;
+    *u0 = q / rho;
+    *ru = r / rl;
+    float ca = clampf(dot3(*u0, *ru), -1.0f, 1.0f);
+    *alpha = acos(ca);
+    float sa = sin(*alpha);
+    if (!(*alpha > 1e-4f) || !(sa > 1e-4f))
+        return 0;
+    *k = 1.0f / (rho * sa);
+    return 1;
+}
+
+EPR_INLINE float3 arc_dir(float3 u0, float3 r, float alpha, float phi)
+{
+    return u0 * sin(alpha - phi) + r * sin(phi);
+}
+
+/* g(phi) and the texel it read. */
+EPR_INLINE float arc_g(global const ulong *atlas, uint2 m, float3 u0, float3 r, float alpha, float k, float phi,
+                       uint *texel)
+{
+    *texel = cube_texel(m.x, m.y, arc_dir(u0, r, alpha, phi));
+    ulong w = atlas[*texel];
+    float inv = w == EPR_EMPTY_WORD ? 0.0f : 1.0f / as_float((uint)(w >> 32));
+    return inv - sin(alpha - phi) * k;
+}
+
+/* After the cube maps are drawn: each mirror pixel's texel from the distance search (lookup[pix]
+ * keeps cube_lookups' plain texel where the search finds nothing or a hole). */
+kernel void distance_lookups(composite_params p,
+                             global const ulong *eye,            /* W*H words: depth | triangle id */
+                             global const float4 *pos,           /* per vertex, relative to the eye */
+                             global const float4 *nrm,           /* per vertex unit normal */
+                             global const uint4 *tris,           /* vertex indices, object id */
+                             global const int *object_reflector, /* reflector slot per object, -1 if none */
+                             global const uint2 *cube,           /* per reflector slot: atlas offset, res */
+                             global const float4 *center,        /* per reflector slot: cube center, relative to the eye */
+                             global const ulong *atlas,          /* every cube map's texels */
+                             global uint *lookup,                /* W*H: plain texel in, searched texel out */
+                             uint steps)                         /* equal steps in phi before refining */
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= p.width || y >= p.height)
+        return;
+    uint pix = (uint)y * (uint)p.width + (uint)x;
+    if (lookup[pix] == NO_LOOKUP)
+        return;
+    uint4 tri = tris[(uint)(eye[pix] & 0xffffffffUL)];
+    int slot = object_reflector[tri.w];
+    uint2 m = cube[slot];
+    float3 h, u0, r;
+    float alpha, k;
+    float3 rr = mirror_ray(&p, x, y, pos, nrm, tri, &h);
+    if (!mirror_arc(h, rr, center[slot].xyz, &u0, &r, &alpha, &k))
+        return;
+    uint ta, tb;
+    float a = 0.0f, ga = arc_g(atlas, m, u0, r, alpha, k, 0.0f, &ta);
+    if (!(ga < 0.0f)) /* the mirror point is already behind the stored surface: no bracket */
+        return;
+    float b = alpha, gb = 0.0f;
+    int found = 0;
+    for (uint i = 1; i <= steps; ++i) {
+        b = i == steps ? alpha : alpha * (float)i / (float)steps;
+        gb = arc_g(atlas, m, u0, r, alpha, k, b, &tb);
+        if (gb >= 0.0f) {
+            found = 1;
+            break;
+        }
+        a = b;
+        ga = gb;
+    }
+    if (!found)
+        return;
+    for (int j = 0; j < ARC_REFINE; ++j) {
+        float c = a + (b - a) * (ga / (ga - gb));
+        uint tc;
+        float gc = arc_g(atlas, m, u0, r, alpha, k, c, &tc);
+        if (gc >= 0.0f) { b = c; gb = gc; } else { a = c; ga = gc; }
+    }
+    uint t = cube_texel(m.x, m.y, arc_dir(u0, r, alpha, a + (b - a) * (ga / (ga - gb))));
+    if (atlas[t] != EPR_EMPTY_WORD) /* a hole: keep the plain lookup */
+        lookup[pix] = t;
+}
+
+/* The read mask of the distance search: every texel within one of the arc of each mirror pixel
+ * (cube_lookups has marked the plain texel). The march takes angle steps of at most 0.9 texel on
+ * the face (the gnomonic projection stretches an angle by at most 1 + a^2 + b^2 at face
+ * coordinates (a, b), evaluated a texel's margin beyond the current point, 3 near an edge) and
+ * marks the 3x3 texels about each point on its face, so every point of the arc between two
+ * marches (and a read a rounding error off it) lies in a marked texel. */
+kernel void mark_arcs(composite_params p, global const ulong *eye, global const float4 *pos,
+                      global const float4 *nrm, global const uint4 *tris, global const int *object_reflector,
+                      global const uint2 *cube, global const float4 *center, global const uint *lookup,
+                      global uint *read)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= p.width || y >= p.height)
+        return;
+    uint pix = (uint)y * (uint)p.width + (uint)x;
+    if (lookup[pix] == NO_LOOKUP)
+        return;
+    uint4 tri = tris[(uint)(eye[pix] & 0xffffffffUL)];
+    int slot = object_reflector[tri.w];
+    uint2 m = cube[slot];
+    float3 h, u0, r;
+    float alpha, k;
+    float3 rr = mirror_ray(&p, x, y, pos, nrm, tri, &h);
+    if (!mirror_arc(h, rr, center[slot].xyz, &u0, &r, &alpha, &k))
+        return;
+    int res = (int)m.y;
+    float texel = 2.0f / (float)res, margin = 2.0f * texel;
+    for (float phi = 0.0f;;) {
+        float sc, tc, ma;
+        int f = cube_face(arc_dir(u0, r, alpha, phi), &sc, &tc, &ma);
+        float fa = sc / ma, fb = tc / ma;
+        int col = clamp_i((int)epr_floor(0.5f * (fa + 1.0f) * (float)res), 0, res - 1);
+        int row = clamp_i((int)epr_floor(0.5f * (fb + 1.0f) * (float)res), 0, res - 1);
+        global uint *face = read + m.x + (uint)f * (uint)res * (uint)res;
+        for (int yy = row > 0 ? row - 1 : 0; yy <= min_i(row + 1, res - 1); ++yy)
+            for (int xx = col > 0 ? col - 1 : 0; xx <= min_i(col + 1, res - 1); ++xx)
+                face[yy * res + xx] = 1u;
+        if (phi >= alpha)
+            break;
+        float ea = epr_fabs(fa) + margin, eb = epr_fabs(fb) + margin;
+        float stretch = (ea >= 1.0f || eb >= 1.0f) ? 3.0f : epr_fmin(3.0f, 1.0f + ea * ea + eb * eb);
+        phi = epr_fmin(alpha, phi + 0.9f * texel / stretch);
+    }
+}

@@ -234,6 +234,13 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                    help="with --lod: how far a simplified copy may stray, in cube-map texels "
                         f"(default: {RenderConfig.lod_tolerance:g}; larger is faster, 0: never simplify)")
 
+    g.add_argument("--lookup", default="nearest", choices=("nearest", "distance"),
+                   help="how a mirror reads its cube map: nearest (the reflected direction, as if the "
+                        "surroundings were far away) or distance (search along the reflected ray "
+                        "against each texel's stored distance: less parallax error) (default: nearest)")
+    g.add_argument("--lookup-steps", type=_int_option("lookup-steps"), default=16, metavar="N",
+                   help="with --lookup distance: steps of the search along the ray (default: 16)")
+
     g = r.add_argument_group("device")
     g.add_argument("--device", "-d", default=None, metavar="SPEC",
                    help="the OpenCL device to render on: an index pair like 0:1 or part of its name "
@@ -352,7 +359,8 @@ def check_options(args) -> RenderOptions:
                               texel_clamp=args.texel_clamp, lod=args.lod,
                               lod_tolerance=args.lod_tolerance, lod_per_map=args.lod_per_map,
                               fused=args.fused, reach_cull=args.reach_cull,
-                              direct_centers=args.direct_centers, read_mask=args.read_mask).validated()
+                              direct_centers=args.direct_centers, read_mask=args.read_mask,
+                              lookup=args.lookup, lookup_steps=args.lookup_steps).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES

@@ -8,6 +8,7 @@ from .errors import InputError
 
 TECHNIQUES = ("mvr", "vir", "epr", "raytrace", "ideal")  # the last two: Embree references (raytrace.py)
 ATOMICS = ("auto", "64", "fallback")
+LOOKUPS = ("nearest", "distance")  # mirror lookups (composite.cl)
 # direct_centers at which the count writes every (triangle, map) pair it can itself: more than the
 # texel centers of all six faces of the largest cube map (4096 a side)
 DIRECT_ALL = 6 * 4096 * 4096
@@ -51,6 +52,9 @@ class RenderConfig:
                                     # point and a scalar loop over its maps; None: per device (8 on CPUs)
     raster_lanes: int | None = None  # rasterizer: triangles per work item, culled in vectors, 1 or 8; None: per device
     memory_budget: int | None = None  # bytes a frame's point cloud may use (None: from the device)
+    lookup: str = "nearest"        # mirror lookups: "nearest" (the reflected direction's texel, environment at infinity)
+                                   # or "distance" (search along the reflected ray against the stored distances)
+    lookup_steps: int = 16         # lookup="distance": equal angle steps of the search before it refines
 
     def validated(self) -> "RenderConfig":
         if self.technique not in TECHNIQUES:
@@ -84,6 +88,10 @@ class RenderConfig:
             raise InputError("--lod-tolerance", f"must be a number in [0, 1000], got {self.lod_tolerance!r}")
         if not (isinstance(self.density_scale, (int, float)) and 0 < self.density_scale <= 1e3):
             raise InputError("--density-scale", f"must be a number in (0, 1000], got {self.density_scale!r}")
+        if self.lookup not in LOOKUPS:
+            raise InputError("--lookup", f"unknown lookup {self.lookup!r}; choose one of {', '.join(LOOKUPS)}")
+        if not isinstance(self.lookup_steps, int) or isinstance(self.lookup_steps, bool) or not 1 <= self.lookup_steps <= 256:
+            raise InputError("--lookup-steps", f"must be an integer in [1, 256], got {self.lookup_steps!r}")
         return self
 
     def merged(self, source: str = "Renderer", **given) -> "RenderConfig":

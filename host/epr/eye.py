@@ -40,6 +40,10 @@ class EyeStage:
         self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
         self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
         self._lookups = device.kernel("composite.cl", "cube_lookups", self.target.options(1))
+        self._distance = config.lookup == "distance"
+        if self._distance:  # the distance search after the cube maps, and its read mask (composite.cl)
+            self._search = device.kernel("composite.cl", "distance_lookups", self.target.options(1))
+            self._mark_arcs = device.kernel("composite.cl", "mark_arcs", self.target.options(1))
 
     def _tables(self, layout):
         """Per object its reflector slot (-1: none); per slot its tint and cube map (offset, res)."""
@@ -48,10 +52,13 @@ class EyeStage:
         obj_ref[layout.objects] = np.arange(n, dtype=np.int32)
         tint = np.zeros((max(n, 1), 4), np.float32)
         cube = np.zeros((max(n, 1), 2), np.uint32)
+        center = np.zeros((max(n, 1), 4), np.float32)  # cube centers relative to the eye (the distance search)
         if n:
             tint[:n, :3] = self.geometry.albedo_host[layout.objects, :3]
             cube[:n, 0] = layout.offsets
             cube[:n, 1] = layout.res
+            center[:n, :3] = layout.centers_rel
+        self._centers = self._upload("center", center) if self._distance else None
         return self._upload("object_reflector", obj_ref), self._upload("tint", tint), self._upload("cube", cube)
 
     def eye_pass(self, camera, basis, near) -> float:
@@ -102,13 +109,19 @@ class EyeStage:
         `layout`; with `read` (a zeroed uint per atlas texel), also mark the texels chosen. ms."""
         g = self.geometry
         self._n_reflectors = len(layout.objects)
+        self.layout = layout  # the frame's cube-map layout, as these lookups had it
         self._frame_tables = self._tables(layout)
         object_reflector, _, cube = self._frame_tables
         ev = self.device.launch(self._lookups, (self.width, self.height), self._params(), self.target.words, g.pos,
                                 g.nrm, g.tris, object_reflector, cube, self.lookup,
                                 read if read is not None else self.device.placeholder(), np.uint32(read is not None),
                                 local_size=self.config.work_group)
-        return event_ms([ev])
+        ev = [ev]
+        if self._distance and read is not None:  # every texel the distance search can read
+            ev.append(self.device.launch(self._mark_arcs, (self.width, self.height), self._params(), self.target.words,
+                                         g.pos, g.nrm, g.tris, object_reflector, cube, self._centers, self.lookup,
+                                         read, local_size=self.config.work_group))
+        return event_ms(ev)
 
     @property
     def cube_table(self):
@@ -120,16 +133,23 @@ class EyeStage:
         the frame's finished cube maps."""
         g = self.geometry
         q = self.device.queue
-        object_reflector, tint, _ = self._frame_tables
+        object_reflector, tint, cube = self._frame_tables
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
         atlas_words = atlas.words if atlas.words is not None else self.device.placeholder()
+        search_ms = 0.0
+        if self._distance and self._n_reflectors and atlas.words is not None:
+            # the distance search rewrites each mirror pixel's texel (lookup) from the drawn maps
+            search_ms = event_ms([self.device.launch(
+                self._search, (self.width, self.height), self._params(), self.target.words, g.pos, g.nrm, g.tris,
+                object_reflector, cube, self._centers, atlas_words, self.lookup, np.uint32(self.config.lookup_steps),
+                local_size=self.config.work_group)])
         # eight pixels of a row a work item
         cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), self._params(background),
                                  self.target.words, g.pos, g.color, g.tris, object_reflector, tint, self.lookup,
                                  atlas_words, self.image, self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
-        return {"composite_ms": event_ms([cev]), "reflective_pixels": int(counters[0]),
+        return {"composite_ms": event_ms([cev]) + search_ms, "reflective_pixels": int(counters[0]),
                 "empty_lookups": int(counters[1])}
 
     def read_lookups(self) -> np.ndarray:
