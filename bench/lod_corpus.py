@@ -8,7 +8,7 @@
    to the other), as fractions of the mesh's radius.
 2. Per object of the corpus room (every corpus mesh around a mirror ball), against Embree casting
    every texel center: the share of the texels the ray cast shows it on that epr shows it on, and
-   the texels left empty, for VIR and EPR at 64² and 256², at the default LOD tolerance and at 0.1.
+   the texels left empty, for VIR and EPR at 64² and 256², at LOD tolerances 1 and 0.1 (the default).
 3. A mirror 6e-4 from a wall (1e-4 of the room), every technique at 64² against the float64 ray
    cast: holes, the largest relative distance error beside the wall, and the share within the
    stated bound.
@@ -78,9 +78,10 @@ def coverage_tables(folder, dev):
     from mesh_corpus import ID_STEP, write_corpus_room
     scene = epr.load_scene(write_corpus_room(folder))
     mirror = [o.name for o in scene.objects].index("mirror")
-    cases = [("vir", {}), ("epr", {}), ("vir", {"lod_tolerance": 0.1}), ("epr", {"lod_tolerance": 0.1})]
+    cases = [(tech, {"lod_tolerance": tol}) for tol in (1.0, 0.1) for tech in ("vir", "epr")]
     default_tol = epr.RenderConfig().lod_tolerance
-    labels = [f"{t.upper()} tol {k.get('lod_tolerance', default_tol):g}" for t, k in cases]
+    labels = [f"{t.upper()} tol {k['lod_tolerance']:g}" + (" (default)" if k["lod_tolerance"] == default_tol else "")
+              for t, k in cases]
     out, md = {}, []
     for res in (64, 256):
         ref = embree_cubemap(scene, 0, mirror, res)

@@ -42,8 +42,9 @@ def per_object(scene, ref, cube):
 
 
 CASES = [("mvr", {}), ("vir", {"lod": False}), ("epr", {"lod": False}),
-         # levels of detail at a tolerance whose silhouette moves this corpus stays within SAME_OBJECT
-         ("vir", {"lod_tolerance": 0.1}), ("epr", {"lod_tolerance": 0.1}),
+         # levels of detail at a tolerance whose silhouette moves this corpus stays within SAME_OBJECT,
+         # given, and as the defaults are (a default that moves past it fails here)
+         ("vir", {"lod_tolerance": 0.1}), ("epr", {"lod_tolerance": 0.1}), ("vir", {}), ("epr", {}),
          ("epr", {"lod_tolerance": 0.1, "direct_centers": 64})]
 
 

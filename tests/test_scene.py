@@ -445,15 +445,18 @@ def test_bad_mesh_file(tmp_path, fname):
 
 
 def test_text_meshes_in_any_common_encoding(tmp_path):
-    """An OBJ whose comment is Latin-1 (not UTF-8) loads like its UTF-8 twin; negative (relative)
-    indices count back from the last vertex."""
+    """An OBJ whose comment is Latin-1 (not UTF-8), or that is UTF-16 or UTF-8 with a byte-order
+    mark, loads like its UTF-8 twin; negative (relative) indices count back from the last vertex."""
     body = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\n"
     (tmp_path / "latin1.obj").write_bytes("# caf\u00e9 \u00a9 1998\n".encode("latin-1") + body.encode())
     (tmp_path / "utf8.obj").write_bytes("# caf\u00e9 \u00a9 1998\n".encode("utf-8") + body.encode())
-    a = load_scene(write(tmp_path, '[[object]]\nmesh = "latin1.obj"\n')).objects[0].mesh
+    (tmp_path / "utf16.obj").write_bytes(("# caf\u00e9 \u00a9 1998\n" + body).encode("utf-16"))  # with its BOM
+    (tmp_path / "bom8.obj").write_bytes(("# caf\u00e9 \u00a9 1998\n" + body).encode("utf-8-sig"))
     b = load_scene(write(tmp_path, '[[object]]\nmesh = "utf8.obj"\n')).objects[0].mesh
-    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
-    assert a.faces.tolist() == [[0, 1, 2]]
+    assert b.faces.tolist() == [[0, 1, 2]]
+    for name in ("latin1.obj", "utf16.obj", "bom8.obj"):
+        a = load_scene(write(tmp_path, f'[[object]]\nmesh = "{name}"\n')).objects[0].mesh
+        assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces), name
 
 
 def test_what_epr_does_not_model_is_said_once(tmp_path):

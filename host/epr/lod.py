@@ -41,10 +41,11 @@ LOD_UNIT_RADIUS = 1.0
 # A level may differ from the full mesh's area by at most this fraction (decimation moves a
 # smooth surface's area by far less; a level that dropped faces loses far more).
 AREA_TOLERANCE = 0.05
-SAMPLE_DENSITY = 2      # surface samples per face of the full mesh, about (plus its vertices)
+SAMPLE_DENSITY = 1      # surface samples per face of the full mesh, about (plus its vertices)
 MAX_SUBDIVISION = 64    # the finest subdivision one face is sampled at
 NEIGHBORS = 8           # nearest samples of the other surface whose faces a sample is measured against
 WIDE_NEIGHBORS = 96     # ... for a sample none of whose NEIGHBORS' faces faces its way
+CANDIDATE_EPS = 1.0     # the nearest-sample search may return samples up to (1 + eps) x farther: candidates only
 
 
 @dataclass(frozen=True)
@@ -171,7 +172,7 @@ class SurfaceSamples:
     def _distances(self, which, other, k, device) -> np.ndarray:
         k = min(k, len(other.points))
         pts = self.points[which]
-        _, idx = other.tree.query(pts, k=k)
+        _, idx = other.tree.query(pts, k=k, eps=CANDIDATE_EPS, workers=-1)  # candidates only: approximate is enough
         cand = other.face_of[idx.reshape(len(pts), -1)].astype(np.uint32)
         out = np.empty(len(pts), np.float32)
         ctx = device.ctx

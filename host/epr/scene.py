@@ -305,10 +305,7 @@ def load_mesh_file(path, source, where, smooth=True, given=None) -> Mesh:
         raise InputError(source, f"{shown}: cannot read mesh ({e.strerror or e})") from None
     text = None
     if suffix in TEXT_MESH_SUFFIXES:
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError:
-            text = data.decode("latin-1")
+        text = _decode_text(data)
         if suffix == ".obj":
             _check_obj_indices(text, source, shown)
     try:
@@ -330,6 +327,20 @@ def load_mesh_file(path, source, where, smooth=True, given=None) -> Mesh:
         warnings.warn(InputNotice(source, f"{shown}: epr draws it in the object's color and ignores "
                                           f"{'; '.join(unmodeled)}"), stacklevel=2)
     return mesh
+
+
+def _decode_text(data: bytes) -> str:
+    """A text mesh's characters: UTF-16 or UTF-8 by their byte-order marks, else UTF-8, else
+    Latin-1 (which every byte sequence is; comments in Windows-1252 and the like read fine)."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        try:
+            return data.decode("utf-16")
+        except UnicodeDecodeError:
+            pass
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
 
 
 def _check_obj_indices(text, source, shown):
