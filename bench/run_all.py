@@ -113,6 +113,18 @@ def run_backend(out, smoke):
            r.stdout, r.stderr)
 
 
+def run_accuracy(out, smoke):
+    """bench/accuracy.py: technique x lookup x view against exact (raytrace) and ideal cube maps."""
+    args = ["--runs", "1", "--views", "table1", "--reflectors", "2", "--size-knob", "0.02",
+            "--lookups", "nearest,distance:8"] if smoke else ["--runs", "3"]
+    cmd = [sys.executable, os.path.join(HERE, "accuracy.py"), *args, "--json", os.path.join(out, "accuracy.json")]
+    print("running: python bench/accuracy.py", " ".join(args), file=sys.stderr, flush=True)
+    t0 = time.time()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    record(out, "accuracy", "python bench/accuracy.py " + " ".join(args), r.returncode, time.time() - t0,
+           r.stdout, r.stderr)
+
+
 def run_corpus(out, smoke):
     """bench/lod_corpus.py: levels of detail and per-object cube-map coverage on the mesh corpus."""
     args = ["--skip-cost"] if smoke else ["--frames", "6", "--warmup", "1"]
@@ -303,6 +315,7 @@ def write_report(out, path):
     parts += section(out, "cluster_fps", "Rendering on a cluster: frames per second", path)
     parts += section(out, "backend", "Backend use: the caller's inputs, cube maps handed over", path)
     parts += section(out, "corpus", "Real meshes: levels of detail and per-object coverage against Embree", path)
+    parts += section(out, "accuracy", "Accuracy against exact reflections: technique x lookup x view", path)
     parts += ["## Portability: PoCL, Intel's CPU runtime, Oclgrind", ""] + _note("portability")
     with open(path, "w") as f:
         f.write("\n".join(parts))
@@ -313,12 +326,12 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--only", default=None,
-                   help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps', 'backend', 'corpus'])}")
+                   help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps', 'backend', 'corpus', 'accuracy'])}")
     p.add_argument("--report-only", action="store_true", help="rewrite RESULTS.md from bench/out without running")
     a = p.parse_args()
     out = os.path.join(HERE, "out-smoke" if a.smoke else "out")
     os.makedirs(out, exist_ok=True)
-    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps", "backend", "corpus"]
+    names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps", "backend", "corpus", "accuracy"]
     for n in ([] if a.report_only else names):
         if n == "soak":
             run_soak(out, a.smoke)
@@ -326,6 +339,8 @@ def main():
             run_backend(out, a.smoke)
         elif n == "corpus":
             run_corpus(out, a.smoke)
+        elif n == "accuracy":
+            run_accuracy(out, a.smoke)
         elif n == "cluster_fps":
             run_cluster_fps(out, a.smoke)
         else:
