@@ -1,1 +1,1 @@
-{"command": "python bench/lod_corpus.py --frames 6 --warmup 1", "rc": 0, "seconds": 112.40056681632996, "date": "2026-12-18T13:46:16+00:00"}
+{"command": "python bench/lod_corpus.py --frames 6 --warmup 1", "rc": 0, "seconds": 115.70474648475647, "date": "2026-12-18T14:00:12+00:00"}
