@@ -102,38 +102,32 @@ def run_soak(out, smoke):
            "\n".join(md) + "\n", "\n".join(logs))
 
 
-def run_backend(out, smoke):
-    """bench/backend.py: the caller's camera and poses vs the animation; cube maps handed over vs read back."""
-    args = ["--size", "64x48", "--cube-res", "16", "--frames", "2", "--warmup", "1"] if smoke else BACKEND
-    cmd = [sys.executable, os.path.join(HERE, "backend.py"), *args, "--json", os.path.join(out, "backend.json")]
-    print("running: python bench/backend.py", " ".join(args), file=sys.stderr, flush=True)
+def run_script(out, name, script, args):
+    """A bench that is its own script in bench/ (not an `epr bench` command): run it, keep its
+    Markdown (stdout), log (stderr) and JSON (--json) under `name`."""
+    cmd = [sys.executable, os.path.join(HERE, script), *args, "--json", os.path.join(out, f"{name}.json")]
+    print(f"running: python bench/{script}", " ".join(args), file=sys.stderr, flush=True)
     t0 = time.time()
     r = subprocess.run(cmd, capture_output=True, text=True)
-    record(out, "backend", "python bench/backend.py " + " ".join(args), r.returncode, time.time() - t0,
-           r.stdout, r.stderr)
+    record(out, name, f"python bench/{script} " + " ".join(args), r.returncode, time.time() - t0, r.stdout, r.stderr)
+
+
+def run_backend(out, smoke):
+    """bench/backend.py: the caller's camera and poses vs the animation; cube maps handed over vs read back."""
+    run_script(out, "backend", "backend.py",
+               ["--size", "64x48", "--cube-res", "16", "--frames", "2", "--warmup", "1"] if smoke else BACKEND)
 
 
 def run_accuracy(out, smoke):
     """bench/accuracy.py: technique x lookup x view against exact (raytrace) and ideal cube maps."""
-    args = ["--runs", "1", "--views", "table1", "--reflectors", "2", "--size-knob", "0.02",
-            "--lookups", "nearest,distance:8"] if smoke else ["--runs", "3"]
-    cmd = [sys.executable, os.path.join(HERE, "accuracy.py"), *args, "--json", os.path.join(out, "accuracy.json")]
-    print("running: python bench/accuracy.py", " ".join(args), file=sys.stderr, flush=True)
-    t0 = time.time()
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    record(out, "accuracy", "python bench/accuracy.py " + " ".join(args), r.returncode, time.time() - t0,
-           r.stdout, r.stderr)
+    run_script(out, "accuracy", "accuracy.py",
+               ["--runs", "1", "--views", "table1", "--reflectors", "2", "--size-knob", "0.02",
+                "--lookups", "nearest,distance:8"] if smoke else ["--runs", "3"])
 
 
 def run_corpus(out, smoke):
     """bench/lod_corpus.py: levels of detail and per-object cube-map coverage on the mesh corpus."""
-    args = ["--skip-cost"] if smoke else ["--frames", "6", "--warmup", "1"]
-    cmd = [sys.executable, os.path.join(HERE, "lod_corpus.py"), *args, "--json", os.path.join(out, "corpus.json")]
-    print("running: python bench/lod_corpus.py", " ".join(args), file=sys.stderr, flush=True)
-    t0 = time.time()
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    record(out, "corpus", "python bench/lod_corpus.py " + " ".join(args), r.returncode, time.time() - t0,
-           r.stdout, r.stderr)
+    run_script(out, "corpus", "lod_corpus.py", ["--skip-cost"] if smoke else ["--frames", "6", "--warmup", "1"])
 
 
 def run_cluster_fps(out, smoke):
