@@ -225,7 +225,7 @@ BAD = [
     ("unknown_key", ["{in}/unknown_key.toml"], "colour"),
     ("nan_vertex", ["{in}/nan_mesh.toml"], "nan.obj"),
     ("empty_mesh", ["{in}/empty_mesh.toml"], "empty.obj"),
-    ("unknown_technique", ["{scene}", "--technique", "raytrace"], "--technique"),
+    ("unknown_technique", ["{scene}", "--technique", "photonmap"], "--technique"),
     ("unknown_device", ["{scene}", "--device", "no-such-device-xyz"], "--device"),
     ("size_zero", ["{scene}", "--size", "0x10"], "--size"),
     ("size_garbage", ["{scene}", "--size", "abc"], "--size"),
