@@ -10,7 +10,7 @@ The Python API other programs use as a portable compute backend:
 
 from .config import RenderConfig
 from .cubemap import cubemap_directions, decode, encode
-from .errors import DeviceError, EprError, InputError
+from .errors import DeviceError, EprError, InputError, InputNotice
 from . import export
 from .build import SceneBuilder
 from .handover import CubeSlot, DeviceCubemaps
@@ -22,5 +22,5 @@ from .scene import load_scene
 
 __all__ = ["load_scene", "Renderer", "Frame", "RenderConfig", "decode", "encode", "cubemap_directions",
            "SceneBuilder", "Camera", "Poses", "FrameInput", "look_at", "DeviceCubemaps", "CubeSlot",
-           "EprError", "InputError", "DeviceError"]
+           "EprError", "InputError", "DeviceError", "InputNotice"]
 __version__ = "0.1.0"
