@@ -694,6 +694,7 @@ class _Advance:
 
 def cmd_render(args) -> int:
     progress.configure(enabled=not args.quiet)
+    _show_notices(quiet=args.quiet)
     try:
         opts = check_options(args)
         check_outputs_not_inputs(opts, args.scene)
@@ -759,6 +760,24 @@ class Terminated(BaseException):
 
 def _on_sigterm(signum, frame):
     raise Terminated()
+
+
+def _show_notices(quiet: bool) -> None:
+    """What a scene's files ask for that epr does not model (`InputNotice`) as one line, "epr: note:
+    ...", on stderr (none with --quiet); every other warning as Python shows it."""
+    import warnings
+
+    from .errors import InputNotice
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, InputNotice):
+            if not quiet:
+                print(f"epr: note: {message}", file=sys.stderr, flush=True)
+            return
+        shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
 
 
 def main(argv=None) -> int:
