@@ -32,13 +32,14 @@ CASES = {
     "mvr-lanes8": ("mvr", {"raster_lanes": 8}),
     "mvr-adaptive-fallback": ("mvr", {"adaptive": True, "min_cube_res": 4, "max_cube_res": 8, "atomics": "fallback"}),
     "vir": ("vir", {}),
-    "vir-lanes8": ("vir", {"splat_lanes": 8, "raster_lanes": 8}),
+    "vir-lanes8-coarse": ("vir", {"splat_lanes": 8, "raster_lanes": 8, "lod_tolerance": 1000.0}),  # the coarser level: its shading
     "epr": ("epr", {}),
     "epr-direct-all-lanes8": ("epr", {"direct_centers": "all", "splat_lanes": 8, "raster_lanes": 8}),
     "epr-points-only": ("epr", {"direct_centers": 0, "read_mask": False}),
     "epr-fused": ("epr", {"fused": True}),
     "epr-fallback": ("epr", {"atomics": "fallback"}),
     "epr-builtin-math": ("epr", {"inline_math": False}),
+    "epr-distance-lookup": ("epr", {"lookup": "distance", "lookup_steps": 4}),
     "bench": (None, {}),
     # the scalar builds only (inline math off: no float8 lanes), for the uninitialized-value check,
     # whose Oclgrind 21.10 plugin crashes (SIGSEGV) in the lanes of transform_shade

@@ -85,7 +85,8 @@ def test_only_simulators_is_a_device_error_that_says_how_to_name_one(fake_device
     assert "Oclgrind" in str(e.value) and "--device" in str(e.value)
 
 
-def test_the_default_device_is_no_simulator():
+def test_the_default_device_is_no_simulator(monkeypatch):
+    monkeypatch.delenv("PYOPENCL_CTX", raising=False)
     dev = epr.device._pick(None)
     assert not epr.device._is_simulator(dev)
     assert not capabilities(dev).simulator
