@@ -1,1 +1,1 @@
-{"command": "python bench/accuracy.py --runs 3", "rc": 0, "seconds": 900, "date": "2026-12-18T14:04:15+00:00"}
+{"command": "python bench/accuracy.py --runs 3", "rc": 0, "seconds": 143.0543315410614, "date": "2026-12-18T14:07:53+00:00"}
