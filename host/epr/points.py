@@ -42,7 +42,11 @@ _scans: dict = {}
 def _scan_kernel(ctx):
     k = _scans.get(ctx)
     if k is None:
-        k = _scans[ctx] = ExclusiveScanKernel(ctx, np.uint32, "a+b", neutral="0")
+        import warnings
+        with warnings.catch_warnings():
+            # pyopencl's own scan kernels: a driver's build chatter about them (Intel's) is not ours to act on
+            warnings.simplefilter("ignore", cl.CompilerWarning)
+            k = _scans[ctx] = ExclusiveScanKernel(ctx, np.uint32, "a+b", neutral="0")
     return k
 
 
