@@ -82,7 +82,7 @@ def weld(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
 def build_levels(vertices, faces, device, smooth=True) -> list[Level]:
     """Levels of a mesh, each about a quarter of the faces of the one before, decimated from the
     welded surface. Each is measured against the full mesh on its surface both ways
-    (`surface_error`) and kept only while its area stays within AREA_TOLERANCE of the full
+    (`SurfaceSamples.distance_to`) and kept only while its area stays within AREA_TOLERANCE of the full
     mesh's and every sample of either surface finds the other facing the same way: a level that
     dropped a surface (a face whose corners survived on neighbours, one of two opposite-winding
     twins) is rejected with every coarser one."""
