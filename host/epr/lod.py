@@ -238,14 +238,21 @@ class LodTable:
         dist = np.linalg.norm(models[:, None, :3, 3] - layout.centers[None], axis=2) - radii[:, None]
         texel = np.maximum(dist, 0.0) * (SMALLEST_TEXEL / np.maximum(layout.res, 1)[None, :].astype(np.float64))
         allowed = tolerance * texel
-        for i, errs in enumerate(self.errors):
-            if len(errs) == 1 or not reach[i].any():
-                continue
-            ok = (np.asarray(errs)[None, :] * scale[i]) <= allowed[i][:, None]  # (slots, levels)
-            level = len(errs) - 1 - np.argmax(ok[:, ::-1], axis=1)  # the coarsest within (level 0 always is)
-            if not per_map:
-                level[:] = level[reach[i]].min()
-            choice[i] = np.where(reach[i], level, -1)
+        # every object at once: its levels' errors padded (never within) to the most levels any has
+        n_levels = np.array([len(e) for e in self.errors], np.int64)
+        rows = np.nonzero((n_levels > 1) & reach.any(axis=1))[0]
+        if len(rows) == 0:
+            return choice
+        errs = np.full((len(rows), int(n_levels[rows].max())), np.nan)
+        for j, i in enumerate(rows):
+            errs[j, :n_levels[i]] = self.errors[i]
+        ok = (errs[:, None, :] * scale[rows, None, None]) <= allowed[rows][:, :, None]  # (rows, slots, levels)
+        # the coarsest within (level 0 always is); none within: the coarsest, as argmax of all-False gives
+        last = ok.shape[2] - 1 - np.argmax(ok[:, :, ::-1], axis=2)
+        level = np.where(ok.any(axis=2), last, (n_levels[rows] - 1)[:, None])
+        if not per_map:
+            level[:] = np.where(reach[rows], level, np.iinfo(np.int64).max).min(axis=1)[:, None]
+        choice[rows] = np.where(reach[rows], level, -1)
         return choice
 
     def triangles(self, objects, levels) -> tuple[np.ndarray, np.ndarray]:
@@ -263,10 +270,12 @@ def lod_report(table: LodTable, choice, names, scales, layout) -> dict:
     frame's scale), and the level each cube map it lands in sampled this frame (by reflector
     name; maps it cannot land in are left out). For frame.stats["lod"]."""
     out = {}
+    slot_names = [names[int(o)] for o in layout.objects]
     for i, errs in enumerate(table.errors):
         if len(errs) < 2:
             continue
-        maps = {names[int(layout.objects[k])]: int(choice[i, k]) for k in range(choice.shape[1]) if choice[i, k] >= 0}
+        row = choice[i].tolist()
+        maps = {slot_names[k]: v for k, v in enumerate(row) if v >= 0}
         out[names[i]] = {"faces": [int(c) for c in table.counts[i]],
                          "error": [float(e) * float(scales[i]) for e in errs], "maps": maps}
     return out
@@ -278,15 +287,11 @@ def sampling_groups(choice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Returns (objects, levels, masks (groups, words) uint32)."""
     n, k = choice.shape
     words = max((k + 31) // 32, 1)
-    objects, levels, masks = [], [], []
-    for i in range(n):
-        row = choice[i]
-        for v in np.unique(row[row >= 0]):
-            slots = np.nonzero(row == v)[0]
-            m = np.zeros(words, np.uint32)
-            np.bitwise_or.at(m, slots // 32, np.left_shift(np.uint32(1), (slots % 32).astype(np.uint32)))
-            objects.append(i)
-            levels.append(int(v))
-            masks.append(m)
-    return (np.array(objects, np.int64), np.array(levels, np.int64),
-            np.array(masks, np.uint32).reshape(len(masks), words))
+    # every (object, level) pair at once, object by object and level by level as they sort
+    obj, slot = np.nonzero(choice >= 0)
+    lev = choice[obj, slot].astype(np.int64)
+    span = int(lev.max()) + 1 if len(lev) else 1
+    pairs, group = np.unique(obj.astype(np.int64) * span + lev, return_inverse=True)
+    masks = np.zeros((len(pairs), words), np.uint32)
+    np.bitwise_or.at(masks, (group.reshape(-1), slot // 32), np.left_shift(np.uint32(1), (slot % 32).astype(np.uint32)))
+    return pairs // span, pairs % span, masks

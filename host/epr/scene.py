@@ -115,12 +115,36 @@ class SceneObject:
     reflective: bool = False
     smooth: bool = True
 
-    def model_matrix(self, spin_deg=0.0) -> np.ndarray:
-        """4x4 M = T . Ry(spin) . R_xyz . S (spin about the vertical through the local origin)."""
+    def model_matrix(self, spin_deg=0.0, _spin_rot=None) -> np.ndarray:
+        """4x4 M = T . Ry(spin) . R_xyz . S (spin about the vertical through the local origin).
+        `_spin_rot`: rotation_xyz((0, spin_deg, 0)) when the caller made it already (the same
+        bits); R_xyz is kept while `rotate` holds the same values, and an unspun object's whole
+        matrix while its pose does (a frame's matrices are made for every object, every frame)."""
+        key = _pose_key(self)
+        cache = self.__dict__.get("_pose_cache")
+        if key is not None and (cache is None or cache[0] != key):
+            cache = self.__dict__["_pose_cache"] = [key, rotation_xyz(self.rotate), None]
+        elif key is None:
+            cache = None
+        unspun = cache is not None and type(spin_deg) is float and spin_deg == 0.0 and math.copysign(1.0, spin_deg) > 0
+        if unspun and cache[2] is not None:
+            return cache[2].copy()
+        spin = _spin_rot if _spin_rot is not None else rotation_xyz((0.0, spin_deg, 0.0))
         m = np.eye(4)
-        m[:3, :3] = rotation_xyz((0.0, spin_deg, 0.0)) @ rotation_xyz(self.rotate) * self.scale
+        m[:3, :3] = spin @ (cache[1] if cache is not None else rotation_xyz(self.rotate)) * self.scale
         m[:3, 3] = self.translate
+        if unspun:
+            cache[2] = m.copy()
         return m
+
+
+def _pose_key(o):
+    """The values a SceneObject's matrix is made of (None when they are not plain float arrays:
+    nothing is kept then)."""
+    parts = (o.rotate, o.scale, o.translate)
+    if not all(type(a) is np.ndarray and a.dtype == np.float64 for a in parts):
+        return None
+    return tuple((a.shape, a.tobytes()) for a in parts)
 
 
 @dataclass
@@ -207,7 +231,9 @@ class Scene:
     def model_matrices(self, frame) -> np.ndarray:
         """(N,4,4) float64 model matrices at `frame` (only reflectors spin)."""
         spin = self.spin_deg(frame)
-        return np.stack([o.model_matrix(spin if o.reflective else 0.0) for o in self.objects])
+        spin_rot = rotation_xyz((0.0, spin, 0.0))  # one rotation for every reflector (the same bits)
+        return np.stack([o.model_matrix(spin, spin_rot) if o.reflective else o.model_matrix(0.0)
+                         for o in self.objects])
 
     def posed(self, frame) -> list:
         """Every object in world coordinates at `frame`.
