@@ -326,6 +326,28 @@ EPR_INLINE float arc_g(global const ulong *atlas, uint2 m, float3 u0, float3 r, 
     return inv - sin(alpha - phi) * k;
 }
 
+/* The reflected ray's arc for this work item's mirror pixel, as both kernels below take it: its
+ * pixel index, cube map (atlas offset, res) and arc (mirror_arc's u0, r, alpha, k); 0 for a pixel
+ * without a lookup or without an arc. */
+EPR_INLINE int pixel_arc(const composite_params *p, global const ulong *eye, global const float4 *pos,
+                         global const float4 *nrm, global const uint4 *tris, global const int *object_reflector,
+                         global const uint2 *cube, global const float4 *center, global const uint *lookup,
+                         uint *pix, uint2 *m, float3 *u0, float3 *r, float *alpha, float *k)
+{
+    int x = get_global_id(0), y = get_global_id(1);
+    if (x >= p->width || y >= p->height)
+        return 0;
+    *pix = (uint)y * (uint)p->width + (uint)x;
+    if (lookup[*pix] == NO_LOOKUP)
+        return 0;
+    uint4 tri = tris[(uint)(eye[*pix] & 0xffffffffUL)];
+    int slot = object_reflector[tri.w];
+    *m = cube[slot];
+    float3 h;
+    float3 rr = mirror_ray(p, x, y, pos, nrm, tri, &h);
+    return mirror_arc(h, rr, center[slot].xyz, u0, r, alpha, k);
+}
+
 /* After the cube maps are drawn: each mirror pixel's texel from the distance search (lookup[pix]
  * keeps cube_lookups' plain texel where the search finds nothing or a hole). */
 kernel void distance_lookups(composite_params p,
@@ -340,19 +362,11 @@ kernel void distance_lookups(composite_params p,
                              global uint *lookup,                /* W*H: plain texel in, searched texel out */
                              uint steps)                         /* equal steps in phi before refining */
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= p.width || y >= p.height)
-        return;
-    uint pix = (uint)y * (uint)p.width + (uint)x;
-    if (lookup[pix] == NO_LOOKUP)
-        return;
-    uint4 tri = tris[(uint)(eye[pix] & 0xffffffffUL)];
-    int slot = object_reflector[tri.w];
-    uint2 m = cube[slot];
-    float3 h, u0, r;
+    uint pix;
+    uint2 m;
+    float3 u0, r;
     float alpha, k;
-    float3 rr = mirror_ray(&p, x, y, pos, nrm, tri, &h);
-    if (!mirror_arc(h, rr, center[slot].xyz, &u0, &r, &alpha, &k))
+    if (!pixel_arc(&p, eye, pos, nrm, tris, object_reflector, cube, center, lookup, &pix, &m, &u0, &r, &alpha, &k))
         return;
     uint ta, tb;
     float a = 0.0f, ga = arc_g(atlas, m, u0, r, alpha, k, 0.0f, &ta);
@@ -394,19 +408,11 @@ kernel void mark_arcs(composite_params p, global const ulong *eye, global const 
                       global const uint2 *cube, global const float4 *center, global const uint *lookup,
                       global uint *read)
 {
-    int x = get_global_id(0), y = get_global_id(1);
-    if (x >= p.width || y >= p.height)
-        return;
-    uint pix = (uint)y * (uint)p.width + (uint)x;
-    if (lookup[pix] == NO_LOOKUP)
-        return;
-    uint4 tri = tris[(uint)(eye[pix] & 0xffffffffUL)];
-    int slot = object_reflector[tri.w];
-    uint2 m = cube[slot];
-    float3 h, u0, r;
+    uint pix;
+    uint2 m;
+    float3 u0, r;
     float alpha, k;
-    float3 rr = mirror_ray(&p, x, y, pos, nrm, tri, &h);
-    if (!mirror_arc(h, rr, center[slot].xyz, &u0, &r, &alpha, &k))
+    if (!pixel_arc(&p, eye, pos, nrm, tris, object_reflector, cube, center, lookup, &pix, &m, &u0, &r, &alpha, &k))
         return;
     int res = (int)m.y;
     float texel = 2.0f / (float)res, margin = 2.0f * texel;

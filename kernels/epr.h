@@ -78,13 +78,9 @@
  * (0 & -0) - 1 is all ones, popcount 32: the same) */
 #define epr_ctz(x) popcount(((x) & (0u - (x))) - 1u)
 #endif
-#if EPR_INLINE_MATH
-#if EPR_ALWAYS_INLINE
-#define EPR_INLINE inline __attribute__((always_inline))
-#else
-#define EPR_INLINE inline
-#endif
-#if EPR_CLANG_MATH
+/* Scalar math: clang's builtins (inlined) where the inline helpers are on and the compiler has
+ * them, else the OpenCL builtins */
+#if EPR_INLINE_MATH && EPR_CLANG_MATH
 #define epr_fabs(x) __builtin_fabsf(x)
 #define epr_fmin(a, b) __builtin_fminf(a, b)
 #define epr_fmax(a, b) __builtin_fmaxf(a, b)
@@ -101,6 +97,12 @@
 #define epr_rint(x) rint(x)
 #define epr_sqrt(x) sqrt(x)
 #endif
+#if EPR_INLINE_MATH
+#if EPR_ALWAYS_INLINE
+#define EPR_INLINE inline __attribute__((always_inline))
+#else
+#define EPR_INLINE inline
+#endif
 EPR_INLINE float dot2(float2 a, float2 b) { return a.x * b.x + a.y * b.y; }
 EPR_INLINE float dot3(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 EPR_INLINE float dot4(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w; }
@@ -111,13 +113,6 @@ EPR_INLINE float3 cross3(float3 a, float3 b)
 EPR_INLINE float len3(float3 a) { return epr_sqrt(dot3(a, a)); }
 #else
 #define EPR_INLINE inline
-#define epr_fabs(x) fabs(x)
-#define epr_fmin(a, b) fmin(a, b)
-#define epr_fmax(a, b) fmax(a, b)
-#define epr_floor(x) floor(x)
-#define epr_ceil(x) ceil(x)
-#define epr_rint(x) rint(x)
-#define epr_sqrt(x) sqrt(x)
 #define dot2(a, b) dot(a, b)
 #define dot3(a, b) dot(a, b)
 #define dot4(a, b) dot(a, b)
