@@ -46,11 +46,11 @@ def cases():
     out.append(("table1-epr-masked", "table", "epr", TABLE_FRAMES, {"adaptive": True, "max_cube_res": 512}, False))
     small = {"adaptive": True, "max_cube_res": 256}
     variants = {
-        "mvr": [{"raster_lanes": 1}, {"raster_lanes": 8}, {"view_cull": False}, {"atomics": "fallback"},
+        "mvr": [{}, {"raster_lanes": 1}, {"raster_lanes": 8}, {"view_cull": False}, {"atomics": "fallback"},
                 {"work_group": 0}, {"lookup": "distance"}],
-        "vir": [{"splat_lanes": 1}, {"splat_lanes": 8}, {"fused": True}, {"early_z": False},
+        "vir": [{}, {"splat_lanes": 1}, {"splat_lanes": 8}, {"fused": True}, {"early_z": False},
                 {"vir_edge_test": False}, {"lod": False}, {"atomics": "fallback"}, {"inline_math": False}],
-        "epr": [{"splat_lanes": 1}, {"splat_lanes": 8}, {"fused": True}, {"direct_centers": 0},
+        "epr": [{}, {"splat_lanes": 1}, {"splat_lanes": 8}, {"fused": True}, {"direct_centers": 0},
                 {"direct_centers": 64}, {"direct_centers": 6 * 4096 * 4096}, {"reach_cull": False},
                 {"early_z": False}, {"texel_clamp": False}, {"lod_per_map": False}, {"lod": False},
                 {"atomics": "fallback"}, {"inline_math": False}, {"work_group": 0}, {"read_mask": False},
@@ -59,7 +59,7 @@ def cases():
     }
     for t, vs in variants.items():
         for v in vs:
-            name = f"small-{t}-" + ",".join(f"{k}={v[k]}" for k in sorted(v))
+            name = f"small-{t}-" + (",".join(f"{k}={v[k]}" for k in sorted(v)) or "default")
             out.append((name, "small", t, (1,), {**small, **v}, True))
     return out
 
