@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 import epr
-from epr import bench_common as bc
+from epr_bench import common as bc
 
 VIEWS = {
     "table1": ({}, (512, 288)),

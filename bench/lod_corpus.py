@@ -132,7 +132,7 @@ def near_wall_table(dev):
 
 
 def tolerance_cost(dev, frames, warmup):
-    from epr import bench_common as bc
+    from epr_bench import common as bc
     res = (512, 288)
     scene = bc.breakfast(20, 0.1, res, frames=frames + warmup + 2)
     tols = [1.0, 0.25, 0.1, None]

@@ -68,7 +68,7 @@ def run_bench(out, name, smoke):
         args = [args[0], "--smoke"] + (["--cluster", "local:2"] if "--cluster" in args else [])
     bench_out = os.path.join(out, SUBDIR[name]) if name in SUBDIR else out
     os.makedirs(bench_out, exist_ok=True)
-    cmd = [sys.executable, "-m", "epr.bench_cli", *args, "--out-dir", bench_out]
+    cmd = [sys.executable, "-m", "epr_bench", *args, "--out-dir", bench_out]
     shown = "epr bench " + " ".join([*args, "--out-dir", os.path.relpath(bench_out, ROOT)])
     print("running:", shown, file=sys.stderr, flush=True)
     t0 = time.time()

@@ -17,13 +17,13 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from epr import bench_cli  # noqa: E402
+from epr_bench import cli as bench_cli  # noqa: E402
 
 QUALITY = ("flip", "psnr", "ssim", "points", "empty_lookups")
 
 IN_PROCESS = """
 import sys
-from epr import bench_cli
+from epr_bench import cli as bench_cli
 rc = bench_cli.main(["tradeoff", "--smoke", "--out-dir", sys.argv[1]])
 loaded = sorted(m for m in sys.modules if m.split(".")[0] in ("dask", "distributed"))
 assert not loaded, f"the in-process sweep imported {loaded[:5]}"
@@ -101,13 +101,12 @@ def test_bad_cluster_spec_is_a_usage_error(capsys):
 
 def test_worker_task_refuses_to_time_a_wrong_result(monkeypatch):
     """The worker side verifies on its own device first (here called in this process)."""
-    from epr import bench_common, bench_dask, bench_sweeps
-    from epr.bench_common import VerificationError
-    monkeypatch.setattr(bench_common, "AGREE_MIN", 1.01)  # nothing can agree this well
-    monkeypatch.setattr(bench_dask, "_worker_state", {"scenes": {}, "refs": {}, "verified": {}})
-    configs = bench_sweeps.tradeoff_configs([16], [1.0])
-    group = bench_sweeps.tradeoff_groups(configs)["fixed 16"]
+    from epr_bench import common, sweep, tradeoff_cluster
+    monkeypatch.setattr(common, "AGREE_MIN", 1.01)  # nothing can agree this well
+    monkeypatch.setattr(tradeoff_cluster, "_worker_state", {"scenes": {}, "refs": {}, "verified": {}})
+    configs = sweep.tradeoff_configs([16], [1.0])
+    group = sweep.tradeoff_groups(configs)["fixed 16"]
     spec = {"reflectors": 1, "size": 0.01, "res": [64, 36], "n_frames": 2, "frames": 2, "warmup": 0,
             "ref_res": 32, "device": None, "verify": True}
-    with pytest.raises(VerificationError, match="refusing to time"):
-        bench_dask.tradeoff_task(spec, {k: configs[k] for k in group})
+    with pytest.raises(common.VerificationError, match="refusing to time"):
+        tradeoff_cluster.tradeoff_task(spec, {k: configs[k] for k in group})

@@ -12,7 +12,8 @@ import json
 import numpy as np
 import pytest
 
-from epr import bench_cli, bench_peer
+from epr_bench import cli as bench_cli
+from epr_bench import peer as bench_peer
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """Smoke runs of every benchmark (tiny scene, two frames): none of them rots.
 
-Each goes through `epr.bench_cli.main` exactly as `epr bench NAME --smoke` does, writes its
+Each goes through `epr_bench.cli.main` exactly as `epr bench NAME --smoke` does, writes its
 JSON/CSV (and PNG) into a temporary directory, and must verify and exit 0.
 """
 
@@ -10,7 +10,7 @@ import json
 
 import pytest
 
-from epr import bench_cli
+from epr_bench import cli as bench_cli
 
 
 @pytest.mark.parametrize("name", ["table", "kernels", "tradeoff", "scaling", "ablation"])
@@ -41,15 +41,15 @@ def test_unknown_bench_and_bad_option(capsys):
 
 
 def test_verification_refuses_wrong_result(monkeypatch, tmp_path, capsys):
-    from epr import bench_common
-    monkeypatch.setattr(bench_common, "AGREE_MIN", 1.01)  # nothing can agree this well
+    from epr_bench import common
+    monkeypatch.setattr(common, "AGREE_MIN", 1.01)  # nothing can agree this well
     assert bench_cli.main(["table", "--smoke", "--reflectors", "1", "--out-dir", str(tmp_path)]) == 1
     assert "refusing to time" in capsys.readouterr().err
     assert not (tmp_path / "table.json").exists()
 
 
 def test_pareto():
-    from epr.bench_sweeps import pareto
+    from epr_bench.sweep import pareto
     assert sorted(pareto([(1, 5), (2, 3), (3, 4), (4, 1)])) == [0, 1, 3]
 
 

@@ -185,10 +185,9 @@ def test_devices_lists_and_marks_default(capsys):
     assert "64-bit atomics" in so
 
 
-def test_bench_hook(capsys):
-    import importlib.util
-    if importlib.util.find_spec("epr.bench_cli") is not None:
-        pytest.skip("epr.bench_cli is installed")
+def test_bench_hook(capsys, monkeypatch):
+    import importlib.metadata
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda **kw: [])  # no package provides `epr bench`
     rc, _, se = run(capsys, "bench", "anything", "--iters", "3")
     assert rc == 2 and se.startswith("epr: error: bench:") and "not installed" in se
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import InputError
 from .generators import check_bool, check_str, check_table, check_vec, check_float, fmt, generate_mesh, is_number
-from .scene import Scene, SceneObject, _Loader, load_mesh_file, mesh_from_arrays, rotation_xyz
+from .scene import Scene, SceneObject, _Loader, load_mesh_file, mesh_from_arrays, place
 
 DEFAULT_BACKGROUND = (0.05, 0.05, 0.08)  # as a scene file without `background`
 MAX_TRANSLATE = 1e12
@@ -208,11 +208,3 @@ def _scale(sc, where, s) -> np.ndarray:
     if np.any(np.abs(scale) < 1e-6):
         raise InputError(s, f"{where} components must have magnitude >= 1e-6, got {fmt(sc)}")
     return scale
-
-
-def place(name, mesh, translate, rotate, scale, color, reflective, smooth) -> SceneObject:
-    """A SceneObject of a centered Mesh at a placement of the mesh as given: the centering offset
-    is folded into the translation (world = T + R S (v_local + offset)), as the TOML loader does."""
-    r = rotation_xyz(rotate)
-    translate = translate + r @ (scale * mesh.center_offset)
-    return SceneObject(name, mesh, translate, rotate, scale, color, reflective, smooth)

@@ -713,6 +713,9 @@ def cmd_render(args) -> int:
 # devices, bench
 # --------------------------------------------------------------------------------------------
 
+COMMANDS = "epr.commands"  # entry point group: `epr NAME` commands other packages provide
+
+
 def cmd_devices(args) -> int:
     from .device import capabilities, default_device, list_devices
     devices = list_devices()
@@ -731,16 +734,22 @@ def cmd_devices(args) -> int:
 
 
 def cmd_bench(argv: list[str]) -> int:
-    """`epr bench ...` is handed whole to epr.bench_cli.main(argv) when that module exists."""
-    import importlib
+    """`epr bench ...` is handed whole to the command registered as "bench" in the entry point group
+    COMMANDS (the benchmarks: a package of their own, installed beside epr, which never imports it)."""
+    from importlib.metadata import entry_points
+    found = entry_points(group=COMMANDS, name="bench")
+    if not found:
+        raise InputError("bench", f"the benchmarks are not installed (no 'bench' command in the entry point group "
+                                  f"{COMMANDS!r}); install epr from its source tree: pip install -e .")
+    command = next(iter(found))
     try:
-        mod = importlib.import_module("epr.bench_cli")
+        run = command.load()
     except ModuleNotFoundError as e:
-        if e.name != "epr.bench_cli":
-            raise
-        raise InputError("bench", "the benchmarks are not installed (no module epr.bench_cli); "
-                                  "run the scripts in bench/ directly") from None
-    return int(mod.main(argv) or 0)
+        if e.name is None or not (command.module == e.name or command.module.startswith(e.name + ".")):
+            raise  # the benchmarks are there; something they import is not
+        raise InputError("bench", f"the benchmarks' command {command.value} is registered but its module {e.name} "
+                                  f"is gone; reinstall epr from its source tree: pip install -e .") from None
+    return int(run(argv) or 0)
 
 
 # --------------------------------------------------------------------------------------------

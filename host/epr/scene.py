@@ -454,6 +454,15 @@ def mesh_from_arrays(v, f, source, shown, smooth=True) -> Mesh:
     return mesh
 
 
+def place(name, mesh, translate, rotate, scale, color, reflective, smooth) -> SceneObject:
+    """A SceneObject of a centered Mesh at a placement of the mesh as given: the centering offset
+    is folded into the translation (world = T + R S (v_local + offset)), as the TOML loader and
+    epr.build.SceneBuilder do."""
+    r = rotation_xyz(rotate)
+    translate = translate + r @ (scale * mesh.center_offset)
+    return SceneObject(name, mesh, translate, rotate, scale, color, reflective, smooth)
+
+
 class _Loader:
     def __init__(self, source, base_dir):
         self.source = source
@@ -565,9 +574,7 @@ class _Loader:
             if key not in self.cache:
                 v, f = generate_mesh(gname, params, s, f"{where}.params")
                 self.cache[key] = mesh_from_arrays(v, f, s, f"{where}.generator", smooth)
-        # the same placement as a scene built in code (epr.build.place folds the centering
-        # offset into the translation: world = T + R S (v_local + offset))
-        from epr.build import place
+        # the same placement as a scene built in code (epr.build.SceneBuilder places with it too)
         return place(name, self.cache[key], translate, rotate, scale, color, reflective, smooth)
 
 

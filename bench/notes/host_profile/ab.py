@@ -12,7 +12,8 @@ def load(name, path):
     m = importlib.util.module_from_spec(spec); m.__package__ = "epr"; sys.modules[name] = m; spec.loader.exec_module(m); return m
 lod_old = load("epr._lod_old", os.path.join(tmp, "lod_old.py"))
 scene_old = load("epr._scene_old", os.path.join(tmp, "scene_old.py"))
-from epr import bench_common as bc, lod, points, scene as S
+from epr import lod, points, scene as S
+from epr_bench import common as bc
 from epr.device import default_device
 dev = default_device(None)
 print(dev.caps.name)

@@ -1,5 +1,5 @@
 import cProfile, pstats, statistics, sys, time, io
-from epr import bench_common as bc
+from epr_bench import common as bc
 from epr.device import default_device
 dev = default_device(None)
 print(dev.caps.name)

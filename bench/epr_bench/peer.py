@@ -7,7 +7,7 @@ each at the fixed cube-map resolution `--res` and with the table's adaptive sett
 `--max-cube-res`), and the peer at the same fixed resolution and at the resolutions epr's adaptive
 MVR picked that frame; interleaved frame by frame (order rotated), warm-up excluded, medians.
 
-Verified before timing: epr's techniques as every bench does (bench_common.verify), and the peer's
+Verified before timing: epr's techniques as every bench does (epr_bench.common.verify), and the peer's
 cube maps against epr's MVR at `--res` on the first frame, texel by texel: at least PEER_AGREE_MIN of
 the texels either covers must be covered by both with distances within PEER_DIST_TOL (relative).
 A failed comparison raises VerificationError and nothing is timed.
@@ -22,8 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bench_common as bc
-from .errors import EprError
+from epr.cubemap import decode
+from epr.device import default_device
+from epr.errors import EprError, InputError
+
+from epr_bench import common as bc
 
 PEER_AGREE_MIN = 0.99    # fraction of texels covered by either that agree
 PEER_DIST_TOL = 1e-3     # relative distance tolerance of "agree"
@@ -75,7 +78,6 @@ def peer_frame(peer, scene, frame, res_list):
 
 def compare_peer(peer, epr_cubes, tol=PEER_DIST_TOL) -> dict:
     """Texel-by-texel: the peer's cube maps against epr's (decoded) cube maps of the same frame."""
-    from .cubemap import decode
     either = both = agree = only_peer = only_epr = 0
     col_both = col_1lsb = 0
     col_max = 0
@@ -136,10 +138,9 @@ def run(argv) -> int:
             args.reflectors = "2"
     bc.check_counts(args)
     if args.res < 1 or args.max_cube_res < 1:
-        raise bc.InputError("--res", f"cube-map resolutions must be >= 1, got {args.res}, {args.max_cube_res}")
+        raise InputError("--res", f"cube-map resolutions must be >= 1, got {args.res}, {args.max_cube_res}")
     res = bc.resolution(args.resolution)
     rows_r = bc.int_list(args.reflectors, "--reflectors")
-    from .device import default_device
     dev = default_device(args.device)
     env = bc.environment(dev)
     bc.stderr(f"peer: epr on {env['device']}")

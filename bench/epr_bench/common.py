@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import importlib.util
 import json
 import os
 import platform
@@ -19,8 +20,13 @@ import time
 
 import numpy as np
 
-from .config import DIRECT_SMALL
-from .errors import EprError, InputError
+from epr.cli import parse_size
+from epr.config import DIRECT_SMALL
+from epr.cubemap import decode
+from epr.errors import EprError, InputError
+from epr.raytrace import WorldGeometry, ideal_cubemap
+from epr.renderer import Renderer
+from epr.scene import load_scene
 
 TECHS = ("mvr", "vir", "epr")
 # EPR's points path, as GPUs run it: on CPUs the count writes every pair it can itself, so the benches
@@ -33,8 +39,12 @@ AGREE_MIN = 0.99        # fraction of texels both cover whose distances agree wi
 HOLES_MAX = 0.001       # fraction of MVR-covered texels the technique leaves empty
 DIST_TOL = 0.05         # relative distance tolerance of "agree" (and of "farther" holes in the table)
 VERIFY_RES = 64         # fixed cube-map resolution of the verification frame
-RAYCAST_RAYS = 256      # MVR vs a numpy ray cast: rays through texel centers of the first cube map
-RAYCAST_AGREE_MIN = 0.95  # texel-center rays vs the rasterizer's coverage rule: edges may differ
+# MVR vs Embree's ray per texel center: the fraction of the texels either covers whose distances
+# agree within DIST_TOL (the rasterizer's coverage rule samples texel centers too: only float
+# rounding at silhouettes may differ)
+REFERENCE_AGREE_MIN = 0.99
+REFERENCE_MAPS = 4  # each map is an Embree scene of its own (about 0.5 s apiece at Table 1's size)
+EMPTY_WORD = np.uint64(0xFFFFFFFFFFFFFFFF)  # a texel nothing was drawn to (the packed word's clear value)
 
 
 class VerificationError(EprError):
@@ -66,7 +76,6 @@ def float_list(text: str, what: str, allow_zero: bool = False) -> list[float]:
 
 
 def resolution(text: str) -> tuple[int, int]:
-    from .cli import parse_size
     try:
         return parse_size(text)
     except InputError as e:
@@ -99,14 +108,12 @@ def check_counts(args):
 # --------------------------------------------------------------------------------------------
 
 def breakfast(reflectors: int, size: float, res, frames: int):
-    from .scene import load_scene
     # the shipped sequence: reflectors spin twice and the eye orbits twice over `frames`
     return load_scene("breakfast", generator={"reflectors": int(reflectors), "size": float(size), "seed": 1},
                       camera={"resolution": [int(res[0]), int(res[1])]}, animation={"frames": max(int(frames), 2)})
 
 
 def renderer(scene, tech, device, res, **knobs):
-    from .renderer import Renderer
     knobs.setdefault("cube_res", 256)
     return Renderer(scene, technique=tech, device=device, size=tuple(res), **knobs)
 
@@ -133,7 +140,6 @@ def cube_compare(ref_cubes, cubes, tol=DIST_TOL) -> dict:
 
 def _cube_compare(ref_cubes, cubes, tol) -> dict:
     """Texel-by-texel comparison of two frames' cube maps (lists of (6,r,r) uint64, same layout)."""
-    from .cubemap import decode
     covered = holes = farther = both = agree = agree_strict = 0
     for a, b in zip(ref_cubes, cubes):
         if a.shape != b.shape:
@@ -166,66 +172,51 @@ def _cube_compare(ref_cubes, cubes, tol) -> dict:
             "hole_frac": holes / covered if covered else 0.0}
 
 
-def raycast_check(r, frame, n_rays=RAYCAST_RAYS, seed=0) -> dict:
-    """MVR's first cube map against a numpy ray cast through `n_rays` random texel centers."""
-    from .cubemap import cubemap_directions, decode
-    f = r.render(frame, read_cubemaps=True)
-    ks = [k for k, c in enumerate(f.cubemaps) if c.size]
-    if not ks:
-        return {"rays": 0, "agree": 1.0}
-    k = ks[0]
-    cube = f.cubemaps[k]
-    res = cube.shape[-1]
-    dist, _ = decode(cube)
-    g = r.geometry
-    pos = g.read_positions().astype(np.float64)          # relative to the eye (the frame origin)
-    eye, _ = r.scene.eye(frame)
-    center = f.cube_centers[k] - np.asarray(eye, np.float64)
-    tris = g.tris_host
-    obj = int(r.scene.reflectors[k])
-    keep = tris[:, 3] != obj
-    v0, v1, v2 = (pos[tris[keep, i]] - center for i in range(3))
-    e1, e2 = v1 - v0, v2 - v0
-    nrm = np.cross(e1, e2)
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, 6 * res * res, n_rays)
-    dirs = cubemap_directions(res).reshape(-1, 3)[idx]
-    want = dist.reshape(-1)[idx]
-    agree = 0
-    for d, w in zip(dirs, want):
-        # Moller-Trumbore against every triangle; culled when facing away from the center
-        p = np.cross(d, e2)
-        det = np.einsum("ij,ij->i", e1, p)
-        front = np.einsum("ij,ij->i", nrm, v0) < 0 if r.config.cull_backfaces else np.ones(len(det), bool)
-        ok = (np.abs(det) > 1e-20) & front
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        tv = -v0
-        u = np.einsum("ij,ij->i", tv, p) * inv
-        q = np.cross(tv, e1)
-        v = (q @ d) * inv
-        t = np.einsum("ij,ij->i", e2, q) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        got = t[hit].min() if hit.any() else np.inf
-        if np.isinf(got) and np.isinf(w):
-            agree += 1
-        elif np.isfinite(got) and np.isfinite(w) and abs(got - w) <= DIST_TOL * got:
-            agree += 1
-    return {"rays": n_rays, "agree": agree / n_rays, "res": res}
+def reference_check(scene, frame: int, mvr_frame) -> dict:
+    """MVR's cube maps of `frame` (`mvr_frame`, read back) against the project's reference, Intel Embree's exact ray per
+    texel center (`epr.raytrace.ideal_cubemap`: host float64 geometry posed from the scene's model
+    matrices, the GL cube-map table written out again; nothing of epr's kernels, transforms or
+    cube-face code): every texel of the first REFERENCE_MAPS cube maps, each cast from its
+    reflector's center."""
+    if importlib.util.find_spec("embreex") is None:
+        raise InputError("verification", "the first-frame check casts Embree's rays (the embreex package, in the "
+                                         "bench extra: pip install -e '.[bench]'); install it or pass --no-verify")
+    models = scene.model_matrices(frame)
+    geo = WorldGeometry(scene, models, {}, (0.0, 0.0, 0.0))  # world coordinates; each cast is about its center
+    either = agree = 0
+    drawn = [k for k, cube in enumerate(mvr_frame.cubemaps) if cube.size]
+    for k in drawn[:REFERENCE_MAPS]:
+        cube = mvr_frame.cubemaps[k]
+        obj = int(scene.reflectors[k])
+        words = ideal_cubemap(geo, models[obj][:3, 3], obj, cube.shape[-1])
+        want = np.where(words == EMPTY_WORD, np.inf,
+                        (words >> np.uint64(32)).astype(np.uint32).view(np.float32).astype(np.float64))
+        got, _ = decode(cube)
+        hit_want, hit_got = np.isfinite(want), np.isfinite(got)
+        either += int((hit_want | hit_got).sum())
+        with np.errstate(invalid="ignore"):
+            close = np.abs(got - want) <= DIST_TOL * want
+        agree += int((hit_want & hit_got & close).sum())
+    return {"maps": min(len(drawn), REFERENCE_MAPS), "texels": either, "agree": agree / either if either else 1.0,
+            "res": VERIFY_RES}
 
 
-def verify(scene, device, res, techs=TECHS, frame=0, knobs=None, raycast=True, log=None) -> dict:
+def verify(scene, device, res, techs=TECHS, frame=0, knobs=None, against_reference=True, log=None) -> dict:
     """First-frame check at a fixed cube-map resolution; raises VerificationError when wrong."""
     knobs = dict(knobs or {})
     knobs.update(adaptive=False, cube_res=VERIFY_RES)
     out = {"res": VERIFY_RES, "frame": frame}
-    ref = renderer(scene, "mvr", device, res, **knobs)
-    if raycast:
-        rc = raycast_check(ref, frame)
-        out["mvr_raycast"] = rc
-        if rc["agree"] < RAYCAST_AGREE_MIN:
-            raise VerificationError(f"MVR disagrees with a ray cast on {100 * (1 - rc['agree']):.1f}% of "
-                                    f"{rc['rays']} texels (allowed {100 * (1 - RAYCAST_AGREE_MIN):.0f}%): not timing it")
-    ref_frame = ref.render(frame, read_cubemaps=True)
+    ref_frame = renderer(scene, "mvr", device, res, **knobs).render(frame, read_cubemaps=True)
+    if against_reference:
+        rc = reference_check(scene, frame, ref_frame)
+        out["mvr_reference"] = rc
+        if log:
+            log(f"verify mvr: distances agree with Embree's rays on {100 * rc['agree']:.2f}% of the {rc['texels']} "
+                f"texels either covers in {rc['maps']} cube maps at {VERIFY_RES}^2")
+        if rc["agree"] < REFERENCE_AGREE_MIN:
+            raise VerificationError(f"MVR disagrees with Embree's ray casts on {100 * (1 - rc['agree']):.1f}% of "
+                                    f"{rc['texels']} texels (allowed {100 * (1 - REFERENCE_AGREE_MIN):.0f}%): "
+                                    f"refusing to time it (--no-verify skips this check)")
     for t in techs:
         if t == "mvr":
             continue
@@ -292,7 +283,7 @@ def _command_line() -> str:
     prog = os.path.basename(sys.argv[0])
     if prog == "epr":  # argv: epr bench NAME ...
         return " ".join(["epr", *sys.argv[1:]])
-    if prog in ("bench_cli.py", "__main__.py"):  # python -m epr.bench_cli NAME ...
+    if prog == "__main__.py":  # python -m epr_bench NAME ...
         return " ".join(["epr bench", *sys.argv[1:]])
     return " ".join([prog, *sys.argv[1:]])
 

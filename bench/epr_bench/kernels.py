@@ -18,7 +18,11 @@ from collections import defaultdict
 import numpy as np
 import pyopencl as cl
 
-from . import bench_common as bc
+from epr.device import event_ms, open_device
+from epr.errors import InputError
+from epr.scene import load_scene
+
+from epr_bench import common as bc
 
 MF = cl.mem_flags
 
@@ -38,7 +42,7 @@ def ceilings(dev, scale: float, iters: int, warmup: int) -> dict:
     t = []
     for i in range(warmup + iters):
         ev = copy(q, (_up(n4, 64),), None, src, dst, np.uint32(n4))
-        ms = bc_event_ms(ev)
+        ms = event_ms([ev])
         if i >= warmup:
             t.append(ms)
     copy_ms = min(t)
@@ -50,18 +54,13 @@ def ceilings(dev, scale: float, iters: int, warmup: int) -> dict:
     for i in range(warmup + iters):
         cl.enqueue_fill_buffer(q, buf, np.uint64(0xFFFFFFFFFFFFFFFF), 0, n_tex * 8)
         ev = amin(q, (_up(n_items, 64),), None, buf, np.uint32(n_tex), np.uint32(n_items), np.uint32(i))
-        ms = bc_event_ms(ev)
+        ms = event_ms([ev])
         if i >= warmup:
             t.append(ms)
     atom_ms = min(t)
     return {"copy_bytes": 32 * n4, "copy_ms": copy_ms, "copy_GBps": 32 * n4 / copy_ms * 1e-6,
             "atomic_items": n_items, "atomic_texels": n_tex, "atomic_ms": atom_ms,
             "atomics_per_s": n_items / atom_ms * 1e3}
-
-
-def bc_event_ms(ev) -> float:
-    from .device import event_ms
-    return event_ms([ev])
 
 
 def _up(n, m):
@@ -126,7 +125,6 @@ class Recorder:
         technique.scan = timed
 
     def take(self) -> dict:
-        from .device import event_ms
         out = {name: event_ms(evs) for name, evs in self.events.items()}
         self.events.clear()
         return out
@@ -170,7 +168,6 @@ def _plane(name, extents, segments, y=0.0, at=(0.0, 0.0)):
 
 def cases(scale: float, size: float, tmp: str, frames: int) -> dict:
     """name -> (scene, cube_res, what it stresses)."""
-    from .scene import load_scene
     out = {}
     out["breakfast"] = (bc.breakfast(5, size, (320, 180), frames), 256,
                         f"the breakfast room at size {size}, 5 reflectors")
@@ -221,10 +218,8 @@ def run(argv) -> int:
     if args.smoke:
         args.iters, args.warmup, args.scale, args.size, args.resolution = 2, 0, 0.002, 0.01, "64x36"
     if args.iters < 1 or args.warmup < 0 or not 0 < args.scale <= 4:
-        from .errors import InputError
         raise InputError("--iters/--warmup/--scale", "need --iters >= 1, --warmup >= 0, 0 < --scale <= 4")
     res = bc.resolution(args.resolution)
-    from .device import open_device
     dev = open_device(args.device)  # its own device: the recorder wraps this one only
     rec = Recorder(dev)
     env = bc.environment(dev)
@@ -234,11 +229,11 @@ def run(argv) -> int:
     lines = []
     with tempfile.TemporaryDirectory() as tmp:
         all_cases = cases(args.scale, args.size, tmp, args.warmup + args.iters + 1)
-        names = list(all_cases) if args.cases is None else bc_names(args.cases, all_cases)
+        names = list(all_cases) if args.cases is None else case_names(args.cases, all_cases)
         for cname in names:
             scene, cube_res, what = all_cases[cname]
             if not args.no_verify:
-                bc.verify(scene, dev, res, raycast=cname == "breakfast", log=bc.stderr)
+                bc.verify(scene, dev, res, against_reference=cname == "breakfast", log=bc.stderr)
             for label, tech, knobs in RUNS:
                 # whole cube maps (no read mask): the kernels' rates are read on the full job, the
                 # mask's savings are the ablation's and the tables' business
@@ -289,11 +284,10 @@ def run(argv) -> int:
     return 0
 
 
-def bc_names(text, all_cases):
+def case_names(text, all_cases):
     names = [n.strip() for n in text.split(",") if n.strip()]
     bad = [n for n in names if n not in all_cases]
     if bad:
-        from .errors import InputError
         raise InputError("--cases", f"unknown case(s) {', '.join(bad)}; known: {', '.join(all_cases)}")
     return names
 

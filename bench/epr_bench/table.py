@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 
-from . import bench_common as bc
+from epr.device import default_device
+
+from epr_bench import common as bc
 
 
 def parser():
@@ -32,7 +34,6 @@ def run(argv) -> int:
     bc.check_counts(args)
     res = bc.resolution(args.resolution)
     rows_r = bc.int_list(args.reflectors, "--reflectors")
-    from .device import default_device
     dev = default_device(args.device)
     env = bc.environment(dev)
     bc.stderr(f"table: {env['device']}")

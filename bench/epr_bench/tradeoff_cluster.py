@@ -7,7 +7,7 @@ frames that worker rendered itself on the same device. A worker keeps its OpenCL
 compiled programs (`default_device`), its scenes and its reference frames for its whole life,
 and runs one bench task at a time; it verifies the techniques on its own device before its first
 timing and refuses to time a wrong result. A GPU is a Dask resource ("GPU"), as for `epr render
---cluster`. Imported only when --cluster is given: without it nothing here (nor Dask) loads.
+--cluster`. Dask is imported only when --cluster is given.
 """
 
 from __future__ import annotations
@@ -19,22 +19,20 @@ import sys
 import threading
 import uuid
 
-from . import bench_common as bc
-from .errors import InputError
+from epr.cluster import open_client, parse_cluster
+from epr.device import default_device
+from epr.errors import InputError
+
+from epr_bench import common as bc
+from epr_bench.sweep import measure_tradeoff, reference_images, worker_id
 
 _worker_state: dict = {"scenes": {}, "refs": {}, "verified": {}}  # per worker process, for its life
 _worker_lock = threading.Lock()  # one bench task at a time per worker process (one device queue)
 
 
-def _device(spec):
-    from .device import default_device
-    return default_device(spec)
-
-
 def worker_info(device_spec) -> dict:
     """Worker side: open (and keep) this worker's device; who and what it is."""
-    from .bench_sweeps import worker_id
-    dev = _device(device_spec)
+    dev = default_device(device_spec)
     return {"worker": worker_id(), "device": dev.caps.name, "device_desc": dev.caps.describe(),
             "kind": dev.caps.kind, "host": platform.node(), "cpu_count": os.cpu_count(),
             "python": sys.version.split()[0]}
@@ -51,9 +49,8 @@ def _scene(spec: dict):
 
 def tradeoff_task(spec: dict, configs: dict) -> dict:
     """Worker side: one setting's configurations (MVR's among them) measured together here."""
-    from .bench_sweeps import measure_tradeoff, reference_images, worker_id
     with _worker_lock:
-        dev = _device(spec["device"])
+        dev = default_device(spec["device"])
         skey, scene = _scene(spec)
         skey = (skey, spec["device"])  # the device this worker renders on for that spec
         res = tuple(spec["res"])
@@ -99,9 +96,6 @@ def _gpu_resource(client, infos: dict, local: bool) -> bool:
 
 def run_tradeoff_on_cluster(args, res, configs: dict, groups: dict):
     """Driver side: one task per setting; the rows in the in-process order, and the environment."""
-    from .cluster import open_client, parse_cluster
-    from .device import default_device
-
     kind, _ = parse_cluster(args.cluster)
     # a local cluster's workers pick the device the way this process does: declare a GPU if it is one
     uses_gpu = kind == "local" and default_device(args.device).caps.kind == "gpu"
