@@ -89,9 +89,13 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 
 @pytest.fixture(scope="module")
-def graph():
-    mods = all_modules()
-    return {m: imported_modules(m, p, mods) for m, p in mods.items()}
+def modules():
+    return all_modules()
+
+
+@pytest.fixture(scope="module")
+def graph(modules):
+    return {m: imported_modules(m, p, modules) for m, p in modules.items()}
 
 
 def test_cycle_finder_finds_cycles():
@@ -100,13 +104,14 @@ def test_cycle_finder_finds_cycles():
     assert find_cycle({"x": {"y"}, "y": {"y"}}) == ["y", "y"]
 
 
-def test_import_graph_parsing():
+def test_import_graph_parsing(graph):
     """Relative, absolute and function-level imports are all read (the graph test sees them)."""
-    g = {m: imported_modules(m, p, all_modules()) for m, p in all_modules().items()
-         if m in ("epr_bench.tradeoff", "epr_bench.cli", "epr.scene")}
-    assert {"epr_bench.common", "epr_bench.sweep", "epr_bench.tradeoff_cluster", "epr.device"} <= g["epr_bench.tradeoff"]
+    g = graph
+    assert {"epr_bench.common", "epr_bench.sweep", "epr_bench.tradeoff_cluster",
+            "epr.device"} <= g["epr_bench.tradeoff"]
     assert {"epr_bench.table", "epr_bench.ablation", "epr.errors"} <= g["epr_bench.cli"]
     assert {"epr.errors", "epr.generators"} <= g["epr.scene"]  # `from epr.generators import ...`
+    assert {"epr.errors", "epr.techniques", "epr.renderer"} <= g["epr.raytrace"]  # relative; Frame in a function
 
 
 def test_no_import_cycles(graph):
@@ -115,11 +120,11 @@ def test_no_import_cycles(graph):
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
-def test_epr_never_names_the_benchmarks(graph):
+def test_epr_never_names_the_benchmarks(graph, modules):
     assert not [(m, n) for m, deps in graph.items() if m.split(".")[0] == "epr" for n in deps
                 if n.split(".")[0] == "epr_bench"]
     # not even as a string (importlib.import_module("epr_bench...")): epr finds them by entry point
-    named = [p for m, p in all_modules().items() if m.split(".")[0] == "epr" and "epr_bench" in p.read_text()]
+    named = [p for m, p in modules.items() if m.split(".")[0] == "epr" and "epr_bench" in p.read_text()]
     assert not named, named
 
 
@@ -201,7 +206,8 @@ def test_ablation_rows_today():
     """Until the registry is merged every row is a written one, each setting flipped once per value."""
     from epr_bench.ablation import WRITTEN_ROWS, variants
     rows = variants({})
-    assert [v for v in rows if v.setting] == sorted(WRITTEN_ROWS, key=lambda v: ("epr", "vir", "mvr").index(v.technique))
+    in_table_order = sorted(WRITTEN_ROWS, key=lambda v: ("epr", "vir", "mvr").index(v.technique))
+    assert [v for v in rows if v.setting] == in_table_order
     labels = {(v.technique, v.label) for v in rows}
     assert {("epr", "lod_tolerance 0.025"), ("epr", "lod_tolerance 1"), ("epr", "fused on"),
             ("epr", "direct_centers 64"), ("vir", "vir_edge_test off")} <= labels

@@ -212,7 +212,7 @@ def verify(scene, device, res, techs=TECHS, frame=0, knobs=None, against_referen
         out["mvr_reference"] = rc
         if log:
             log(f"verify mvr: distances agree with Embree's rays on {100 * rc['agree']:.2f}% of the {rc['texels']} "
-                f"texels either covers in {rc['maps']} cube maps at {VERIFY_RES}^2")
+                f"texels either covers in {rc['maps']} cube map(s) at {VERIFY_RES}^2")
         if rc["agree"] < REFERENCE_AGREE_MIN:
             raise VerificationError(f"MVR disagrees with Embree's ray casts on {100 * (1 - rc['agree']):.1f}% of "
                                     f"{rc['texels']} texels (allowed {100 * (1 - REFERENCE_AGREE_MIN):.0f}%): "
