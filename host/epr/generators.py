@@ -9,7 +9,8 @@ Generators are called by name through `generate_mesh(name, params, source)`, whi
 naming `source`). Groups of objects (`breakfast_room`) are called through `generate_group`;
 they return object tables in the same form as a scene file's `[[object]]` entries.
 
-The small checking helpers here (`check_float`, `check_vec`, ...) are shared with `epr.scene`.
+The small checking helpers here (`check_float`, `check_vec`, ...) are the scene's checks, shared
+with `epr.scene` (scene files) and `epr.build` (scenes built in code).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from epr.errors import InputError
 MAX_GENERATED_TRIANGLES = 8_000_000
 
 # --------------------------------------------------------------------------------------------
-# Checking helpers (shared with epr.scene). `where` is the key path named in the message.
+# Checking helpers (shared with epr.scene and epr.build). `where` is the key path named in the message.
 # --------------------------------------------------------------------------------------------
 
 
