@@ -183,8 +183,9 @@ def test_ablation_rows_from_a_registry():
     rows = variants(registry)
     got = [(v.technique, v.label) for v in rows]
     # per technique: the default, the registry's rows in its order, then the written rows of other settings
+    first_written = next(v for v in WRITTEN_ROWS if v.technique == "epr" and v.setting not in registry)
     assert got[:5] == [("epr", "default"), ("epr", "splat_lanes 1"), ("epr", "splat_lanes 8"), ("epr", "early_z off"),
-                       ("epr", "texel_clamp off")]
+                       ("epr", first_written.label)]
     assert [t for t, _ in got] == sorted((t for t, _ in got), key=("epr", "vir", "mvr").index)
     assert got[-2:] == [("mvr", "default"), ("mvr", "view_cull off")]
     assert len(got) == len(set(got))
