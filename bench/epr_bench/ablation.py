@@ -6,9 +6,11 @@ configuration, on the breakfast room's dynamic sequence with adaptive cube maps 
 all variants interleaved frame by frame on one device. The rows (`variants`): per technique its
 default, a row per value in each tuning knob's `ablation` (the registry, `epr.tuning.KNOBS`), and
 the written rows (`WRITTEN_ROWS`) of the settings the registry does not hold; until the registry
-is merged, every row is a written one. Each row: the
-technique's median total and per-stage device ms, points, and the final frame's FLIP and PSNR
-against MVR's frame of the same run (MVR is rendered alongside as the reference and the ratio).
+is merged, every row is a written one.
+
+Each row: the technique's median total and per-stage device ms, points, and the final frame's
+FLIP and PSNR against MVR's frame of the same run (MVR is rendered alongside as the reference and
+the ratio).
 """
 
 from __future__ import annotations
