@@ -44,8 +44,10 @@ def pytest_addoption(parser):
 
 
     parser.addoption("--epr-config", action="store", default=None, metavar="KEY=VALUE[,KEY=VALUE]",
-                     help="change RenderConfig defaults for the whole run, e.g. lod=0,early_z=0 (to run "
-                          "the suites with an optimization turned off); a test's explicit knobs still win")
+                     help="force tuning knobs (epr.tuning.KNOBS) or change RenderConfig defaults for the whole "
+                          "run, e.g. splat_lanes=1,direct_centers=64 or lod=0,early_z=0 (to run the suites with "
+                          "each plan variant); a test's explicit knobs still win, and a forced knob's source in "
+                          "the plan is 'user'")
 
 
 def pytest_configure(config):
@@ -55,27 +57,54 @@ def pytest_configure(config):
         _override_config_defaults(raw)
 
 
+def _parse_value(key: str, kind: str, text: str):
+    text = text.strip()
+    try:
+        if kind == "bool":
+            if text.lower() not in ("1", "true", "on", "0", "false", "off"):
+                raise ValueError(text)
+            return text.lower() in ("1", "true", "on")
+        if kind == "int":
+            return int(text)
+        if kind == "float":
+            return float(text)
+    except ValueError:
+        raise pytest.UsageError(f"--epr-config: {key}={text!r} is not a {kind}") from None
+    return text
+
+
 def _override_config_defaults(raw: str):
+    """Patch RenderConfig so every config of the run starts from these values: tuning knobs into
+    its `tuning` (validated against the registry), intent fields as its defaults."""
     from dataclasses import fields
 
     from epr.config import RenderConfig
+    from epr.errors import InputError
+    from epr.tuning import KNOBS
 
-    types = {f.name: f.type for f in fields(RenderConfig)}
-    over = {}
+    intent = {f.name: str(f.type) for f in fields(RenderConfig) if f.name != "tuning"}
+    knobs, fields_over = {}, {}
     for item in raw.split(","):
         key, _, val = item.partition("=")
         key = key.strip()
-        if key not in types:
-            raise pytest.UsageError(f"--epr-config: unknown RenderConfig field {key!r}")
-        kind = str(types[key])
-        over[key] = (val.strip().lower() in ("1", "true", "on")) if "bool" in kind else \
-            (int(val) if kind.startswith("int") else float(val) if "float" in kind else val)
+        if key in KNOBS:
+            try:
+                knobs[key] = KNOBS[key].validate(_parse_value(key, KNOBS[key].kind.__name__, val))
+            except InputError as e:
+                raise pytest.UsageError(f"--epr-config: {e}") from None
+        elif key in intent:
+            kind = intent[key]
+            fields_over[key] = _parse_value(key, "bool" if "bool" in kind else "int" if kind.startswith("int")
+                                            else "float" if "float" in kind else "str", val)
+        else:
+            raise pytest.UsageError(f"--epr-config: unknown knob or RenderConfig field {key!r}; knobs: "
+                                    f"{', '.join(KNOBS)}; fields: {', '.join(intent)}")
     init = RenderConfig.__init__
 
-    def patched(self, *args, **kw):
-        for k, v in over.items():
+    def patched(self, *args, tuning=(), **kw):
+        for k, v in fields_over.items():
             kw.setdefault(k, v)
-        init(self, *args, **kw)
+        init(self, *args, tuning={**knobs, **dict(tuning)}, **kw)
 
     RenderConfig.__init__ = patched
 

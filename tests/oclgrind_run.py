@@ -67,7 +67,7 @@ def _bench_kernels(dev):
 def main(argv):
     import epr
     import epr.device
-    from epr.config import DIRECT_ALL
+    from epr.tuning import DIRECT_ALL
 
     out_path = Path(argv[0])
     cases = argv[1:] or CHECKED

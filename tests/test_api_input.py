@@ -75,7 +75,7 @@ def test_explicit_arguments_win_over_config_defaults(scene):
     # the call: a config that only turns inline_math off, and explicit technique/cube_res
     r = epr.Renderer(scene, technique="vir", cube_res=16, config=epr.RenderConfig(inline_math=False),
                      size=(32, 24))
-    assert (r.config.technique, r.config.cube_res, r.config.inline_math) == ("vir", 16, False)
+    assert (r.config.technique, r.config.cube_res, r.plan.inline_math) == ("vir", 16, False)
     r = epr.Renderer(scene, config=epr.RenderConfig(technique="epr"), cube_res=8, adaptive=True,
                      min_cube_res=8, size=(32, 24))
     assert (r.config.technique, r.config.cube_res, r.config.adaptive) == ("epr", 8, True)

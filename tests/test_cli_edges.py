@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 
 from epr import cli, progress
+from epr.tuning import KNOBS, option
 from test_cli import BAD, FAST, _bad_files, _epr_command, device_under_test, run  # noqa: F401
 
 REPO = Path(__file__).resolve().parents[1]
@@ -379,8 +380,7 @@ def test_cli_progress_names_each_phase(capsys, monkeypatch):
 # --------------------------------------------------------------------------------------------
 
 GROUPS = ["scene and camera:", "output:", "speed and accuracy:", "device:", "cluster:", "tuning:"]
-TUNING = ["--atomics", "--work-group", "--texel-clamp", "--reach-cull", "--read-mask", "--direct-centers",
-          "--lod-per-map", "--fused"]
+TUNING = [option(k) for k in KNOBS.values()]  # every registered knob's option
 
 
 def test_render_help_groups_everyday_options_and_hides_tuning(capsys):

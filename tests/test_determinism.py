@@ -104,11 +104,10 @@ def test_shading_lanes_match_the_scalar_code(device, load_test_scene, name):
     g = r.geometry
     n = g.n_full_vertices
     assert n % 8 != 0 or n > 8  # a tail or several full work items
-    opts = r.config.build_options(device.caps.int64_atomics)
-    scalar = device.kernel("shade.cl", "transform_shade", (*opts, "-DEPR_VECTOR_EXACT=0"))
+    scalar = device.kernel("shade.cl", "transform_shade", (*r.plan.options("shade"), "-DEPR_VECTOR_EXACT=0"))
     outs = [cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 16 * n) for _ in range(3)]
     device.launch(scalar, (n + 7) // 8, g._shade, g.local_pos, g.local_nrm, g.vertex_object, g.xform, g.nxform,
-                  g.albedo, *outs, local_size=r.config.work_group)
+                  g.albedo, *outs, local_size=r.plan.work_group)
     for lanes_buf, scalar_buf in zip((g.pos, g.nrm, g.color), outs):
         a, b = np.empty((n, 4), np.float32), np.empty((n, 4), np.float32)
         cl.enqueue_copy(device.queue, a, lanes_buf)
@@ -133,7 +132,7 @@ def test_composite_lanes_match_the_scalar_code(device, load_test_scene, name):
     # every kind of pixel is there, in runs that mix them
     assert mirror.sum() > 0 and (~mirror & ~background).sum() > 0
     assert name != "outside" or background.sum() > 0
-    scalar = device.kernel("composite.cl", "composite", (*e.target.options(1), "-DEPR_VECTOR_EXACT=0"))
+    scalar = device.kernel("composite.cl", "composite", (*r.plan.options("composite"), "-DEPR_VECTOR_EXACT=0"))
     image = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 16 * width * height)
     cl.enqueue_fill_buffer(q, image, np.uint32(0x7FC0DEAD), 0, 16 * width * height)  # poison: a NaN
     counters = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 8)
@@ -141,7 +140,7 @@ def test_composite_lanes_match_the_scalar_code(device, load_test_scene, name):
     object_reflector, tint, _ = e._frame_tables
     device.launch(scalar, ((width + 7) // 8, height), e._params(r.scene.background), e.target.words, g.pos, g.color,
                   g.tris, object_reflector, tint, e.lookup, r.atlas.words, image, counters,
-                  local_size=r.config.work_group)
+                  local_size=r.plan.work_group)
     lanes, ours = np.empty((height, width, 4), np.float32), np.empty((height, width, 4), np.float32)
     cl.enqueue_copy(q, lanes, e.image)
     cl.enqueue_copy(q, ours, image)

@@ -37,7 +37,7 @@ import pytest
 
 import epr
 import reference as R
-from epr.config import DIRECT_ALL
+from epr.tuning import DIRECT_ALL
 from epr.cubemap import EMPTY
 from knobs import points_path
 
@@ -132,7 +132,7 @@ def assert_frame_sane(f, r):
 
 def check_points(r, f):
     """The point buffer of the last frame: finite, within the cap, per-triangle counts too."""
-    if r.config.technique == "mvr" or f.stats["points"] == 0 or r.config.fused:
+    if r.config.technique == "mvr" or f.stats["points"] == 0 or r.plan.fused:
         return  # (fused: the cloud never exists in memory)
     if f.stats["chunks"] == 1:
         pts = r.technique.read_points(f.stats["points"])
@@ -432,7 +432,7 @@ def test_needles_and_zero_area_triangles(device, tmp_path, technique):
     np.testing.assert_array_equal(f0.cubemaps[0], f1.cubemaps[0])
     np.testing.assert_array_equal(f0.image.view(np.uint32), f1.image.view(np.uint32))
     assert f0.stats["points"] == f1.stats["points"]
-    if technique != "mvr" and not r1.config.fused:
+    if technique != "mvr" and not r1.plan.fused:
         offs, sp = r1.technique.read_counts()
         counts = np.diff(offs.astype(np.int64))
         assert (counts[1:] == 0).all() and (sp[1:] == 0).all()
@@ -738,7 +738,7 @@ def test_point_buffer_finite_and_capped_at_the_limits(device, tmp_path, techniqu
             assert f.stats["capped_triangles"] >= 1  # the enormous one at least
         elif technique == "vir":
             assert f.stats["capped_triangles"] >= 1  # VIR ignores density_scale
-        if r.config.fused:
+        if r.plan.fused:
             continue
         offs, sp = r.technique.read_counts()
         counts = np.diff(offs.astype(np.int64))

@@ -151,9 +151,9 @@ def test_the_harness_sees_a_bad_kernel(tmp_path):
     (so a clean run above means something)."""
     script = tmp_path / "bad.py"
     script.write_text(
-        "import numpy as np, pyopencl as cl, epr.device\n"
+        "import numpy as np, pyopencl as cl, epr.device, epr.plan\n"
         "dev = epr.device.default_device('Oclgrind')\n"
-        f"prg = cl.Program(dev.ctx, {BAD_KERNEL!r}).build(options=list(dev.features.options))\n"
+        f"prg = cl.Program(dev.ctx, {BAD_KERNEL!r}).build(options=list(epr.plan.capability_options(dev.features)))\n"
         "buf = cl.Buffer(dev.ctx, cl.mem_flags.READ_WRITE, 16)\n"
         "prg.out_of_bounds(dev.queue, (4,), None, buf, np.uint32(4))\n"
         "dev.queue.finish()\n")

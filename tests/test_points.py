@@ -33,8 +33,8 @@ import points_reference as R
 
 import epr
 from epr import structs
-from epr.config import DIRECT_ALL
-from knobs import batch_config
+from epr.tuning import DIRECT_ALL
+from knobs import batch_plan
 from epr.cubemap import decode
 from epr.lod import sampling_groups
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
@@ -77,8 +77,8 @@ class Batch:
         (its face tables made here, each group's bounding sphere from its triangles)."""
         ctx, q = device.ctx, device.queue
         self.int64_atomics = device.caps.int64_atomics
-        opts = (*batch_config().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
-                *extra)
+        self.plan = batch_plan(device, is_epr)
+        opts = (*self.plan.options("points"), *extra)
         n = len(self.tris)
 
         def buf(a, flags=MF.READ_ONLY):
@@ -157,7 +157,7 @@ class Batch:
     def reference(self, t, is_epr, spacing=None):
         meta = self.meta.astype(np.int64)
         meta[:, 1] = self.offsets
-        cfg = batch_config()  # as run() builds the kernels
+        cfg = self.plan  # as run() builds the kernels
         return R._count_points(self.pos, self.tris[t], self.refl, meta, self.eye, self.eye_angle,
                                self.density, self.max_points, bool(is_epr), spacing=spacing,
                                texel_clamp=cfg.texel_clamp, reach_cull=cfg.reach_cull,
@@ -305,7 +305,7 @@ def test_reach_masks_match_reference(batches, is_epr):
         dropped += len(served) - len(got)
         checked += 1
     assert checked >= 0.9 * len(written)
-    cfg = batch_config()
+    cfg = b.plan
     assert (dropped > 0) == bool(is_epr and (cfg.reach_cull or cfg.direct_centers))
 
 
@@ -339,8 +339,7 @@ def test_read_mask_keeps_the_spacing(device, density):
     if density == 0.0:
         assert not c1.any() and b.direct[1] == 0
     elif density == 1.0:  # every texel read: the same points (a wide pair with no center leaves its reach mask)
-        cfg = batch_config()
-        if cfg.direct_centers:
+        if b.plan.direct_centers:
             assert np.array_equal(c1, c0)
         else:
             # wide pairs (a sphere over REACH_BIG_TEXELS, 4 texels without direct texels) skip the box
@@ -356,10 +355,10 @@ def test_direct_texels_match_reference(batches):
     centers): exactly the float64 port's set wherever no triangle touching a texel was borderline,
     at its distance (relative 1e-5) and its color at the hit (one 8-bit step, float32 rounding of
     the barycentrics); nothing else in the poisoned atlas is written. VIR writes nothing here."""
-    if batch_config().direct_centers == 0:
-        pytest.skip("direct texels turned off for this run (--epr-config)")
     b, kinds, out = batches
-    if not batch_config().use_atomics64(b.int64_atomics):
+    if b.plan.direct_centers == 0:
+        pytest.skip("direct texels turned off for this run (--epr-config)")
+    if not b.plan.use64:
         pytest.skip("the batch's atlas holds 64-bit words (the fallback's planes are tested by the renders)")
     refs = out[1][1]
     assert b.direct[0] == 0 and np.all(b.atlas[0] == np.iinfo(np.uint64).max)
@@ -372,7 +371,7 @@ def test_direct_texels_match_reference(batches):
             meta = b.meta.astype(np.int64)
             meta[:, 1] = b.offsets
             every = R._count_points(b.pos, b.tris[t], b.refl, meta, b.eye, b.eye_angle, b.density, b.max_points,
-                                    True, direct_centers=2 * batch_config().direct_centers + 64, color=b.colors,
+                                    True, direct_centers=2 * b.plan.direct_centers + 64, color=b.colors,
                                     big_texels=math.inf)
             unsure.update(dt.index for dt in every.direct)
         for dt in r.direct:
@@ -785,13 +784,13 @@ def test_epr_never_more_points_than_vir(device, name, frame):
     rv, fv = render(device, name, "vir", 32, frame)
     re_, fe = render(device, name, "epr", 32, frame)
     assert fe.stats["points"] <= fv.stats["points"]
-    if rv.config.fused:
+    if rv.plan.fused:
         return  # the spacings below live in the three-kernel path's buffers
     _, sv = rv.technique.read_counts()
     _, se = re_.technique.read_counts()
     sampled = se > 0
     assert np.all(se[sampled] >= sv[sampled])  # per triangle: EPR's spacing is never finer
-    if re_.config.reach_cull or re_.config.direct_centers:
+    if re_.plan.reach_cull or re_.plan.direct_centers:
         # EPR also skips the triangles no texel center of any map sees, or whose texels the count wrote
         assert np.all(sv[sampled] > 0)
     else:
@@ -862,7 +861,7 @@ def test_reflector_inside_its_own_closed_box_sees_the_room(device):
         a, h, c = compare_to_mvr(mvr.cubemaps[k], f.cubemaps[k])
         assert h == 0 and a >= 0.99 * c
         # the point buffer: the only reflector's own triangles get no spacing, hence no points
-        if r.config.fused:
+        if r.plan.fused:
             continue
         _, sp = r.technique.read_counts()
         obj = scene.reflectors[k]

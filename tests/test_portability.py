@@ -17,7 +17,9 @@ import pytest
 
 import epr
 import epr.device
-from epr.config import DIRECT_ALL, RenderConfig
+from epr.config import RenderConfig
+from epr.plan import KernelPlan
+from epr.tuning import DIRECT_ALL
 from epr.device import Features, capabilities, kernel_dir
 
 # ---- automatic choice -------------------------------------------------------------------------
@@ -258,22 +260,22 @@ def test_missing_kernel_is_a_device_error(device):
     assert "no_such_kernel" in str(e.value) and "kernels/shade.cl" in str(e.value)
 
 
-def _technique_builds():
-    """(file, options) of every kernel file under each technique's default options on a CPU
-    device and the knobs that change which code compiles (lanes, atomics fallback, inline math)."""
+def _technique_builds(device):
+    """(file, options) of every kernel file under each technique's plan on `device` with the knobs
+    that change which code compiles (lanes, atomics fallback, inline math)."""
     out = []
     for tech, lanes, atomics, inline in itertools.product(("mvr", "vir", "epr"), (1, 8), ("64", "fallback"), (True, False)):
         if (lanes == 8 and not inline) or (atomics == "fallback" and (lanes == 1 or not inline)):
             continue  # lanes need the inline math; the fallback changes only the texel writes
+        if atomics == "64" and not device.caps.int64_atomics:
+            continue
         cfg = RenderConfig(technique=tech, direct_centers=DIRECT_ALL if tech == "epr" else 64, splat_lanes=lanes,
                            raster_lanes=lanes, atomics=atomics, inline_math=inline)
-        passes = (1, 2) if atomics == "fallback" else (1,)
-        for p in passes:
-            base = cfg.build_options(True, p)
-            files = ["shade.cl", "raster.cl", "composite.cl", "cubemap.cl"] if tech == "mvr" else ["points.cl"]
-            for f in files:
-                extra = (f"-DEPR_TECHNIQUE_EPR={int(tech == 'epr')}",) if f == "points.cl" else ()
-                out.append((f, base + extra))
+        plan = KernelPlan.resolve(cfg, device)
+        for p in plan.passes:
+            families = ["shade", "raster", "composite", "cubemap"] if tech == "mvr" else ["points"]
+            for family in families:
+                out.append((f"{family}.cl", plan.options(family, p)))
     out.append(("lod.cl", ()))
     out.append(("bench.cl", ()))
     return sorted(set(out))
@@ -284,7 +286,7 @@ def test_kernels_build_without_warnings(device):
     which code compiles. Built fresh (a unique define defeats both caches) and unoptimized (the
     warnings are the front end's; the optimizer adds none and costs most of the time)."""
     bad = []
-    for filename, opts in _technique_builds():
+    for filename, opts in _technique_builds(device):
         nonce = f"-DEPR_TEST_NONCE={uuid.uuid4().int % 10**9}"
         device.program(filename, (*opts, nonce, "-cl-opt-disable"))
         text = device.build_logs.get((filename, (*opts, nonce, "-cl-opt-disable")), "")

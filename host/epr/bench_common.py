@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from .config import DIRECT_SMALL
+from .tuning import DIRECT_SMALL
 from .errors import EprError, InputError
 
 TECHS = ("mvr", "vir", "epr")

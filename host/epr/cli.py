@@ -27,10 +27,21 @@ from .errors import DeviceError, EprError, InputError
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
-# API argument names in InputError.source -> the option a command-line user typed
-_OPTION_OF = {"atomics": "--atomics", "size": "--size", "frame": "--frames", "technique": "--technique",
-              "cube_res": "--cube-res", "density_scale": "--density-scale", "work_group": "--work-group",
-              "chunk_size": "--chunk-size", "memory_budget": "--memory-budget"}
+
+
+def _options_of() -> dict:
+    """API argument names (InputError.source) -> the option a command-line user typed: the render
+    options named like RenderConfig's fields, and every tuning knob's (from the registry)."""
+    from .tuning import KNOBS, option
+    out = {"size": "--size", "frame": "--frames", "chunk_size": "--chunk-size"}
+    out.update({name: "--" + name.replace("_", "-") for name in
+                ("technique", "cube_res", "adaptive", "min_cube_res", "max_cube_res", "density_scale", "lod",
+                 "lod_tolerance", "memory_budget", "lookup", "lookup_steps")})
+    out.update({name: option(k) for name, k in KNOBS.items()})
+    return out
+
+
+_OPTION_OF = _options_of()
 
 
 class UsageError(Exception):
@@ -154,6 +165,32 @@ class _HelpAll(argparse.Action):
         parser.exit(0)
 
 
+def _add_tuning_options(render, show_all: bool) -> None:
+    """The "tuning" group of `epr render`: an option per registered knob (epr.tuning), described
+    in `--help-all` only. Each defaults to None (the plan's per-device choice); check_options
+    validates what is given against the registry."""
+    from .tuning import KNOBS, default_text, option
+    names = ", ".join(option(k) for k in KNOBS.values())
+    g = render.add_argument_group("tuning",
+                                  "Kernel choices for benchmarks and experiments; the defaults suit each device "
+                                  "(`epr devices --plan` shows them). Options marked 'same bits' change only the "
+                                  "speed." if show_all else
+                                  f"Kernel choices for benchmarks and experiments ({names}): see --help-all.")
+    g.add_argument("--help-all", action=_HelpAll, help="show every option, the tuning ones too, and exit")
+    for k in KNOBS.values():
+        text = f"{k.doc} ({'same bits; ' if k.same_bits else ''}default: {default_text(k)})"
+        text = text.replace("%", "%%") if show_all else argparse.SUPPRESS
+        if k.kind is bool:
+            g.add_argument(option(k), dest=k.name, action=argparse.BooleanOptionalAction, default=None, help=text)
+        elif k.kind is int:
+            metavar = "{" + ",".join(str(c) for c in k.choices) + "}" if k.choices else "N"
+            g.add_argument(option(k), dest=k.name, type=_int_option(option(k)[2:]), default=None, metavar=metavar,
+                           help=text)
+        else:
+            metavar = "{" + ",".join(k.choices) + "}" if k.choices else "TEXT"
+            g.add_argument(option(k), dest=k.name, default=None, metavar=metavar, help=text)
+
+
 def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
     """The `epr` parser. `show_all`: also describe the tuning options in `epr render --help`
     (otherwise `--help-all` does)."""
@@ -178,7 +215,6 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                               "Bad input exits with status 2 and one line naming the option or file; "
                               "nothing is written.",
                        formatter_class=_Formatter)
-    tune = (lambda text: text) if show_all else (lambda text: argparse.SUPPRESS)
 
     g = r.add_argument_group("scene and camera")
     g.add_argument("scene", nargs="?", default=None, metavar="SCENE",
@@ -258,42 +294,15 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                    help="frames in each task sent to a worker (default: about a quarter of each "
                         "worker's share)")
 
-    g = r.add_argument_group("tuning",
-                             "Kernel choices for benchmarks and experiments; the defaults suit each "
-                             "device and give the same images." if show_all else
-                             "Kernel choices for benchmarks and experiments (--atomics, --work-group, "
-                             "--texel-clamp, --reach-cull, --read-mask, --direct-centers, --lod-per-map, "
-                             "--fused): see --help-all.")
-    g.add_argument("--help-all", action=_HelpAll, help="show every option, the tuning ones too, and exit")
-    g.add_argument("--atomics", default="auto", choices=("auto", "64", "fallback"),
-                   help=tune("how texels are written: 64 (one 64-bit atomic pass), fallback (two "
-                             "32-bit passes, for devices without 64-bit atomics) or auto (default)"))
-    g.add_argument("--work-group", type=_int_option("work-group"), default=None, metavar="N",
-                   help=tune("work items per work group of every kernel launch (default: 64 on CPU "
-                             "devices, the driver's choice elsewhere; 0: the driver's choice)"))
-    g.add_argument("--texel-clamp", action=argparse.BooleanOptionalAction, default=True,
-                   help=tune("epr: never space points finer than the cube map's texels (default: on)"))
-    g.add_argument("--reach-cull", action=argparse.BooleanOptionalAction, default=True,
-                   help=tune("epr: skip a triangle's points for cube maps that cannot see it "
-                             "(default: on)"))
-    g.add_argument("--read-mask", action=argparse.BooleanOptionalAction, default=True,
-                   help=tune("epr: draw only the cube-map texels the reflections read (the same image; "
-                             "whole cube maps for --dump-cubemaps; default: on)"))
-    g.add_argument("--direct-centers", type=_int_option("direct-centers"), default=None, metavar="N",
-                   help=tune("epr: write a triangle covering at most N texel centers of a cube map "
-                             "directly instead of by points (default: every triangle on CPU devices, "
-                             "64 elsewhere; 0: never)"))
-    g.add_argument("--lod-per-map", action=argparse.BooleanOptionalAction, default=True,
-                   help=tune("with --lod: let far cube maps take coarser copies than near ones "
-                             "(default: on)"))
-    g.add_argument("--fused", action=argparse.BooleanOptionalAction, default=False,
-                   help=tune("vir/epr: make and splat points in one kernel, keeping no point cloud "
-                             "(same image; slower on CPUs; default: off)"))
+    _add_tuning_options(r, show_all)
     r.set_defaults(func=cmd_render)
 
     d = sub.add_parser("devices", help="list the OpenCL devices and what they can do",
                        description="List every OpenCL device with its spec (for --device) and "
                                    "capabilities; '*' marks the one epr uses by default.")
+    d.add_argument("--plan", action="store_true",
+                   help="also print the kernel plan each technique gets on each device: every tuning "
+                        "knob's value and where it comes from, EPR's path, the cube-map kernels")
     d.set_defaults(func=cmd_devices)
 
     b = sub.add_parser("bench", help="run a benchmark: epr bench NAME [ARGS...]", add_help=False,
@@ -348,19 +357,16 @@ def check_options(args) -> RenderOptions:
     is read, a device opened, a cluster contacted or anything written."""
     from . import output
     from .config import RenderConfig
+    from .tuning import KNOBS
 
     frames = parse_frames(args.frames)
     size = parse_size(args.size) if args.size is not None else None
     try:
         config = RenderConfig(technique=args.technique, cube_res=args.cube_res, adaptive=args.adaptive,
                               min_cube_res=args.min_cube_res, max_cube_res=args.max_cube_res,
-                              density_scale=args.density_scale, atomics=args.atomics,
-                              memory_budget=args.memory_budget, work_group=args.work_group,
-                              texel_clamp=args.texel_clamp, lod=args.lod,
-                              lod_tolerance=args.lod_tolerance, lod_per_map=args.lod_per_map,
-                              fused=args.fused, reach_cull=args.reach_cull,
-                              direct_centers=args.direct_centers, read_mask=args.read_mask,
-                              lookup=args.lookup, lookup_steps=args.lookup_steps).validated()
+                              density_scale=args.density_scale, memory_budget=args.memory_budget, lod=args.lod,
+                              lod_tolerance=args.lod_tolerance, lookup=args.lookup, lookup_steps=args.lookup_steps,
+                              tuning={name: getattr(args, name) for name in KNOBS}).validated()
     except InputError as e:
         raise _option_error(e) from None
     from .techniques import TECHNIQUES
@@ -508,8 +514,6 @@ def build_plan(opts: RenderOptions, args, *, for_cluster: bool = False) -> Rende
         renderer = Renderer(scene, device=device, size=opts.size, config=config)
     except InputError as e:
         raise _option_error(e) from None
-    if for_cluster:
-        renderer.config = dataclasses.replace(renderer.config, lod=opts.config.lod)
     job = _job(opts, scene.source, opts.config, (renderer.width, renderer.height), args.device)
     return RenderPlan(scene, renderer, opts.frames, opts.out_pattern, opts.stats_path, opts.cube_dir, job, device)
 
@@ -551,13 +555,13 @@ def stats_head(plan_or_none, opts: RenderOptions, args) -> dict:
     """The stats document's fields before its frames."""
     if plan_or_none is not None:
         r = plan_or_none.renderer
-        config = dataclasses.asdict(r.config)
-        config.update(size=[r.width, r.height])
+        config = opts.config.describe()  # what was asked for (a cluster driver's own renderer skips LOD)
+        config.update(size=[r.width, r.height], plan=r.plan.describe())
         scene, device = str(plan_or_none.scene.source), r.device.caps.describe()
     else:  # nothing rendered (--resume found every frame complete): what was asked for
         from .device import default_device
         from .scene import _resolve
-        config = dataclasses.asdict(opts.config)
+        config = opts.config.describe()
         config.update(size=list(opts.size) if opts.size else None)
         scene, device = str(_resolve(args.scene)[1]), default_device(args.device).caps.describe()
     config.update(frames=[opts.frames.start, opts.frames.stop], out=opts.out_pattern)
@@ -725,9 +729,41 @@ def cmd_devices(args) -> int:
     for spec, dev in devices:
         mark = "*" if default is not None and dev == default else " "
         print(f"{mark} {spec:<6} {capabilities(dev).describe()}")
+        if args.plan:
+            print(_plan_text(spec))
     if default is None:
         print("(no default device: PYOPENCL_CTX matches none of these)", file=sys.stderr)
     return EXIT_OK
+
+
+PLAN_TECHNIQUES = ("mvr", "vir", "epr")  # the OpenCL techniques (the Embree references plan nothing)
+
+
+def _plan_text(spec: str) -> str:
+    """The plans of PLAN_TECHNIQUES on device `spec` under the default config, as indented lines:
+    each knob's value and source once (they do not depend on the technique), then each
+    technique's path and cube-map kernels."""
+    from .config import RenderConfig
+    from .device import open_device
+    from .plan import KernelPlan
+    from .tuning import KNOBS
+    try:
+        device = open_device(spec)
+        plans = {t: KernelPlan.resolve(RenderConfig(technique=t), device) for t in PLAN_TECHNIQUES}
+    except EprError as e:
+        return f"         no plan: {' '.join(str(e).split())}"
+    first = plans[PLAN_TECHNIQUES[0]]
+    width = max(len(n) for n in KNOBS)
+    lines = ["         plan (knob, value, where it comes from, the techniques that read it):"]
+    for name, knob in KNOBS.items():
+        lines.append(f"           {name:<{width}} {str(first.values[name]):<10} {first.sources[name]:<8} "
+                     f"{', '.join(knob.techniques)}")
+    for t, plan in plans.items():
+        path = f"path {plan.epr_path}; " if plan.epr_path else ""
+        lines.append(f"           {t}: {path}cube maps by {', '.join(plan.cube_map_kernels())}")
+    d = first.describe()
+    lines.append(f"           texels: {d['texel_passes']}; capability options: {d['capabilities'] or 'none'}")
+    return "\n".join(lines)
 
 
 def cmd_bench(argv: list[str]) -> int:

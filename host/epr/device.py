@@ -3,7 +3,7 @@
 `open_device()` honours `PYOPENCL_CTX` (and an explicit spec), else prefers a GPU, else PoCL;
 simulators and emulators (Oclgrind, Intel's FPGA emulator) are taken only when named.
 Programs are built from the `.cl` files shipped in `epr.kernels` with `-I` pointing at them and
-`-D` options from a frozen config, and cached per (device, source, options).
+`-D` options from the kernel plan (epr.plan), and cached per (device, source, options).
 
 Portability: at set-up a Device test-builds and runs a few tiny probe programs (see `Features`)
 and adds `-D` options that take the portable path for whatever the compiler lacks (a clang
@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import pyopencl as cl
 
 from .errors import DeviceError, InputError
+from .plan import capability_options
 
 log = logging.getLogger(__name__)
 
@@ -238,8 +239,8 @@ kernel void epr_probe(global uint *u) { u[1] = ctz(u[0]); }
 @dataclass(frozen=True)
 class Features:
     """What this device's OpenCL C compiler accepts, found by test-building and running probes.
-    Each field is a -D option of every build (`options`); epr.h takes the portable path for a
-    0 (the OpenCL builtins for clang's, a popcount for ctz)."""
+    Each field is a -D option of every build (`epr.plan.capability_options`); epr.h takes the
+    portable path for a 0 (the OpenCL builtins for clang's, a popcount for ctz)."""
 
     compiler: str       # "clang N" (from __clang_major__) or "unknown"
     opencl_c: int       # __OPENCL_C_VERSION__ with no -cl-std (120 = OpenCL C 1.2)
@@ -249,13 +250,6 @@ class Features:
     ctz: bool           # ctz() with the default OpenCL C version
     optimized: bool = True  # optimized builds load and run (else every build adds -cl-opt-disable)
     always_inline: bool = True  # __attribute__((always_inline)) on helpers returning structs
-
-    @property
-    def options(self) -> tuple[str, ...]:
-        opts = (f"-DEPR_CLANG_MATH={int(self.clang_math)}", f"-DEPR_CLANG_VECTORS={int(self.clang_vectors)}",
-                f"-DEPR_CLANG_CAS={int(self.clang_cas)}", f"-DEPR_HAVE_CTZ={int(self.ctz)}",
-                f"-DEPR_ALWAYS_INLINE={int(self.always_inline)}")
-        return opts if self.optimized else (*opts, "-cl-opt-disable")
 
     def describe(self) -> str:
         missing = [n for n in ("clang_math", "clang_vectors", "clang_cas", "ctz", "optimized", "always_inline")
@@ -380,40 +374,9 @@ class Device:
     def device(self):
         return self.ctx.devices[0]
 
-    @property
-    def default_work_group(self) -> int:
-        """The work-group size a config's work_group=None means here: 64 on CPU devices (PoCL's
-        own choice of one large group per launch balanced the two cores poorly: frames 15-20%
-        slower, see bench/RESULTS.md), 0 (the driver's choice) elsewhere."""
-        return min(64, self.caps.max_work_group_size) if self.caps.kind == "cpu" else 0
-
-    @property
-    def default_raster_lanes(self) -> int:
-        """Triangles per rasterizer work item that raster_lanes=None means here: 8 on CPU devices
-        (their cull in float8 lanes; see bench/RESULTS.md), 1 elsewhere."""
-        return 8 if self.caps.kind == "cpu" else 1
-
-    @property
-    def default_direct_centers(self) -> int:
-        """The box size up to which EPR's count writes a (triangle, map) pair itself that
-        direct_centers=None means here: every pair it can (DIRECT_ALL) on CPU devices, where a work
-        item walking a large triangle's texel centers in float8 rows costs less than making,
-        storing and splatting its points (whole cube maps about 2x faster, adaptive ones the same;
-        see bench/RESULTS.md); 64 elsewhere (a GPU balances the points over its threads; untested
-        there)."""
-        from .config import DIRECT_ALL, DIRECT_SMALL
-        return DIRECT_ALL if self.caps.kind == "cpu" else DIRECT_SMALL
-
-    @property
-    def default_splat_lanes(self) -> int:
-        """The point splats' points per work item (vector lanes) that splat_lanes=None means here: 8
-        on CPU devices (the float8 runs are faster on PoCL, see bench/RESULTS.md), 1 elsewhere (a
-        GPU already runs one point per thread; untested there with 8)."""
-        return 8 if self.caps.kind == "cpu" else 1
-
     def program(self, filename: str, options: tuple[str, ...] = ()) -> cl.Program:
         """Build `kernels/<filename>` with `-I kernels`, this device's portability options
-        (`features.options`) and `options`; cached per (device, options). A successful build's log
+        (`capability_options`) and `options`; cached per (device, options). A successful build's log
         (compiler warnings) goes to the debug log, not to the terminal: the kernels build clean,
         and PYOPENCL_COMPILER_OUTPUT=1 shows whatever a compiler says all the same."""
         key = (filename, tuple(options))
@@ -427,7 +390,7 @@ class Device:
                 source = f.read()
         except OSError as e:
             raise DeviceError(f"kernel source {path} cannot be read: {e.strerror}") from None
-        opts = [f"-I{kdir}", *self.features.options, *options]
+        opts = [f"-I{kdir}", *capability_options(self.features), *options]
         t0 = time.perf_counter()
         verbose = bool(os.environ.get("PYOPENCL_COMPILER_OUTPUT"))
         # the compiler's own prints (PoCL's clang says "1 warning generated." on stderr) are
@@ -495,7 +458,7 @@ class Device:
             if said:
                 log.debug("creating kernel %s of kernels/%s on %s: %s", name, filename, self.caps.name, said)
             if isinstance(k, cl.Error):
-                opts = [f"-I{kernel_dir()}", *self.features.options, *options]
+                opts = [f"-I{kernel_dir()}", *capability_options(self.features), *options]
                 raise DeviceError(self._build_failure(filename, opts, "\n".join(x for x in (said, _status(k)) if x),
                                                       what=f"creating kernel {name} of")) from None
             self._programs[key] = k

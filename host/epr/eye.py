@@ -24,12 +24,13 @@ NO_OBJECT = 0xFFFFFFFF
 
 
 class EyeStage:
-    def __init__(self, device, config, geometry, width: int, height: int):
+    def __init__(self, device, plan, geometry, width: int, height: int):
         self.device = device
-        self.config = config
+        self.plan = plan
+        self.config = plan.config
         self.geometry = geometry
         self.width, self.height = int(width), int(height)
-        self.target = TexelTarget(device, config, "the eye buffer", "--size")
+        self.target = TexelTarget(device, plan, "the eye buffer", "--size")
         self.target.ensure(self.width * self.height)
         ctx = device.ctx
         self._upload = Uploads(device)
@@ -37,13 +38,13 @@ class EyeStage:
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
         self.lookup = cl.Buffer(ctx, MF.READ_WRITE, 4 * self.width * self.height)
         self._seen = None
-        self._raster = [device.kernel("raster.cl", "raster_id", self.target.options(p)) for p in self.target.passes]
-        self._composite = device.kernel("composite.cl", "composite", self.target.options(1))
-        self._lookups = device.kernel("composite.cl", "cube_lookups", self.target.options(1))
-        self._distance = config.lookup == "distance"
+        self._raster = [device.kernel("raster.cl", "raster_id", plan.options("raster", p)) for p in self.target.passes]
+        self._composite = device.kernel("composite.cl", "composite", plan.options("composite"))
+        self._lookups = device.kernel("composite.cl", "cube_lookups", plan.options("composite"))
+        self._distance = self.config.lookup == "distance"
         if self._distance:  # the distance search after the cube maps, and its read mask (composite.cl)
-            self._search = device.kernel("composite.cl", "distance_lookups", self.target.options(1))
-            self._mark_arcs = device.kernel("composite.cl", "mark_arcs", self.target.options(1))
+            self._search = device.kernel("composite.cl", "distance_lookups", plan.options("composite"))
+            self._mark_arcs = device.kernel("composite.cl", "mark_arcs", plan.options("composite"))
 
     def _tables(self, layout):
         """Per object its reflector slot (-1: none); per slot its tint and cube map (offset, res)."""
@@ -73,10 +74,10 @@ class EyeStage:
         v = structs.make(structs.VIEW_PARAMS, row_x=rx, row_y=ry, row_w=rw, origin=(0, 0, 0),
                          width=self.width, height=self.height, near=near, skip_object=NO_OBJECT,
                          n_triangles=g.n_triangles, out_offset=0, n_texels=t.n_texels)
-        ls = self.config.work_group
+        ls = self.plan.work_group
         if g.n_triangles:
             for kern in self._raster:
-                ev.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v, g.pos, g.tris,
+                ev.append(self.device.launch(kern, self.plan.raster_items(g.n_triangles), v, g.pos, g.tris,
                                              t.draw_buffer, g.items, local_size=ls))
         ev += t.finish()
         return event_ms(ev)
@@ -89,10 +90,10 @@ class EyeStage:
             self._seen = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n_obj)
         q = self.device.queue
         ev = [cl.enqueue_fill_buffer(q, self._seen, np.uint32(0), 0, 4 * n_obj)]
-        k = self.device.kernel("composite.cl", "objects_seen", self.target.options(1))
+        k = self.device.kernel("composite.cl", "objects_seen", self.plan.options("composite"))
         ev.append(self.device.launch(k, self.width * self.height, self.target.words, self.geometry.tris,
                                      self._seen, np.uint32(self.width * self.height),
-                                     local_size=self.config.work_group))
+                                     local_size=self.plan.work_group))
         seen = np.empty(n_obj, np.uint32)
         cl.enqueue_copy(q, seen, self._seen)
         return seen[np.asarray(objects, np.int64)], event_ms(ev)
@@ -115,12 +116,12 @@ class EyeStage:
         ev = self.device.launch(self._lookups, (self.width, self.height), self._params(), self.target.words, g.pos,
                                 g.nrm, g.tris, object_reflector, cube, self.lookup,
                                 read if read is not None else self.device.placeholder(), np.uint32(read is not None),
-                                local_size=self.config.work_group)
+                                local_size=self.plan.work_group)
         ev = [ev]
         if self._distance and read is not None:  # every texel the distance search can read
             ev.append(self.device.launch(self._mark_arcs, (self.width, self.height), self._params(), self.target.words,
                                          g.pos, g.nrm, g.tris, object_reflector, cube, self._centers, self.lookup,
-                                         read, local_size=self.config.work_group))
+                                         read, local_size=self.plan.work_group))
         return event_ms(ev)
 
     @property
@@ -142,11 +143,11 @@ class EyeStage:
             search_ms = event_ms([self.device.launch(
                 self._search, (self.width, self.height), self._params(), self.target.words, g.pos, g.nrm, g.tris,
                 object_reflector, cube, self._centers, atlas_words, self.lookup, np.uint32(self.config.lookup_steps),
-                local_size=self.config.work_group)])
+                local_size=self.plan.work_group)])
         # eight pixels of a row a work item
         cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), self._params(background),
                                  self.target.words, g.pos, g.color, g.tris, object_reflector, tint, self.lookup,
-                                 atlas_words, self.image, self.counters, local_size=self.config.work_group)
+                                 atlas_words, self.image, self.counters, local_size=self.plan.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
         return {"composite_ms": event_ms([cev]) + search_ms, "reflective_pixels": int(counters[0]),

@@ -53,8 +53,8 @@ def _scan_kernel(ctx):
 class PointTechnique(Technique):
     is_epr = False
 
-    def __init__(self, device, config, geometry):
-        super().__init__(device, config, geometry)
+    def __init__(self, device, plan, geometry):
+        super().__init__(device, plan, geometry)
         n = max(len(geometry.tris_host), 1)  # a frame lists each (object, level) at most once
         ctx = device.ctx
         self.counts = cl.Buffer(ctx, MF.READ_WRITE, 4 * (n + 1))
@@ -83,7 +83,7 @@ class PointTechnique(Technique):
         coarse level for far maps and a finer one for near maps; an object that can land in no
         map is not sampled)."""
         g, cfg = self.geometry, self.config
-        choice = g.lod.choose(g.models, layout, cfg.lod_tolerance if cfg.lod else 0.0, per_map=cfg.lod_per_map)
+        choice = g.lod.choose(g.models, layout, cfg.lod_tolerance if cfg.lod else 0.0, per_map=self.plan.lod_per_map)
         self.lod_choice = choice
         key = (choice.shape, choice.tobytes())
         if self.tri_list is not None and key == self._tri_key:
@@ -103,9 +103,6 @@ class PointTechnique(Technique):
             self.reach = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * words)
             self.reach_words = words
         self._tri_key = key
-
-    def _options(self, p_opts):
-        return (*p_opts, f"-DEPR_TECHNIQUE_EPR={int(self.is_epr)}")
 
     def _tables(self, layout):
         """Per reflector slot: center (relative to the frame origin) and radius; res, atlas
@@ -131,7 +128,7 @@ class PointTechnique(Technique):
     def render(self, state, target):
         g = self.geometry
         dev, q = self.device, self.device.queue
-        ls = self.config.work_group
+        ls = self.plan.work_group
         layout = state.layout
         stats = {"points": 0, "level_shade_ms": 0.0, "pointgen_ms": 0.0, "splat_ms": 0.0, "texels_written": 0,
                  "texels_direct": 0, "capped_triangles": 0, "chunks": 0}
@@ -152,17 +149,17 @@ class PointTechnique(Technique):
         none = dev.placeholder()
         self._read_sat = state.read_sat if state.read_sat is not None else none
         self._group_reads, self._group_spheres, self._group_ms = none, none, 0.0
-        base = self._options(target.options(1))
+        base = self.plan.options("points")
         if params["read_mask"] and len(self.group_objects):
             self._mark_group_reads(params, state, base)
-        if self.config.fused:
+        if self.plan.fused:
             return self._render_fused(params, state, target, stats)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
               cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (n_tri + 1))]
         # EPR's count writes the texels of the pairs it keeps from the points: in the fallback it
         # runs again in each later pass (its other outputs then thrown away)
-        recount = self.is_epr and self.config.direct_centers > 0
-        counts = [dev.kernel("points.cl", "count_points", self._options(target.options(p))) for p in target.passes]
+        recount = self.is_epr and self.plan.direct_centers > 0
+        counts = [dev.kernel("points.cl", "count_points", self.plan.options("points", p)) for p in target.passes]
         if n_tri:
             ev.append(self._count(counts[0], params, target, self.counts, self.spacing, self.reach, self.counters))
         # exclusive scan over n+1 entries: the last one is the total
@@ -193,14 +190,14 @@ class PointTechnique(Technique):
         for i, p in enumerate(target.passes):
             if i and recount and n_tri:
                 gen_ms += event_ms([self._count(counts[i], params, target, *self._recount_buffers())])
-            splat = dev.kernel("points.cl", "splat_points", self._options(target.options(p)))
+            splat = dev.kernel("points.cl", "splat_points", self.plan.options("points", p))
             for t0, t1, p0, p1 in chunks:
                 params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
                 params["n_points"] = p1 - p0
                 if i == 0 or len(chunks) > 1:
                     gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
                                                    self.counts, self.spacing, self.points, local_size=ls)])
-                items = self.config.splat_items(p1 - p0)
+                items = self.plan.splat_items(p1 - p0)
                 splat_ms += event_ms([dev.launch(splat, items, params, self.points, g.pos, g.tris, self.refl,
                                                  self.meta, self.reach, target.draw_buffer, self.counters,
                                                  self._read_sat, local_size=ls)])
@@ -219,7 +216,7 @@ class PointTechnique(Technique):
         return self.device.launch(kernel, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                   self.meta, self.group_masks, counts, spacing, reach, target.draw_buffer, counters,
                                   self._read_sat, self._group_reads, self._group_spheres, capped_list,
-                                  local_size=self.config.work_group)
+                                  local_size=self.plan.work_group)
 
     def _recount_buffers(self):
         """Scratch outputs for count_points' runs in the fallback's later passes (only its texel
@@ -241,11 +238,11 @@ class PointTechnique(Technique):
         for p in target.passes:
             ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 16)]
             if self.n_sampled:
-                k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
+                k = dev.kernel("points.cl", "generate_splat", self.plan.options("points", p))
                 ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
                                      self.meta, self.group_masks, self.reach, target.draw_buffer, self.counters,
                                      self._read_sat, self._group_reads, self._group_spheres, self.capped_list,
-                                     local_size=self.config.work_group))
+                                     local_size=self.plan.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
             stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(
@@ -276,7 +273,7 @@ class PointTechnique(Technique):
         k = self.device.kernel("points.cl", "group_reads", options)
         ev.append(self.device.launch(k, (len(objs), int(params["n_reflectors"])), params, self._group_spheres,
                                      self.refl, self.meta, self._read_sat, self._reads_buf, np.uint32(len(objs)),
-                                     local_size=self.config.work_group))
+                                     local_size=self.plan.work_group))
         self._group_reads = self._reads_buf
         self._group_ms = event_ms(ev)
 
@@ -344,7 +341,7 @@ class PointTechnique(Technique):
         self.point_capacity = cap
 
     def _need_cloud(self):
-        if self.config.fused:
+        if self.plan.fused:
             raise InputError("fused", "with fused=True the point cloud is never stored; render with fused=False "
                                       "to read it")
 

@@ -254,8 +254,8 @@ class Ideal(Technique):
 
     name = "ideal"
 
-    def __init__(self, device, config, geometry):
-        super().__init__(device, config, geometry)
+    def __init__(self, device, plan, geometry):
+        super().__init__(device, plan, geometry)
         _embree()
 
     def render(self, state, target):
@@ -288,8 +288,8 @@ class RayTrace(Technique):
     name = "raytrace"
     makes_image = True  # Renderer hands it the frame's input and takes its Frame
 
-    def __init__(self, device, config, geometry):
-        super().__init__(device, config, geometry)
+    def __init__(self, device, plan, geometry):
+        super().__init__(device, plan, geometry)
         _embree()
 
     def frame(self, renderer, frame: int, inp, t0: float):

@@ -24,9 +24,9 @@ SAT_COLS = 16  # columns a work item of read_sat_cols takes (cubemap.cl)
 
 
 class ReadMask:
-    def __init__(self, device, config):
+    def __init__(self, device, plan):
         self.device = device
-        self.config = config
+        self.plan = plan
         self.capacity = 0
         self.buffer = None
 
@@ -46,10 +46,10 @@ class ReadMask:
         res = int(layout.res.max()) if len(layout.res) else 0
         if res == 0:
             return 0.0
-        opts = self.config.build_options(self.device.caps.int64_atomics)
+        opts = self.plan.options("cubemap")
         ev = []
         for name, lines in (("read_sat_rows", 6 * res), ("read_sat_cols", 6 * -(-res // SAT_COLS))):
             k = self.device.kernel("cubemap.cl", name, opts)
             ev.append(self.device.launch(k, (lines, len(layout.res)), self.buffer, cube_table,
-                                         local_size=self.config.work_group))
+                                         local_size=self.plan.work_group))
         return event_ms(ev)

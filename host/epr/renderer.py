@@ -20,6 +20,7 @@ from .geometry import SceneGeometry
 from .handover import CubeSlot, DeviceCubemaps
 from .inputs import animation_input, eye_angles
 from .inputs import resolve as resolve_input
+from .plan import KernelPlan
 from .readmask import ReadMask
 from .techniques import TECHNIQUES, CubeLayout, FrameState
 from .texels import TexelTarget
@@ -51,9 +52,11 @@ class Renderer:
                  **knobs):
         """`technique` ("mvr", "vir" or "epr"; default "mvr"), `cube_res` (default 256) and
         `knobs` are RenderConfig fields (adaptive, min_cube_res, max_cube_res, density_scale,
-        atomics, texel_clamp, memory_budget, work_group, ...); `config` a whole RenderConfig.
-        Given both, the arguments you pass win over the fields `config` leaves at their
-        defaults; an argument that contradicts a field `config` sets is an InputError."""
+        memory_budget, ...) or tuning knobs (epr.tuning.KNOBS: early_z, work_group, ...);
+        `config` a whole RenderConfig. Given both, the arguments you pass win over what `config`
+        leaves at its defaults; an argument that contradicts what `config` sets is an InputError.
+        `self.config` stays what the user asked for; `self.plan` (epr.plan.KernelPlan) is what
+        runs on the device."""
         given = dict(knobs)
         if technique is not None:
             given["technique"] = technique
@@ -82,27 +85,19 @@ class Renderer:
             raise InputError("size", f"expected positive integers (width, height), got {size!r}")
         self.width, self.height = int(width), int(height)
         dev = self.device
-        if self.config.work_group is None:  # resolved per device, so stats and benches say what ran
-            self.config = self.config.with_(work_group=dev.default_work_group)
-        if self.config.splat_lanes is None:
-            self.config = self.config.with_(splat_lanes=dev.default_splat_lanes)
-        if self.config.raster_lanes is None:
-            self.config = self.config.with_(raster_lanes=dev.default_raster_lanes)
-        if self.config.direct_centers is None:
-            self.config = self.config.with_(direct_centers=dev.default_direct_centers)
+        self.plan = plan = KernelPlan.resolve(self.config, dev)
         use_lod = self.config.lod and self.config.technique in ("vir", "epr")
         if use_lod:
             _build_levels(scene, dev)
         with progress.phase("building kernels", unit="program", kind="kernels"):
-            _check_layouts_once(dev, self.config)
-            self.geometry = SceneGeometry(dev, scene, self.config.build_options(dev.caps.int64_atomics),
-                                          local_size=self.config.work_group, lod=use_lod,
-                                          view_cull=self.config.view_cull)
-            self.technique = TECHNIQUES[self.config.technique](dev, self.config, self.geometry)
-            self.atlas = TexelTarget(dev, self.config, "the cube maps",
+            _check_layouts_once(dev, plan)
+            self.geometry = SceneGeometry(dev, scene, plan.options("shade"), local_size=plan.work_group, lod=use_lod,
+                                          view_cull=plan.view_cull)
+            self.technique = TECHNIQUES[self.config.technique](dev, plan, self.geometry)
+            self.atlas = TexelTarget(dev, plan, "the cube maps",
                                      "--max-cube-res" if self.config.adaptive else "--cube-res")
-            self.eye = EyeStage(dev, self.config, self.geometry, self.width, self.height)
-            self.read_mask = ReadMask(dev, self.config)
+            self.eye = EyeStage(dev, plan, self.geometry, self.width, self.height)
+            self.read_mask = ReadMask(dev, plan)
         self.near = self.config.near * self.geometry.scene_radius
         tan_y = np.tan(np.radians(cam.fov) / 2.0)
         tan_x = tan_y * self.width / self.height
@@ -191,7 +186,7 @@ class Renderer:
             others = [k for k in stages if k != own]
             if len(others) >= EYE_SIZES_KEPT:
                 del stages[others[0]]  # the oldest other size
-            stages[size] = EyeStage(self.device, self.config, self.geometry, size[0], size[1])
+            stages[size] = EyeStage(self.device, self.plan, self.geometry, size[0], size[1])
         return stages[size]
 
     def _render(self, frame: int, inp, read_cubemaps: bool, whole_cubemaps: bool, t0: float) -> Frame:
@@ -217,7 +212,7 @@ class Renderer:
         eye_ms = eye.eye_pass(_Fov(fov), basis, self.near)
         res = self.cube_resolutions(centers - eye_pos, radii, basis, fov, size)
         visibility_ms = 0.0
-        if self.config.adaptive and self.config.occlusion_cull and refl:
+        if self.config.adaptive and self.plan.occlusion_cull and refl:
             seen, visibility_ms = eye.seen_objects(refl)
             res = np.where(seen > 0, res, 0)
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
@@ -225,7 +220,7 @@ class Renderer:
         clear_ms = event_ms(self.atlas.clear())
         # the texels the eye reads are known before any cube map is drawn; EPR draws only those
         # (a frame whose cube maps are wanted whole gets them whole)
-        use_mask = self.config.read_mask and self.config.technique == "epr" and not whole_cubemaps \
+        use_mask = self.plan.read_mask and self.config.technique == "epr" and not whole_cubemaps \
             and layout.n_texels > 0
         read, mask_ms = self.read_mask.begin(layout.n_texels) if use_mask else (None, 0.0)
         lookup_ms = eye.lookups(layout, read)
@@ -259,7 +254,7 @@ class Renderer:
             **{k: v for k, v in tstats.items() if not k.endswith("_ms")},
             **stage_ms, "cubemap_ms": cube_ms, "total_ms": sum(stage_ms.values()),
             "reflective_pixels": estats["reflective_pixels"], "empty_lookups": estats["empty_lookups"],
-            "wall_ms": (time.perf_counter() - t0) * 1e3,
+            "wall_ms": (time.perf_counter() - t0) * 1e3, "plan": self.plan.describe(),
         }
         return Frame(index=int(frame), image=image, cubemaps=cubes, cube_centers=centers, stats=stats,
                      eye_words=eye.read_words() if read_cubemaps else None, device_cubemaps=handed)
@@ -288,8 +283,8 @@ def _build_levels(scene, dev):
 _checked: set = set()
 
 
-def _check_layouts_once(dev, config):
-    key = (id(dev), config.build_options(dev.caps.int64_atomics))
+def _check_layouts_once(dev, plan):
+    key = (id(dev), plan.options("shade"))
     if key not in _checked:
         structs.check_layouts(dev, key[1])
         _checked.add(key)

@@ -64,6 +64,7 @@ def check_layouts(device, options=()) -> None:
     import pyopencl as cl
 
     from .device import kernel_dir
+    from .plan import capability_options
 
     names = sorted(STRUCTS)
     count = sum(1 + len(STRUCTS[n].names) for n in names)
@@ -72,7 +73,7 @@ def check_layouts(device, options=()) -> None:
         with warnings.catch_warnings():  # a chatty compiler's log (Intel's) is no news: the build worked
             warnings.simplefilter("ignore", cl.CompilerWarning)
             prog = cl.Program(device.ctx, _layout_source(names)).build(
-                options=[f"-I{kernel_dir()}", *device.features.options, *options])
+                options=[f"-I{kernel_dir()}", *capability_options(device.features), *options])
     except cl.Error as e:
         raise DeviceError(f"building the struct layout check (kernels/epr.h) for {device.caps.name} failed:\n{e}") from None
     out = np.zeros(count, np.uint32)

@@ -59,9 +59,10 @@ class FrameState:
 class Technique:
     name = ""
 
-    def __init__(self, device, config, geometry):
+    def __init__(self, device, plan, geometry):
         self.device = device
-        self.config = config
+        self.plan = plan            # the kernel plan (epr.plan): the knobs' values on this device
+        self.config = plan.config   # the user's intent
         self.geometry = geometry
 
     def render(self, state: FrameState, target) -> dict:
@@ -88,9 +89,9 @@ def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items=N
     map is placed to float32 precision about it. MVR draws the whole scene this way; the point
     techniques draw the triangles too large for points (points.py) this way. `items`: per eight
     triangles, the view cull's bounding sphere (None: the geometry's, about each center)."""
-    g, dev, cfg = technique.geometry, technique.device, technique.config
+    g, dev, plan = technique.geometry, technique.device, technique.plan
     layout = state.layout
-    kernels = [dev.kernel("raster.cl", "raster_color", target.options(p))
+    kernels = [dev.kernel("raster.cl", "raster_color", plan.options("raster", p))
                for p in (target.passes if passes is None else passes)]
     events, ms = [], 0.0
     for k in slots:
@@ -106,9 +107,9 @@ def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items=N
                              n_triangles=n_triangles, out_offset=int(layout.offsets[k]) + face * res * res,
                              n_texels=target.n_texels)
             for kern in kernels:
-                events.append(dev.launch(kern, cfg.raster_items(n_triangles), v, pos, g.color, tris,
+                events.append(dev.launch(kern, plan.raster_items(n_triangles), v, pos, g.color, tris,
                                          target.draw_buffer, spheres if items is None else items,
-                                         local_size=cfg.work_group))
+                                         local_size=plan.work_group))
     return ms + event_ms(events)
 
 

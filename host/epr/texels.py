@@ -16,20 +16,17 @@ ALL_ONES32 = np.uint32(0xFFFFFFFF)
 
 
 class TexelTarget:
-    def __init__(self, device, config, what: str, option: str):
+    def __init__(self, device, plan, what: str, option: str):
         self.device = device
-        self.config = config
+        self.plan = plan
         self.what = what
         self.option = option  # what the user lowers when the target does not fit
-        self.use64 = config.use_atomics64(device.caps.int64_atomics)
-        self.passes = (1,) if self.use64 else (1, 2)
+        self.use64 = plan.use64
+        self.passes = plan.passes
         self.capacity = 0
         self.n_texels = 0
         self.words = None
         self.planes = None
-
-    def options(self, p: int) -> tuple[str, ...]:
-        return self.config.build_options(self.device.caps.int64_atomics, p)
 
     def ensure(self, n_texels: int) -> None:
         """Make room for n_texels (buffers grow, never shrink, so frames reuse them)."""
@@ -67,9 +64,9 @@ class TexelTarget:
         """After the last drawing pass: join the fallback planes into words."""
         if self.use64 or self.n_texels == 0:
             return []
-        k = self.device.kernel("cubemap.cl", "resolve_planes", self.options(1))
+        k = self.device.kernel("cubemap.cl", "resolve_planes", self.plan.options("cubemap"))
         n = self.n_texels
-        return [self.device.launch(k, n, self.planes, self.words, np.uint32(n), local_size=self.config.work_group)]
+        return [self.device.launch(k, n, self.planes, self.words, np.uint32(n), local_size=self.plan.work_group)]
 
     def read(self, offset: int, count: int) -> np.ndarray:
         out = np.empty(count, np.uint64)

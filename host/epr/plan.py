@@ -1,0 +1,153 @@
+"""The kernel plan: what runs on one device for one config, resolved once per Renderer.
+
+`KernelPlan.resolve(config, device)` takes every tuning knob's value from the user (the config's
+`tuning`), else the device (the registry's per-device default for its capabilities), else the
+registry default, and remembers where each came from. It is the only producer of the kernels'
+`-D` options (`options(family, pass_)`, and `capability_options` for what the device's compiler
+lacks) and of the choices between kernels (EPR's path, the fused kernel, the fallback's passes);
+`describe()` says all of it as JSON (`frame.stats["plan"]`, `epr devices --plan`).
+"""
+
+from __future__ import annotations
+
+from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
+
+# kernel families (program files) a plan builds; every family gets every knob's macro (the kernels
+# keep no defaults of their own for them), the point kernels also the technique's
+FAMILIES = ("shade", "raster", "points", "composite", "cubemap")
+# Features fields that become capability macros (epr.h takes the portable path for a 0)
+CAPABILITY_MACROS = {"clang_math": "EPR_CLANG_MATH", "clang_vectors": "EPR_CLANG_VECTORS",
+                     "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE"}
+PASS_MACRO = "EPR_PASS"  # the fallback's texel pass: 1 distances, 2 the winning distance's payload
+# EPR or VIR in points.cl: until the kernels make the technique an entry point of its own (#18),
+# the plan passes it as a macro to the point kernels' builds
+TECHNIQUE_MACRO = "EPR_TECHNIQUE_EPR"
+SOURCES = ("user", "device", "default")
+
+
+def capability_options(features) -> tuple[str, ...]:
+    """The -D options (and -cl-opt-disable) of every build on a device whose compiler probed as
+    `features` (epr.device.Features)."""
+    opts = tuple(f"-D{macro}={int(getattr(features, name))}" for name, macro in CAPABILITY_MACROS.items())
+    return opts if features.optimized else (*opts, "-cl-opt-disable")
+
+
+class KernelPlan:
+    """Every knob's value on one device for one config, and the -D options and kernels that follow.
+
+    Knob values read as attributes (`plan.early_z`, `plan.work_group`, ...); `config` is the
+    user's intent, unchanged."""
+
+    def __init__(self, config, caps, features, values: dict, sources: dict):
+        self.config = config
+        self.caps = caps
+        self.features = features
+        self.values = dict(values)
+        self.sources = dict(sources)
+        self.use64 = atomics64(self.values["atomics"], caps)
+        self.passes = (1,) if self.use64 else (1, 2)  # the fallback draws distances, then payloads
+        self._describe = None
+
+    @classmethod
+    def resolve(cls, config, device) -> "KernelPlan":
+        """The plan of `config` (a validated RenderConfig) on `device` (an epr Device)."""
+        values, sources = {}, {}
+        for name, knob in KNOBS.items():
+            if name in config.tuning:
+                values[name], sources[name] = config.tuning[name], "user"
+            elif knob.default is PER_DEVICE:
+                values[name], sources[name] = knob.per_device(device.caps), "device"
+            else:
+                values[name], sources[name] = knob.default, "default"
+        return cls(config, device.caps, device.features, values, sources)
+
+    def __getattr__(self, name):
+        values = self.__dict__.get("values")
+        if values is not None and name in values:
+            return values[name]
+        raise AttributeError(f"KernelPlan has no attribute {name!r} (its knobs: {', '.join(KNOBS)})")
+
+    @property
+    def technique(self) -> str:
+        return self.config.technique
+
+    # ---- kernel choices ----
+    @property
+    def epr_path(self) -> str | None:
+        """Who writes EPR's texels: "points" (every pair splatted), "direct texels" (count_points
+        writes every (triangle, map) pair at the texel centers itself; points only for pairs too
+        wide for its box test), or "direct texels and points" (count_points the pairs of at most
+        direct_centers centers, points the rest); None for the other techniques."""
+        if self.technique != "epr":
+            return None
+        dc = self.values["direct_centers"]
+        return "points" if dc == 0 else "direct texels" if dc >= DIRECT_ALL else "direct texels and points"
+
+    def cube_map_kernels(self) -> list[str]:
+        """The kernels that draw the cube maps, in order (a name per launch kind)."""
+        t = self.technique
+        if t == "mvr":
+            return ["raster_color"]
+        if t not in ("vir", "epr"):
+            return []  # the Embree references draw on the host
+        reads = ["group_reads"] if t == "epr" and self.values["read_mask"] else []
+        if self.values["fused"]:
+            return [*reads, "generate_splat"]
+        return [*reads, "count_points", "scan", "emit_points", "splat_points"]
+
+    def splat_items(self, n_points: int) -> int:
+        """Work items of a point splat launch over n points (runs of splat_lanes of them)."""
+        lanes = self.values["splat_lanes"]
+        return (int(n_points) + lanes - 1) // lanes
+
+    def raster_items(self, n_triangles: int) -> int:
+        """Work items of a raster launch over n triangles (raster_lanes of them each)."""
+        lanes = self.values["raster_lanes"]
+        return (int(n_triangles) + lanes - 1) // lanes
+
+    # ---- build options ----
+    def macros(self, family: str, pass_: int = 1) -> dict[str, int]:
+        """{macro: value} of a build of kernel family `family` (FAMILIES) in texel pass `pass_`."""
+        if family not in FAMILIES:
+            raise ValueError(f"unknown kernel family {family!r}; the plan builds {', '.join(FAMILIES)}")
+        if pass_ not in self.passes:
+            raise ValueError(f"texel pass {pass_} is not one of this plan's {self.passes}")
+        out = {}
+        for name, knob in KNOBS.items():
+            if knob.macro is None:
+                continue
+            v = self.values[name]
+            out[knob.macro] = knob.macro_value(v, self.caps) if knob.macro_value else int(v)
+        out["EPR_CULL_BACKFACES"] = int(self.config.cull_backfaces)
+        if not self.use64:
+            out[PASS_MACRO] = pass_
+        if family == "points":
+            out[TECHNIQUE_MACRO] = int(self.technique == "epr")
+        return out
+
+    def options(self, family: str, pass_: int = 1) -> tuple[str, ...]:
+        """The -D options of a build of `family` in texel pass `pass_` (device.program adds the
+        device's capability_options)."""
+        return tuple(f"-D{m}={v}" for m, v in self.macros(family, pass_).items())
+
+    def describe(self) -> dict:
+        """The plan as JSON: each knob's value and source, EPR's path, the cube-map kernels, the
+        texel passes and the macros of the builds."""
+        if self._describe is None:
+            common = self.macros("shade")
+            self._describe = {
+                "technique": self.technique, "device": self.caps.name,
+                "knobs": {n: {"value": self.values[n], "source": self.sources[n]} for n in KNOBS},
+                "epr_path": self.epr_path, "cube_map_kernels": self.cube_map_kernels(),
+                "texel_passes": "one 64-bit atom_min pass" if self.use64 else "two 32-bit passes (fallback)",
+                # every build's macros (pass 1), and what a family adds to them
+                "macros": common,
+                "family_macros": {f: {m: v for m, v in self.macros(f).items() if m not in common}
+                                  for f in FAMILIES if self.macros(f) != common},
+                "capabilities": " ".join(capability_options(self.features)),
+            }
+        return _copy(self._describe)
+
+
+def _copy(d: dict) -> dict:
+    return {k: _copy(v) if isinstance(v, dict) else list(v) if isinstance(v, list) else v for k, v in d.items()}
