@@ -149,7 +149,8 @@ class _Formatter(argparse.HelpFormatter):
         out = []
         for line in text.splitlines():
             out.append(indent + line if line.startswith(" ") or not line else
-                       textwrap.fill(line, width, initial_indent=indent, subsequent_indent=indent))
+                       textwrap.fill(line, width, initial_indent=indent, subsequent_indent=indent,
+                                     break_on_hyphens=False))  # an option's name stays whole
         return "\n".join(out)
 
 
@@ -186,9 +187,8 @@ def _add_tuning_options(render, show_all: bool) -> None:
             metavar = "{" + ",".join(str(c) for c in k.choices) + "}" if k.choices else "N"
             g.add_argument(option(k), dest=k.name, type=_int_option(option(k)[2:]), default=None, metavar=metavar,
                            help=text)
-        else:
-            metavar = "{" + ",".join(k.choices) + "}" if k.choices else "TEXT"
-            g.add_argument(option(k), dest=k.name, default=None, metavar=metavar, help=text)
+        else:  # argparse checks a fixed set of words itself (its message lists them)
+            g.add_argument(option(k), dest=k.name, default=None, choices=k.choices, help=text)
 
 
 def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
