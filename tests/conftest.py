@@ -104,7 +104,8 @@ def _override_config_defaults(raw: str):
     def patched(self, *args, tuning=(), **kw):
         for k, v in fields_over.items():
             kw.setdefault(k, v)
-        init(self, *args, tuning={**knobs, **dict(tuning)}, **kw)
+        given = {k: v for k, v in dict(tuning).items() if v is not None}  # None leaves a knob: forced
+        init(self, *args, tuning={**knobs, **given}, **kw)
 
     RenderConfig.__init__ = patched
 

@@ -74,25 +74,36 @@ def test_cli_names_the_option_of_a_bad_knob(capsys):
 # ---- the config holds intent and the knobs the user set ----
 
 def test_tuning_is_frozen_hashable_and_picklable():
+    base = dict(RenderConfig().tuning)  # what this run's --epr-config forces (usually nothing)
     a = RenderConfig(technique="epr", early_z=False, splat_lanes=1)
     b = RenderConfig(technique="epr").with_(splat_lanes=1, early_z=False)
     assert a == b and hash(a) == hash(b) and {a: 1}[b] == 1
-    assert list(a.tuning) == [n for n in KNOBS if n in ("early_z", "splat_lanes")]  # the registry's order
+    assert list(a.tuning) == [n for n in KNOBS if n in {*base, "early_z", "splat_lanes"}]  # the registry's order
     assert pickle.loads(pickle.dumps(a)) == a
-    assert a.with_(early_z=None).tuning == Tuning({"splat_lanes": 1})  # None: back to the plan's choice
+    if "early_z" not in base:
+        assert a.with_(early_z=None).tuning == Tuning({**base, "splat_lanes": 1})  # None: the plan's choice again
     with pytest.raises(TypeError):
         a.tuning["early_z"] = True
     assert not hasattr(a, "early_z")  # knobs are read from the plan, not the config
-    assert json.loads(json.dumps(a.describe()))["tuning"] == {"splat_lanes": 1, "early_z": False}
+    assert json.loads(json.dumps(a.describe()))["tuning"] == {**base, "splat_lanes": 1, "early_z": False}
+
+
+def _unforced_bool_knob() -> str:
+    base = RenderConfig().tuning
+    name = next((n for n in ("early_z", "reach_cull", "view_cull", "lod_per_map") if n not in base), None)
+    if name is None:
+        pytest.skip("this run's --epr-config forces every candidate knob")
+    return name
 
 
 def test_merged_routes_knob_keywords_and_refuses_conflicts():
-    c = RenderConfig(technique="vir").merged(early_z=False, cube_res=32)
-    assert c.tuning == {"early_z": False} and c.cube_res == 32
-    assert c.merged(early_z=False) == c  # the same value twice is no conflict
+    name = _unforced_bool_knob()
+    c = RenderConfig(technique="vir").merged(**{name: False}, cube_res=32)
+    assert c.tuning == {**RenderConfig().tuning, name: False} and c.cube_res == 32
+    assert c.merged(**{name: False}) == c  # the same value twice is no conflict
     with pytest.raises(InputError) as e:
-        c.merged(early_z=True)
-    assert "early_z=True conflicts with config.early_z=False" in str(e.value)
+        c.merged(**{name: True})
+    assert f"{name}=True conflicts with config.{name}=False" in str(e.value)
 
 
 @pytest.mark.opencl

@@ -45,7 +45,8 @@ def _next_pow2(x: float) -> int:
 
 
 class Renderer:
-    """Renders frames of `scene` with one technique; see RenderConfig for the knobs."""
+    """Renders frames of `scene` with one technique; see RenderConfig for the intent and epr.tuning
+    for the knobs."""
 
     def __init__(self, scene, technique: str | None = None, cube_res: int | None = None, ctx=None, *,
                  device=None, size: tuple[int, int] | None = None, config: RenderConfig | None = None,

@@ -126,8 +126,11 @@ _KNOBS = (
          PER_DEVICE, per_device=lambda caps: DIRECT_ALL if _cpu(caps) else DIRECT_SMALL, bounds=(0, DIRECT_ALL),
          macro="EPR_DIRECT_CENTERS", same_bits=False, techniques=("epr",),
          device_doc=f"{DIRECT_ALL} (every pair) on CPU devices, {DIRECT_SMALL} elsewhere", ablation=(0, DIRECT_SMALL)),
+    # a map the cull drops no longer bounds the triangle's spacing: its points in the other maps can
+    # differ (on the points path, direct_centers 0: measured; the same bits where count_points writes
+    # every pair, the CPU default)
     Knob("reach_cull", bool, "epr: a triangle's points skip the cube maps no texel center of which sees it",
-         True, macro="EPR_REACH_CULL", techniques=("epr",), ablation=(False,)),
+         True, macro="EPR_REACH_CULL", same_bits=False, techniques=("epr",), ablation=(False,)),
     Knob("read_mask", bool, "epr: draw only the cube-map texels the eye's reflections read, in frames whose cube "
                             "maps are not read back (the image is the same bits)",
          True, techniques=("epr",), ablation=(False,)),
