@@ -281,11 +281,12 @@ def _bits(frame, cubes=True):
 @pytest.mark.parametrize("name", [n for n, k in KNOBS.items() if k.same_bits])
 def test_same_bits_knobs_leave_the_bits(device, load_test_scene, name):
     """Every value a same_bits knob's ablation measures renders the default's bits, on the
-    technique that reads it (EPR on its points path, where most of its knobs act)."""
+    technique that reads it (EPR with points for every pair, where most of its knobs act, unless
+    this run forces direct_centers)."""
     knob = KNOBS[name]
     technique = "epr" if "epr" in knob.techniques else knob.techniques[-1]
     scene = load_test_scene("room")
-    extra = points_path() if technique == "epr" else {}
+    extra = {"direct_centers": RenderConfig().tuning.get("direct_centers", 0)} if technique == "epr" else {}
     # the read mask acts only where the cube maps are not read back: there the image is compared
     read = name != "read_mask"
     base = epr.Renderer(scene, technique, 16, device=device, size=(24, 16), **extra)
