@@ -33,7 +33,7 @@ nvidia-smi -L 2>/dev/null
 "$epr" devices || { echo "gpu_check: no OpenCL device (see above)"; exit 1; }
 # what the device layer's probes found on the default device, and the -D options every build gets
 # (a portable path for anything the driver's compiler lacks: clang builtins, ctz, ...)
-"$venv/bin/python" -c "import epr.device as d; x = d.default_device(); print(x.caps.describe()); print('features:', x.features.describe(), ' '.join(x.features.options))"
+"$venv/bin/python" -c "import epr.device as d, epr.plan as p; x = d.default_device(); print(x.caps.describe()); print('features:', x.features.describe(), ' '.join(p.capability_options(x.features)))"
 # every technique builds and renders on it with the default settings (a tiny frame each)
 for t in mvr vir epr; do "$epr" render -t "$t" --size 64x48 --cube-res 32 --quiet --out "$out/render_$t.png" || echo "gpu_check: $t failed"; done
 # the default device is the first GPU if there is one (epr devices marks it with *)

@@ -18,7 +18,7 @@ import pytest
 import epr
 import epr.device
 from epr.config import RenderConfig
-from epr.plan import KernelPlan
+from epr.plan import KernelPlan, capability_options
 from epr.tuning import DIRECT_ALL
 from epr.device import Features, capabilities, kernel_dir
 
@@ -101,7 +101,7 @@ def test_features_are_probed_and_every_build_carries_them(device):
     f = device.features
     assert isinstance(f, Features)
     assert f.opencl_c >= 100 and f.compiler
-    opts = f.options
+    opts = capability_options(f)
     for name in ("EPR_CLANG_MATH", "EPR_CLANG_VECTORS", "EPR_CLANG_CAS", "EPR_HAVE_CTZ", "EPR_ALWAYS_INLINE"):
         assert sum(o.startswith(f"-D{name}=") for o in opts) == 1
     assert ("-cl-opt-disable" in opts) == (not f.optimized)
@@ -117,7 +117,7 @@ def _header_kernel(device, body: str, **features):
     import dataclasses
     src = '#include "epr.h"\n' + body
     f = dataclasses.replace(device.features, **features)
-    opts = [f"-I{kernel_dir()}", *f.options, f"-DEPR_TEST_NONCE={uuid.uuid4().int % 10**9}"]
+    opts = [f"-I{kernel_dir()}", *capability_options(f), f"-DEPR_TEST_NONCE={uuid.uuid4().int % 10**9}"]
     return cl.Program(device.ctx, src).build(options=opts)
 
 
