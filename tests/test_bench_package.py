@@ -203,16 +203,18 @@ def test_ablation_rows_from_a_registry():
     assert by[("epr", "default")] == {}
 
 
-def test_ablation_rows_today():
-    """Until the registry is merged every row is a written one, each setting flipped once per value."""
+def test_ablation_rows_from_the_registry():
+    """Every registered knob's ablation values, once per technique that reads it; the written rows
+    are only the settings the registry does not hold."""
+    from epr.tuning import KNOBS
     from epr_bench.ablation import WRITTEN_ROWS, variants
-    rows = variants({})
-    in_table_order = sorted(WRITTEN_ROWS, key=lambda v: ("epr", "vir", "mvr").index(v.technique))
-    assert [v for v in rows if v.setting] == in_table_order
-    labels = {(v.technique, v.label) for v in rows}
+    assert not [v for v in WRITTEN_ROWS if v.setting in KNOBS]
+    rows = variants(KNOBS)
+    got = {(v.technique, v.setting, v.value) for v in rows}
+    want = {(t, k.name, value) for k in KNOBS.values() for t in k.techniques for value in k.ablation}
+    assert want <= got and len(got) == len(rows)
     assert {("epr", "lod_tolerance 0.025"), ("epr", "lod_tolerance 1"), ("epr", "fused on"),
-            ("epr", "direct_centers 64"), ("vir", "vir_edge_test off")} <= labels
-    assert len(labels) == len(rows)
+            ("epr", "direct_centers 64"), ("vir", "vir_edge_test off")} <= {(v.technique, v.label) for v in rows}
 
 
 # --------------------------------------------------------------------------------------------

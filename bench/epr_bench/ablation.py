@@ -5,8 +5,7 @@ MVR row shows what it does for the reference) is flipped one at a time against t
 configuration, on the breakfast room's dynamic sequence with adaptive cube maps (as the table),
 all variants interleaved frame by frame on one device. The rows (`variants`): per technique its
 default, a row per value in each tuning knob's `ablation` (the registry, `epr.tuning.KNOBS`), and
-the written rows (`WRITTEN_ROWS`) of the settings the registry does not hold; until the registry
-is merged, every row is a written one.
+the written rows (`WRITTEN_ROWS`) of the settings the registry does not hold.
 
 Each row: the technique's median total and per-stage device ms, points, and the final frame's
 FLIP and PSNR against MVR's frame of the same run (MVR is rendered alongside as the reference and
@@ -19,6 +18,7 @@ import argparse
 from dataclasses import dataclass
 
 from epr.device import open_device
+from epr.tuning import KNOBS
 
 from epr_bench import common as bc
 
@@ -56,49 +56,15 @@ class Variant:
         return f"{self.setting} {shown}"
 
 
-# Rows written out: the settings outside the tuning registry (the user's intent, e.g. the LOD
-# tolerance) and, until `epr.tuning` is merged, the tuning knobs too. A row whose setting the
-# registry holds is generated from the registry instead (`variants`).
+# Rows written out: the settings outside the tuning registry (the user's intent: the levels of
+# detail); a setting the registry holds is generated from it (`variants`).
 WRITTEN_ROWS = [
-    Variant("epr", "texel_clamp", False, "more points where cube maps are coarser than the eye's view"),
-    Variant("epr", "early_z", False, "an atomic for every covered texel, even behind nearer ones"),
-    Variant("epr", "occlusion_cull", False, "cube maps also for reflectors the eye does not see"),
     Variant("epr", "lod", False, "every triangle of the full meshes sampled, however coarse the cube map"),
     Variant("epr", "lod_tolerance", 0.025, "finer levels: a quarter of the default error, more triangles"),
     Variant("epr", "lod_tolerance", 1.0,
             "coarser levels (the default before 2026-12-18): ten times the error, fewer triangles, silhouettes "
             "move a texel"),
-    Variant("epr", "lod_per_map", False, "one level per object, the finest any of its cube maps needs"),
-    Variant("epr", "reach_cull", False,
-            "points also go to (and are spaced for) maps in which no texel center sees their triangle"),
-    Variant("epr", "direct_centers", 0, "points for every (triangle, map) pair: the count writes none itself"),
-    Variant("epr", "direct_centers", POINTS["direct_centers"],
-            "points for the pairs of more than 64 texel centers (across face seams: in all their faces' boxes), "
-            "as on GPUs; the count writes the rest itself (on CPUs it writes every pair it can)"),
-    Variant("epr", "read_mask", False,
-            "every texel of every cube map drawn, not only those the eye's mirror pixels read (the same image)"),
-    Variant("epr", "fused", True, "generate and splat in one kernel: no point cloud in memory"),
-    Variant("epr", "work_group", 0, "the driver's work-group size instead of the per-device default"),
-    Variant("epr", "splat_lanes", 1,
-            "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector "
-            "lanes"),
-    Variant("epr", "raster_lanes", 1, "the eye pass's triangles one a work item, no vector cull"),
-    Variant("epr", "view_cull", False, "the eye pass tests every triangle, none skipped by its group's sphere"),
-    Variant("epr", "inline_math", False, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
     Variant("vir", "lod", False, "every triangle of the full meshes sampled, however coarse the cube map"),
-    Variant("vir", "lod_per_map", False, "one level per object, the finest any of its cube maps needs"),
-    Variant("vir", "vir_edge_test", False,
-            "as published: a point writes the texel under it whatever the texel's center sees"),
-    Variant("vir", "early_z", False, "an atomic for every point"),
-    Variant("vir", "fused", True, "generate and splat in one kernel: no point cloud in memory"),
-    Variant("vir", "work_group", 0, "the driver's work-group size instead of the per-device default"),
-    Variant("vir", "splat_lanes", 1,
-            "one point a work item, a scalar loop over its cube maps, instead of runs of eight points in vector "
-            "lanes"),
-    Variant("vir", "raster_lanes", 1, "the eye pass's triangles one a work item, no vector cull"),
-    Variant("vir", "view_cull", False, "the eye pass tests every triangle, none skipped by its group's sphere"),
-    Variant("vir", "inline_math", False, "the driver's builtin dot, fabs, ceil, ... (out-of-line calls in PoCL)"),
-    Variant("mvr", "view_cull", False, "every cube face tests every triangle, none skipped by its group's sphere"),
 ]
 
 
@@ -138,9 +104,8 @@ def run(argv) -> int:
     if not args.no_verify:
         bc.verify(scene, dev, res, against_reference=False, log=bc.stderr)
     mvr = bc.renderer(scene, "mvr", dev, res, **knobs)
-    # the tuning registry (epr.tuning.KNOBS) is not merged yet: every row is a written one
     runs = [(v.technique, v.label, bc.renderer(scene, v.technique, dev, res, **{**knobs, **v.knobs}), v.knobs,
-             v.expected) for v in variants({})]
+             v.expected) for v in variants(KNOBS)]
     frames = bc.frame_indices(scene.animation.frames, args.warmup, args.frames)
     stats = {i: [] for i in range(len(runs))}
     quality = {i: [] for i in range(len(runs))}

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from epr.cli import parse_size
-from epr.config import DIRECT_SMALL
+from epr.tuning import DIRECT_SMALL
 from epr.cubemap import decode
 from epr.errors import EprError, InputError
 from epr.raytrace import WorldGeometry, ideal_cubemap
