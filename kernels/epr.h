@@ -170,19 +170,6 @@ EPR_INLINE long max_l(long a, long b) { return a > b ? a : b; }
 #ifndef EPR_PASS
 #define EPR_PASS 1
 #endif
-/* 1: triangles facing away from the view center are not drawn (scenes are consistently wound). */
-#ifndef EPR_CULL_BACKFACES
-#define EPR_CULL_BACKFACES 1
-#endif
-/* Sub-pixel bits of the rasterizer's fixed-point vertex snapping. */
-#ifndef EPR_SUBPIXEL_BITS
-#define EPR_SUBPIXEL_BITS 8
-#endif
-/* Guard band, in pixels beyond each side of the viewport, that clipped vertices must lie within
- * (keeps the fixed-point edge functions inside 64-bit integers). */
-#ifndef EPR_GUARD_PX
-#define EPR_GUARD_PX 16384.0f
-#endif
 
 #if EPR_ATOMICS64
 #pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable
@@ -257,49 +244,7 @@ EPR_INLINE float3 unpack_rgba8(uint w)
     return (float3)((float)(w & 255u), (float)((w >> 8) & 255u), (float)((w >> 16) & 255u)) * (1.0f / 255.0f);
 }
 
-/* Cube faces in the OpenGL order +X, -X, +Y, -Y, +Z, -Z. For a direction d, the face is the
- * major axis (ties: x before y before z), and (sc, tc, ma) follow the GL spec's cube-map table;
- * s = (sc/|ma| + 1)/2 runs along a row, t = (tc/|ma| + 1)/2 picks the row. */
-EPR_INLINE int cube_face(float3 d, float *sc, float *tc, float *ma)
-{
-    float ax = epr_fabs(d.x), ay = epr_fabs(d.y), az = epr_fabs(d.z);
-    if (ax >= ay && ax >= az) {
-        if (d.x >= 0.0f) { *sc = -d.z; *tc = -d.y; *ma = ax; return 0; }
-        *sc = d.z; *tc = -d.y; *ma = ax; return 1;
-    }
-    if (ay >= az) {
-        if (d.y >= 0.0f) { *sc = d.x; *tc = d.z; *ma = ay; return 2; }
-        *sc = d.x; *tc = -d.z; *ma = ay; return 3;
-    }
-    if (d.z >= 0.0f) { *sc = d.x; *tc = -d.y; *ma = az; return 4; }
-    *sc = -d.x; *tc = -d.y; *ma = az; return 5;
-}
-
-/* (sc, tc, ma) of `d` in face f's own frame, whether or not f is d's major face. */
-EPR_INLINE float3 face_coords(int f, float3 d)
-{
-    switch (f) {
-    case 0: return (float3)(-d.z, -d.y, d.x);
-    case 1: return (float3)(d.z, -d.y, -d.x);
-    case 2: return (float3)(d.x, d.z, d.y);
-    case 3: return (float3)(d.x, -d.z, -d.y);
-    case 4: return (float3)(d.x, -d.y, d.z);
-    default: return (float3)(-d.x, -d.y, -d.z);
-    }
-}
-
-/* Direction through face coordinates (sc, tc) in [-1, 1] of face f (inverse of face_coords). */
-EPR_INLINE float3 face_direction(int f, float sc, float tc)
-{
-    switch (f) {
-    case 0: return (float3)(1.0f, -tc, -sc);
-    case 1: return (float3)(-1.0f, -tc, sc);
-    case 2: return (float3)(sc, 1.0f, tc);
-    case 3: return (float3)(sc, -1.0f, -tc);
-    case 4: return (float3)(sc, -tc, 1.0f);
-    default: return (float3)(-sc, -tc, -1.0f);
-    }
-}
+#include "cube.h"
 
 /* ---- params structs (host mirror: host/epr/structs.py) ---- */
 

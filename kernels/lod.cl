@@ -11,7 +11,7 @@ kernel void surface_distance(uint n_points, uint n_candidates,
                              global const uint4 *faces,       /* the other mesh's faces */
                              global const float4 *face_normals, /* ... and their unit normals */
                              global const float4 *verts,
-                             global float *distance)          /* per sample; INFINITY if no candidate faces its way */
+                             global float *distances)         /* per sample; INFINITY if no candidate faces its way */
 {
     uint i = get_global_id(0);
     if (i >= n_points)
@@ -27,5 +27,5 @@ kernel void surface_distance(uint n_points, uint n_candidates,
         float3 a = verts[f.x].xyz, b = verts[f.y].xyz, c = verts[f.z].xyz;
         best = epr_fmin(best, len3(closest_on_triangle(p, a, b, c) - p));
     }
-    distance[i] = best;
+    distances[i] = best;
 }

@@ -6,25 +6,28 @@
  * by two triangles is drawn by exactly one. Attributes are interpolated perspective-correctly;
  * the stored distance is the Euclidean distance from the view center. */
 #include "epr.h"
+#include "knobs.h"
 
 #define MAX_CLIP 9
-#define SUB ((long)1 << EPR_SUBPIXEL_BITS)
+/* Sub-pixel bits of the fixed-point vertex snapping. */
+#define SUBPIXEL_BITS 8
+#define SUB ((long)1 << SUBPIXEL_BITS)
+/* Guard band, in pixels beyond each side of the viewport, that clipped vertices must lie within
+ * (keeps the fixed-point edge functions inside 64-bit integers). */
+#define GUARD_PX 16384.0f
 
-/* Triangles per work item: 8 (each kernel first decides in float8 lanes which of its eight
- * triangles can draw a pixel at all, with raster_triangle's own expressions, and rasterizes only
- * those: what CPUs want, where most triangles are back-facing or cover no pixel center; without
- * EPR_VECTOR_EXACT it rasterizes all eight) or 1. The host launches n/8 work items for 8. */
-#ifndef EPR_RASTER_LANES
-#define EPR_RASTER_LANES 1
-#endif
+/* EPR_RASTER_LANES, triangles per work item: 8 (each kernel first decides in float8 lanes which of
+ * its eight triangles can draw a pixel at all, with raster_triangle's own expressions, and
+ * rasterizes only those: what CPUs want, where most triangles are back-facing or cover no pixel
+ * center; without EPR_VECTOR_EXACT it rasterizes all eight) or 1. The host launches n/8 work items
+ * for 8. */
 
-/* 1: before its triangles, each work item tests the bounding sphere of its group of eight
- * (item_spheres, shade.cl) against the view's frustum planes and skips them all when the sphere
- * lies wholly outside one plane by a margin far above float32 rounding: then every vertex lies
- * outside it, so the per-triangle test would drop every one of them. */
-#ifndef EPR_VIEW_CULL
-#define EPR_VIEW_CULL 1
-#endif
+/* EPR_VIEW_CULL 1: before its triangles, each work item tests the bounding sphere of its group of
+ * eight (item_spheres, shade.cl) against the view's frustum planes and skips them all when the
+ * sphere lies wholly outside one plane by a margin far above float32 rounding: then every vertex
+ * lies outside it, so the per-triangle test would drop every one of them.
+ * EPR_CULL_BACKFACES 1: triangles facing away from the view center are not drawn (scenes are
+ * consistently wound). */
 
 EPR_INLINE long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
@@ -62,10 +65,10 @@ EPR_INLINE float clip_dist(const view_params *v, int k, float3 h)
     float X = h.x, Y = h.y, W = h.z;
     switch (k) {
     case 0: return W - v->near;
-    case 1: return X + EPR_GUARD_PX * W;
-    case 2: return ((float)v->width + EPR_GUARD_PX) * W - X;
-    case 3: return Y + EPR_GUARD_PX * W;
-    default: return ((float)v->height + EPR_GUARD_PX) * W - Y;
+    case 1: return X + GUARD_PX * W;
+    case 2: return ((float)v->width + GUARD_PX) * W - X;
+    case 3: return Y + GUARD_PX * W;
+    default: return ((float)v->height + GUARD_PX) * W - Y;
     }
 }
 
@@ -272,8 +275,8 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
                    | ((X0 > fw * W0) & (X1 > fw * W1) & (X2 > fw * W2)) | ((Y0 < 0.0f) & (Y1 < 0.0f) & (Y2 < 0.0f))
                    | ((Y0 > fh * W0) & (Y1 > fh * W1) & (Y2 > fh * W2));
     live &= ~outside;
-#define RCLIPPED(X, Y, W) ((W - near < 0.0f) | (X + EPR_GUARD_PX * W < 0.0f) | ((fw + EPR_GUARD_PX) * W - X < 0.0f) \
-                           | (Y + EPR_GUARD_PX * W < 0.0f) | ((fh + EPR_GUARD_PX) * W - Y < 0.0f))
+#define RCLIPPED(X, Y, W) ((W - near < 0.0f) | (X + GUARD_PX * W < 0.0f) | ((fw + GUARD_PX) * W - X < 0.0f) \
+                           | (Y + GUARD_PX * W < 0.0f) | ((fh + GUARD_PX) * W - Y < 0.0f))
     int8 clipped = RCLIPPED(X0, Y0, W0) | RCLIPPED(X1, Y1, W1) | RCLIPPED(X2, Y2, W2);
 #undef RCLIPPED
     /* snapped coordinates, as raster_triangle's; clipped lanes get 0 (their box is not used) */
@@ -288,14 +291,14 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
             ix[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sx[i].a[l] * (float)SUB);
             iy[i].a[l] = cl.a[l] ? 0 : (int)epr_rint(sy[i].a[l] * (float)SUB);
         }
-    const int sub = 1 << EPR_SUBPIXEL_BITS;
+    const int sub = 1 << SUBPIXEL_BITS;
     int8 minx = min8i(ix[0].v, min8i(ix[1].v, ix[2].v)), maxx = max8i(ix[0].v, max8i(ix[1].v, ix[2].v));
     int8 miny = min8i(iy[0].v, min8i(iy[1].v, iy[2].v)), maxy = max8i(iy[0].v, max8i(iy[1].v, iy[2].v));
     /* floor_div by a power of two is an arithmetic shift */
-    int8 x0 = max8i(-((-(minx - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
-    int8 x1 = min8i((maxx - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->width - 1));
-    int8 y0 = max8i(-((-(miny - sub / 2)) >> EPR_SUBPIXEL_BITS), (int8)(0));
-    int8 y1 = min8i((maxy - sub / 2) >> EPR_SUBPIXEL_BITS, (int8)(v->height - 1));
+    int8 x0 = max8i(-((-(minx - sub / 2)) >> SUBPIXEL_BITS), (int8)(0));
+    int8 x1 = min8i((maxx - sub / 2) >> SUBPIXEL_BITS, (int8)(v->width - 1));
+    int8 y0 = max8i(-((-(miny - sub / 2)) >> SUBPIXEL_BITS), (int8)(0));
+    int8 y1 = min8i((maxy - sub / 2) >> SUBPIXEL_BITS, (int8)(v->height - 1));
     return live & (clipped | ((x0 <= x1) & (y0 <= y1)));
 }
 #endif

@@ -58,9 +58,10 @@ def _bench_kernels(dev):
     mf = cl.mem_flags
     src = cl.Buffer(dev.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.arange(4 * n, dtype=np.float32))
     dst = cl.Buffer(dev.ctx, mf.WRITE_ONLY, 16 * n)
-    dev.launch(dev.kernel("bench.cl", "stream_copy"), n, src, dst, np.uint32(n))
+    dev.launch(dev.kernel("bench.cl", "stream_copy"), n, src=src, dst=dst, n=np.uint32(n))
     words = cl.Buffer(dev.ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.full(texels, np.iinfo(np.uint64).max, np.uint64))
-    dev.launch(dev.kernel("bench.cl", "random_atom_min"), n, words, np.uint32(texels), np.uint32(n), np.uint32(7))
+    dev.launch(dev.kernel("bench.cl", "random_atom_min"), n, buf=words, n_texels=np.uint32(texels), n_items=np.uint32(n),
+               seed=np.uint32(7))
     dev.queue.finish()
 
 

@@ -1,4 +1,4 @@
-"""float64 numpy reference of kernels/points.cl's sampling: a literal port, function by function.
+"""float64 numpy reference of the point kernels' sampling (kernels/points_*.h): a literal port, function by function.
 
 Names follow the kernels with a leading underscore (gsplat's convention): `_closest_on_triangle`,
 `_lattice_frame`, `_pair_for_points`, `_triangle_spacing`, `_over_cap`, `_row_cells`, `_lattice_rows`,
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 VIR_TEXEL_FACTOR = math.sqrt(2.0) / 3.0   # s <= d * sqrt(2)/3 / res at a face corner
-VIR_SAFETY = 0.9                          # EPR_VIR_SAFETY
+VIR_SAFETY = 0.9                          # points_spacing.h VIR_SAFETY
 F32_EPS = 2.0 ** -23
 
 # Tolerances of the borderline detector (see module docstring).
@@ -34,12 +34,12 @@ EDGE_TIE_REL = 1e-5       # longest-edge choice: two edges within 1e-5 relative
 PLANE_REL = 1e-5          # facing test: |n . (c - A)| within 1e-5 |c - A|
 SEAM_REL = 1e-5           # reach test: a vertex's two largest |coordinates| within 1e-5 relative
 REACH_EDGE_REL = 1e-5     # reach test: dot(d, e) within 1e-5 (|e|_1 + |p_i| |p_i+1|) of its threshold
-REACH_MAX_CENTERS = 4     # points.cl: the largest box of centers the reach test walks
+REACH_MAX_CENTERS = 4     # points_direct.h: the largest box of centers the reach test walks
 DIRECT_CENTERS = 64       # direct_centers of the points path (GPUs' default): boxes of at most this many centers the count writes
 
 
 def reach_big_texels(direct_centers):
-    """points.cl's REACH_BIG_TEXELS: bounding-sphere diameter (texels) above which no pair test runs."""
+    """points_direct.h's REACH_BIG_TEXELS: bounding-sphere diameter (texels) above which no pair test runs."""
     return 4.0 + 0.25 * direct_centers
 
 
@@ -187,7 +187,7 @@ def _face_coords(g, d):
 
 
 def _face_rect(fc, res, eps, margin: Margin | None):
-    """points.cl's face_rect: the texel-center index box (i0, i1, j0, j1) of face coordinates the
+    """points_common.h's face_rect: the texel-center index box (i0, i1, j0, j1) of face coordinates the
     polygon fc can cover once its corners behind ma = eps are clipped away, or None."""
     xs, ys = [], []
     for i in range(len(fc)):

@@ -77,8 +77,9 @@ class Batch:
         (its face tables made here, each group's bounding sphere from its triangles)."""
         ctx, q = device.ctx, device.queue
         self.int64_atomics = device.caps.int64_atomics
-        opts = (*batch_config().build_options(device.caps.int64_atomics), f"-DEPR_TECHNIQUE_EPR={int(is_epr)}",
-                *extra)
+        opts = (*batch_config().build_options(device.caps.int64_atomics), *extra)
+        tech = "epr" if is_epr else "vir"
+        program = f"points_{tech}.cl"
         n = len(self.tris)
 
         def buf(a, flags=MF.READ_ONLY):
@@ -114,7 +115,7 @@ class Batch:
         # poisoned: every texel the kernel does not write stays empty (all ones)
         atlas = np.full(self.n_texels, np.iinfo(np.uint64).max, np.uint64)
         batlas = buf(atlas, MF.READ_WRITE)
-        k = device.kernel("points.cl", "count_points", opts)
+        k = device.kernel(program, f"{tech}_count_points", opts)
         breach = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1) * masks.shape[1])
         # without a read mask (params.read_mask 0) its three table arguments are placeholders
         bsat, breads, bspheres = buf(np.zeros(4, np.uint32)), buf(np.zeros(4, np.uint32)), buf(np.zeros(4, F32))
@@ -132,12 +133,13 @@ class Batch:
                     spheres[gi] = (*c, r * (1 + 1e-5) + 1e-5 * (np.linalg.norm(c) + r))
             bsat, bspheres = buf(sat), buf(spheres)
             breads = buf(np.zeros(len(masks) * masks.shape[1], np.uint32), MF.READ_WRITE)
-            gk = device.kernel("points.cl", "group_reads", opts)
-            gk(q, (len(masks), len(self.meta)), None, params, bspheres, brefl, bmeta, bsat, breads,
-               np.uint32(len(masks)))
+            gk = device.kernel(program, "epr_group_reads", opts)
+            device.launch(gk, (len(masks), len(self.meta)), p=params, spheres=bspheres, refl=brefl, meta=bmeta,
+                          read_sat=bsat, reads=breads, n_groups=np.uint32(len(masks)))
         bcapped = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1))  # the entries over the cap
-        k(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, brefl, bmeta, bmasks, bcount, bsp, breach,
-          batlas, bcap, bsat, breads, bspheres, bcapped)
+        device.launch(k, n, p=params, tri_list=blist, pos=bpos, color=bcol, tris=btri, refl=brefl, meta=bmeta,
+                      group_masks=bmasks, counts=bcount, spacing=bsp, reach=breach, atlas=batlas, counters=bcap,
+                      read_sat=bsat, group_reads=breads, group_spheres=bspheres, capped_list=bcapped)
         reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach), (atlas, batlas)):
             cl.enqueue_copy(q, host, dev)
@@ -148,9 +150,9 @@ class Batch:
         points = np.zeros(total, POINT)
         if total:
             bpts = cl.Buffer(ctx, MF.READ_WRITE, total * POINT.itemsize)
-            e = device.kernel("points.cl", "emit_points", opts)
-            e(q, ((n + 63) // 64 * 64,), None, params, blist, bpos, bcol, btri, buf(offsets.astype(np.uint32)), bsp,
-              bpts)
+            e = device.kernel(program, f"{tech}_emit_points", opts)
+            device.launch(e, n, p=params, tri_list=blist, pos=bpos, color=bcol, tris=btri,
+                          offsets=buf(offsets.astype(np.uint32)), spacing=bsp, points=bpts)
             cl.enqueue_copy(q, points, bpts)
         return counts, spacing, int(capped[0]), offsets, points
 

@@ -270,10 +270,10 @@ def _technique_builds():
         passes = (1, 2) if atomics == "fallback" else (1,)
         for p in passes:
             base = cfg.build_options(True, p)
-            files = ["shade.cl", "raster.cl", "composite.cl", "cubemap.cl"] if tech == "mvr" else ["points.cl"]
+            files = (["shade.cl", "raster.cl", "composite.cl", "cubemap.cl"] if tech == "mvr"
+                     else [f"points_{tech}{'_lanes8' if lanes == 8 else ''}.cl"])
             for f in files:
-                extra = (f"-DEPR_TECHNIQUE_EPR={int(tech == 'epr')}",) if f == "points.cl" else ()
-                out.append((f, base + extra))
+                out.append((f, base))
     out.append(("lod.cl", ()))
     out.append(("bench.cl", ()))
     return sorted(set(out))

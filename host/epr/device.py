@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import pyopencl as cl
 
+from . import kernelargs
 from .errors import DeviceError, InputError
 
 log = logging.getLogger(__name__)
@@ -364,6 +365,7 @@ class Device:
     builds: int = 0  # programs actually compiled (cache misses), for tests and stats
     build_logs: dict = field(default_factory=dict)  # (file, options) -> a successful build's non-empty log
     _placeholder: object = None
+    _signatures: dict = field(default_factory=dict)  # a kernel's int_ptr -> (kernel, its parameters)
 
     def __post_init__(self):
         if self.features is None:
@@ -427,7 +429,9 @@ class Device:
                 source = f.read()
         except OSError as e:
             raise DeviceError(f"kernel source {path} cannot be read: {e.strerror}") from None
-        opts = [f"-I{kdir}", *self.features.options, *options]
+        # arg info (names, qualifiers, types) for the launches' checks: Intel's runtime reports none
+        # without it; it changes no generated code
+        opts = [f"-I{kdir}", "-cl-kernel-arg-info", *self.features.options, *options]
         t0 = time.perf_counter()
         verbose = bool(os.environ.get("PYOPENCL_COMPILER_OUTPUT"))
         # the compiler's own prints (PoCL's clang says "1 warning generated." on stderr) are
@@ -463,10 +467,17 @@ class Device:
         return (f"{what} kernels/{filename} for {self.caps.name} [{self.caps.platform}] failed: {first}\n"
                 f"(options: {' '.join(opts)})\n{log_text}")
 
-    def launch(self, kernel, n_items, *args, local_size: int | None = None, wait_for=None):
+    def launch(self, kernel, n_items, /, *args, local_size: int | None = None, wait_for=None, **named):
         """Enqueue `kernel` over n_items work items (an int, or (w, h) for 2-D), rounded up to
-        whole work groups of `local_size` (None or 0: the driver chooses; 64 rounds the 1-D size).
-        Kernels guard their own bounds. OpenCL failures become DeviceErrors naming the kernel."""
+        whole work groups of `local_size` (None or 0: the driver chooses; 64 rounds the 1-D size),
+        its arguments by the kernel's own parameter names (`named`; `args` fill the first ones in
+        order), each checked against the kernel's parameter list first (kernelargs.bind: a
+        ValueError naming kernel and argument). Kernels guard their own bounds. OpenCL failures
+        become DeviceErrors naming the kernel."""
+        known = self._signatures.get(kernel.int_ptr)
+        if known is None or known[0] is not kernel:  # (the kernel is held, so its handle is not reused)
+            known = self._signatures[kernel.int_ptr] = (kernel, kernelargs.signature(kernel))
+        args = kernelargs.bind(kernel.function_name, known[1], args, named)
         if isinstance(n_items, tuple):
             ls = (local_size, 1) if local_size else None
             gs = tuple(_round_up(int(x), (local_size or 1) if i == 0 else 1) for i, x in enumerate(n_items))
@@ -495,7 +506,7 @@ class Device:
             if said:
                 log.debug("creating kernel %s of kernels/%s on %s: %s", name, filename, self.caps.name, said)
             if isinstance(k, cl.Error):
-                opts = [f"-I{kernel_dir()}", *self.features.options, *options]
+                opts = [f"-I{kernel_dir()}", "-cl-kernel-arg-info", *self.features.options, *options]
                 raise DeviceError(self._build_failure(filename, opts, "\n".join(x for x in (said, _status(k)) if x),
                                                       what=f"creating kernel {name} of")) from None
             self._programs[key] = k

@@ -76,8 +76,8 @@ class EyeStage:
         ls = self.config.work_group
         if g.n_triangles:
             for kern in self._raster:
-                ev.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v, g.pos, g.tris,
-                                             t.draw_buffer, g.items, local_size=ls))
+                ev.append(self.device.launch(kern, self.config.raster_items(g.n_triangles), v=v, pos=g.pos, tris=g.tris,
+                                             out=t.draw_buffer, items=g.items, local_size=ls))
         ev += t.finish()
         return event_ms(ev)
 
@@ -90,8 +90,8 @@ class EyeStage:
         q = self.device.queue
         ev = [cl.enqueue_fill_buffer(q, self._seen, np.uint32(0), 0, 4 * n_obj)]
         k = self.device.kernel("composite.cl", "objects_seen", self.target.options(1))
-        ev.append(self.device.launch(k, self.width * self.height, self.target.words, self.geometry.tris,
-                                     self._seen, np.uint32(self.width * self.height),
+        ev.append(self.device.launch(k, self.width * self.height, eye=self.target.words, tris=self.geometry.tris,
+                                     seen=self._seen, n_pixels=np.uint32(self.width * self.height),
                                      local_size=self.config.work_group))
         seen = np.empty(n_obj, np.uint32)
         cl.enqueue_copy(q, seen, self._seen)
@@ -112,15 +112,16 @@ class EyeStage:
         self.layout = layout  # the frame's cube-map layout, as these lookups had it
         self._frame_tables = self._tables(layout)
         object_reflector, _, cube = self._frame_tables
-        ev = self.device.launch(self._lookups, (self.width, self.height), self._params(), self.target.words, g.pos,
-                                g.nrm, g.tris, object_reflector, cube, self.lookup,
-                                read if read is not None else self.device.placeholder(), np.uint32(read is not None),
-                                local_size=self.config.work_group)
+        ev = self.device.launch(self._lookups, (self.width, self.height), p=self._params(), eye=self.target.words,
+                                pos=g.pos, nrm=g.nrm, tris=g.tris, object_reflector=object_reflector, cube=cube,
+                                lookup=self.lookup, read=read if read is not None else self.device.placeholder(),
+                                mark=np.uint32(read is not None), local_size=self.config.work_group)
         ev = [ev]
         if self._distance and read is not None:  # every texel the distance search can read
-            ev.append(self.device.launch(self._mark_arcs, (self.width, self.height), self._params(), self.target.words,
-                                         g.pos, g.nrm, g.tris, object_reflector, cube, self._centers, self.lookup,
-                                         read, local_size=self.config.work_group))
+            ev.append(self.device.launch(self._mark_arcs, (self.width, self.height), p=self._params(),
+                                         eye=self.target.words, pos=g.pos, nrm=g.nrm, tris=g.tris,
+                                         object_reflector=object_reflector, cube=cube, center=self._centers,
+                                         lookup=self.lookup, read=read, local_size=self.config.work_group))
         return event_ms(ev)
 
     @property
@@ -140,13 +141,14 @@ class EyeStage:
         if self._distance and self._n_reflectors and atlas.words is not None:
             # the distance search rewrites each mirror pixel's texel (lookup) from the drawn maps
             search_ms = event_ms([self.device.launch(
-                self._search, (self.width, self.height), self._params(), self.target.words, g.pos, g.nrm, g.tris,
-                object_reflector, cube, self._centers, atlas_words, self.lookup, np.uint32(self.config.lookup_steps),
-                local_size=self.config.work_group)])
+                self._search, (self.width, self.height), p=self._params(), eye=self.target.words, pos=g.pos, nrm=g.nrm,
+                tris=g.tris, object_reflector=object_reflector, cube=cube, center=self._centers, atlas=atlas_words,
+                lookup=self.lookup, steps=np.uint32(self.config.lookup_steps), local_size=self.config.work_group)])
         # eight pixels of a row a work item
-        cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), self._params(background),
-                                 self.target.words, g.pos, g.color, g.tris, object_reflector, tint, self.lookup,
-                                 atlas_words, self.image, self.counters, local_size=self.config.work_group)
+        cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), p=self._params(background),
+                                 eye=self.target.words, pos=g.pos, color=g.color, tris=g.tris,
+                                 object_reflector=object_reflector, tint=tint, lookup=self.lookup, atlas=atlas_words,
+                                 image=self.image, counters=self.counters, local_size=self.config.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)
         return {"composite_ms": event_ms([cev]) + search_ms, "reflective_pixels": int(counters[0]),

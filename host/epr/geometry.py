@@ -187,15 +187,20 @@ class SceneGeometry:
         if self.n_full_vertices == 0:
             return 0.0
         # eight vertices a work item (shade.cl)
-        ev = [self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, self._shade, self.local_pos,
-                                 self.local_nrm, self.vertex_object, self.xform, self.nxform, self.albedo,
-                                 self.pos, self.nrm, self.color, local_size=self.local_size)]
+        ev = [self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, p=self._shade, **self._shade_args(),
+                                 local_size=self.local_size)]
         if self.n_items:
             cl.enqueue_copy(q, self._scale, self.scales.astype(np.float32))
-            ev.append(self.device.launch(self._item_kernel, self.n_items, np.uint32(self.n_items), self._item_local,
-                                         self._item_object, self.xform, self._scale, self.items,
-                                         local_size=self.local_size))
+            ev.append(self.device.launch(self._item_kernel, self.n_items, n_items=np.uint32(self.n_items),
+                                         in_object=self._item_local, item_object=self._item_object, xform=self.xform,
+                                         scale=self._scale, out=self.items, local_size=self.local_size))
         return event_ms(ev)
+
+    def _shade_args(self) -> dict:
+        """transform_shade's and transform_shade_list's buffers: the meshes in, this frame's vertices out."""
+        return dict(local_pos=self.local_pos, local_nrm=self.local_nrm, vertex_object=self.vertex_object,
+                    xform=self.xform, nxform=self.nxform, albedo=self.albedo, out_pos=self.pos, out_nrm=self.nrm,
+                    out_color=self.color)
 
     def positions_about(self, point, all_vertices=False) -> tuple:
         """This frame's vertex positions (the full meshes', or with all_vertices every level's
@@ -215,11 +220,13 @@ class SceneGeometry:
         cl.enqueue_copy(q, self._about_xform, np.ascontiguousarray(rel[:, :3, :4], np.float32))
         ev = []
         if n:
-            ev.append(self.device.launch(self._about_kernel, n, np.uint32(n), self.local_pos, self.vertex_object,
-                                         self._about_xform, self._about_pos, local_size=self.local_size))
+            ev.append(self.device.launch(self._about_kernel, n, n_vertices=np.uint32(n), local_pos=self.local_pos,
+                                         vertex_object=self.vertex_object, xform=self._about_xform,
+                                         out_pos=self._about_pos, local_size=self.local_size))
         if self.n_items:
-            ev.append(self.device.launch(self._item_kernel, self.n_items, np.uint32(self.n_items), self._item_local,
-                                         self._item_object, self._about_xform, self._scale, self._about_items,
+            ev.append(self.device.launch(self._item_kernel, self.n_items, n_items=np.uint32(self.n_items),
+                                         in_object=self._item_local, item_object=self._item_object,
+                                         xform=self._about_xform, scale=self._scale, out=self._about_items,
                                          local_size=self.local_size))
         return self._about_pos, self._about_items, event_ms(ev)
 
@@ -301,9 +308,7 @@ class SceneGeometry:
         _, buf, n = self._level_list
         p = self._shade.copy()
         p["n_vertices"] = n
-        ev = self.device.launch(self._list_kernel, n, p, buf, self.local_pos, self.local_nrm, self.vertex_object,
-                                self.xform, self.nxform, self.albedo, self.pos, self.nrm, self.color,
-                                local_size=self.local_size)
+        ev = self.device.launch(self._list_kernel, n, p=p, list=buf, **self._shade_args(), local_size=self.local_size)
         return n, event_ms([ev])
 
     def read_positions(self) -> np.ndarray:

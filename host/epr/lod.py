@@ -179,8 +179,10 @@ class SurfaceSamples:
         bufs = [_buffer(ctx, _float4(pts)), _buffer(ctx, _float4(self.point_normals[which])), _buffer(ctx, cand),
                 _buffer(ctx, _uint4(other.f)), _buffer(ctx, _float4(other.normals)), _buffer(ctx, _float4(other.v))]
         dist = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, max(4 * len(out), 4))
-        device.launch(device.kernel("lod.cl", "surface_distance"), len(out), np.uint32(len(out)), np.uint32(k),
-                      *bufs, dist)
+        points, normals, candidates, faces, face_normals, verts = bufs
+        device.launch(device.kernel("lod.cl", "surface_distance"), len(out), n_points=np.uint32(len(out)),
+                      n_candidates=np.uint32(k), points=points, normals=normals, candidates=candidates, faces=faces,
+                      face_normals=face_normals, verts=verts, distances=dist)
         cl.enqueue_copy(device.queue, out, dist)
         return out.astype(np.float64)
 

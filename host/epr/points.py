@@ -104,8 +104,17 @@ class PointTechnique(Technique):
             self.reach_words = words
         self._tri_key = key
 
-    def _options(self, p_opts):
-        return (*p_opts, f"-DEPR_TECHNIQUE_EPR={int(self.is_epr)}")
+    @property
+    def program_file(self) -> str:
+        """The technique's kernel file for this config's splat path: kernels/points_<name>.cl (one
+        point a work item) or points_<name>_lanes8.cl (runs of eight)."""
+        return f"points_{self.name}{'_lanes8' if (self.config.splat_lanes or 1) == 8 else ''}.cl"
+
+    def _kernel(self, stage: str, options):
+        """This technique's entry point for `stage` (count_points, emit_points, splat_points,
+        generate_splat, group_reads): <name>_<stage>, with the lanes' suffix for the splats."""
+        lanes8 = stage in ("splat_points", "generate_splat") and (self.config.splat_lanes or 1) == 8
+        return self.device.kernel(self.program_file, f"{self.name}_{stage}{'8' if lanes8 else ''}", options)
 
     def _tables(self, layout):
         """Per reflector slot: center (relative to the frame origin) and radius; res, atlas
@@ -152,7 +161,7 @@ class PointTechnique(Technique):
         none = dev.placeholder()
         self._read_sat = state.read_sat if state.read_sat is not None else none
         self._group_reads, self._group_spheres, self._group_ms = none, none, 0.0
-        base = self._options(target.options(1))
+        base = target.options(1)
         if params["read_mask"] and len(self.group_objects):
             self._mark_group_reads(params, state, base)
         if self.config.fused:
@@ -162,7 +171,7 @@ class PointTechnique(Technique):
         # EPR's count writes the texels of the pairs it keeps from the points: in the fallback it
         # runs again in each later pass (its other outputs then thrown away)
         recount = self.is_epr and self.config.direct_centers > 0
-        counts = [dev.kernel("points.cl", "count_points", self._options(target.options(p))) for p in target.passes]
+        counts = [self._kernel("count_points", target.options(p)) for p in target.passes]
         if n_tri:
             ev.append(self._count(counts[0], params, target, self.counts, self.spacing, self.reach, self.counters))
         # exclusive scan over n+1 entries: the last one is the total
@@ -184,7 +193,7 @@ class PointTechnique(Technique):
         chunks = self._chunks(n_points) if n_points else []
         if chunks:
             self._ensure_points(max(p1 - p0 for _, _, p0, p1 in chunks))
-        emit = dev.kernel("points.cl", "emit_points", base)
+        emit = self._kernel("emit_points", base)
         splat_ms = 0.0
         cev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)]
         # pass by pass (the fallback's payload pass needs every distance of the first): the chunks
@@ -193,17 +202,19 @@ class PointTechnique(Technique):
         for i, p in enumerate(target.passes):
             if i and recount and n_tri:
                 gen_ms += event_ms([self._count(counts[i], params, target, *self._recount_buffers())])
-            splat = dev.kernel("points.cl", "splat_points", self._options(target.options(p)))
+            splat = self._kernel("splat_points", target.options(p))
             for t0, t1, p0, p1 in chunks:
                 params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
                 params["n_points"] = p1 - p0
                 if i == 0 or len(chunks) > 1:
-                    gen_ms += event_ms([dev.launch(emit, t1 - t0, params, self.tri_list, g.pos, g.color, g.tris,
-                                                   self.counts, self.spacing, self.points, local_size=ls)])
+                    gen_ms += event_ms([dev.launch(emit, t1 - t0, p=params, tri_list=self.tri_list, pos=g.pos,
+                                                   color=g.color, tris=g.tris, offsets=self.counts,
+                                                   spacing=self.spacing, points=self.points, local_size=ls)])
                 items = self.config.splat_items(p1 - p0)
-                splat_ms += event_ms([dev.launch(splat, items, params, self.points, g.pos, g.tris, self.refl,
-                                                 self.meta, self.reach, target.draw_buffer, self.counters,
-                                                 self._read_sat, local_size=ls)])
+                splat_ms += event_ms([dev.launch(splat, items, p=params, points=self.points, pos=g.pos, tris=g.tris,
+                                                 refl=self.refl, meta=self.meta, reach=self.reach,
+                                                 atlas=target.draw_buffer, texels_written=self.counters,
+                                                 read_sat=self._read_sat, local_size=ls)])
             stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(capped, state, target, p)
             params["first_triangle"], params["n_triangles"], params["first_point"] = 0, n_tri, 0
         written = np.empty(2, np.uint32)
@@ -214,12 +225,18 @@ class PointTechnique(Technique):
         return stats
 
     def _count(self, kernel, params, target, counts, spacing, reach, counters):
-        g = self.geometry
         capped_list = self.capped_list if counters is self.counters else self._recount[5]
-        return self.device.launch(kernel, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
-                                  self.meta, self.group_masks, counts, spacing, reach, target.draw_buffer, counters,
-                                  self._read_sat, self._group_reads, self._group_spheres, capped_list,
+        return self.device.launch(kernel, self.n_sampled, counts=counts, spacing=spacing, reach=reach,
+                                  counters=counters, capped_list=capped_list, **self._sampling_args(params, target),
                                   local_size=self.config.work_group)
+
+    def _sampling_args(self, params, target) -> dict:
+        """The inputs count_points and generate_splat share: the frame's list of triangles to
+        sample and its tables, the atlas its direct texels go to, the read mask's tables."""
+        g = self.geometry
+        return dict(p=params, tri_list=self.tri_list, pos=g.pos, color=g.color, tris=g.tris, refl=self.refl,
+                    meta=self.meta, group_masks=self.group_masks, atlas=target.draw_buffer, read_sat=self._read_sat,
+                    group_reads=self._group_reads, group_spheres=self._group_spheres)
 
     def _recount_buffers(self):
         """Scratch outputs for count_points' runs in the fallback's later passes (only its texel
@@ -235,16 +252,15 @@ class PointTechnique(Technique):
     def _render_fused(self, params, state, target, stats):
         """One kernel per texel pass makes every point and splats it at once: no cloud in memory,
         so no budget to split it by. Its time is all splat_ms (pointgen_ms stays 0)."""
-        g, dev, q = self.geometry, self.device, self.device.queue
+        dev, q = self.device, self.device.queue
         written = np.zeros(4, np.uint32)
         splat_ms = 0.0
         for p in target.passes:
             ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 16)]
             if self.n_sampled:
-                k = dev.kernel("points.cl", "generate_splat", self._options(target.options(p)))
-                ev.append(dev.launch(k, self.n_sampled, params, self.tri_list, g.pos, g.color, g.tris, self.refl,
-                                     self.meta, self.group_masks, self.reach, target.draw_buffer, self.counters,
-                                     self._read_sat, self._group_reads, self._group_spheres, self.capped_list,
+                k = self._kernel("generate_splat", target.options(p))
+                ev.append(dev.launch(k, self.n_sampled, reach=self.reach, counters=self.counters,
+                                     capped_list=self.capped_list, **self._sampling_args(params, target),
                                      local_size=self.config.work_group))
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
@@ -273,9 +289,10 @@ class PointTechnique(Technique):
             self._reads_buf, self._reads_words = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n), n
         q = self.device.queue
         ev = [cl.enqueue_fill_buffer(q, self._reads_buf, np.uint32(0), 0, 4 * n)]
-        k = self.device.kernel("points.cl", "group_reads", options)
-        ev.append(self.device.launch(k, (len(objs), int(params["n_reflectors"])), params, self._group_spheres,
-                                     self.refl, self.meta, self._read_sat, self._reads_buf, np.uint32(len(objs)),
+        k = self._kernel("group_reads", options)
+        ev.append(self.device.launch(k, (len(objs), int(params["n_reflectors"])), p=params,
+                                     spheres=self._group_spheres, refl=self.refl, meta=self.meta,
+                                     read_sat=self._read_sat, reads=self._reads_buf, n_groups=np.uint32(len(objs)),
                                      local_size=self.config.work_group))
         self._group_reads = self._reads_buf
         self._group_ms = event_ms(ev)

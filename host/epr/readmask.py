@@ -50,6 +50,6 @@ class ReadMask:
         ev = []
         for name, lines in (("read_sat_rows", 6 * res), ("read_sat_cols", 6 * -(-res // SAT_COLS))):
             k = self.device.kernel("cubemap.cl", name, opts)
-            ev.append(self.device.launch(k, (lines, len(layout.res)), self.buffer, cube_table,
+            ev.append(self.device.launch(k, (lines, len(layout.res)), read=self.buffer, cube=cube_table,
                                          local_size=self.config.work_group))
         return event_ms(ev)

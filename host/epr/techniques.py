@@ -106,8 +106,8 @@ def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items=N
                              n_triangles=n_triangles, out_offset=int(layout.offsets[k]) + face * res * res,
                              n_texels=target.n_texels)
             for kern in kernels:
-                events.append(dev.launch(kern, cfg.raster_items(n_triangles), v, pos, g.color, tris,
-                                         target.draw_buffer, spheres if items is None else items,
+                events.append(dev.launch(kern, cfg.raster_items(n_triangles), v=v, pos=pos, color=g.color, tris=tris,
+                                         out=target.draw_buffer, items=spheres if items is None else items,
                                          local_size=cfg.work_group))
     return ms + event_ms(events)
 

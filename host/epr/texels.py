@@ -69,7 +69,8 @@ class TexelTarget:
             return []
         k = self.device.kernel("cubemap.cl", "resolve_planes", self.options(1))
         n = self.n_texels
-        return [self.device.launch(k, n, self.planes, self.words, np.uint32(n), local_size=self.config.work_group)]
+        return [self.device.launch(k, n, planes=self.planes, words=self.words, n_texels=np.uint32(n),
+                                   local_size=self.config.work_group)]
 
     def read(self, offset: int, count: int) -> np.ndarray:
         out = np.empty(count, np.uint64)

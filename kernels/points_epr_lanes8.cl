@@ -1,0 +1,43 @@
+/* points_epr_lanes8.cl -- EPR's point kernels; splats in runs of eight points a work item (in float8
+ * lanes where the device has them; points_epr.cl: one point a work item).
+ * EPR: spacing from the eye (never finer than VIR), each point's footprint (its lattice cell
+ * clipped to its triangle) splats every texel it covers; the count writes small (triangle, map)
+ * pairs itself and drops the maps the eye does not read.
+ * One traversal of the geometry per frame makes a point cloud for every cube map at once:
+ *   epr_count_points      per listed triangle, its lattice spacing and cells (points_count.h)
+ *   (host scan)           the counts' exclusive prefix sum: each triangle's first point
+ *   epr_emit_points       per listed triangle, the points of its lattice (points_emit.h)
+ *   epr_splat_points8     per point, atom_min into the texels of each map it reaches (points_splat8.h)
+ *   epr_generate_splat8   the three in one (the fused option), no cloud stored (points_fused.h)
+ *   epr_group_reads       per sampling group, the maps whose read masks it can touch (points_groups.h)
+ * Each entry point is a shared body of the points_*.h stages with the technique (and lanes) as
+ * compile-time constants; the host picks the file and the entry points by name. */
+#include "points_fused.h"
+#include "points_groups.h"
+
+#define TECHNIQUE_EPR 1
+
+kernel void epr_count_points(COUNT_POINTS_PARAMS)
+{
+    count_points(TECHNIQUE_EPR, COUNT_POINTS_ARGS);
+}
+
+kernel void epr_emit_points(EMIT_POINTS_PARAMS)
+{
+    emit_points(TECHNIQUE_EPR, EMIT_POINTS_ARGS);
+}
+
+kernel void epr_splat_points8(SPLAT_POINTS_PARAMS)
+{
+    splat_points8(TECHNIQUE_EPR, SPLAT_POINTS_ARGS);
+}
+
+kernel void epr_generate_splat8(GENERATE_SPLAT_PARAMS)
+{
+    generate_splat(TECHNIQUE_EPR, 8, GENERATE_SPLAT_ARGS);
+}
+
+kernel void epr_group_reads(GROUP_READS_PARAMS)
+{
+    group_reads(GROUP_READS_ARGS);
+}
