@@ -17,7 +17,7 @@ from epr import cli
 from epr.config import RenderConfig
 from epr.device import Capabilities, Features, kernel_dir
 from epr.errors import InputError
-from epr.plan import CAPABILITY_MACROS, FAMILIES, PASS_MACRO, TECHNIQUE_MACRO, KernelPlan, capability_options
+from epr.plan import CAPABILITY_MACROS, FAMILIES, PASS_MACRO, KernelPlan, capability_options
 from epr.tuning import DIRECT_ALL, DIRECT_SMALL, KNOBS, PER_DEVICE, Tuning, markdown, option
 
 from knobs import points_path
@@ -178,7 +178,7 @@ def test_every_macro_a_kernel_reads_is_planned_or_defined():
     assert "points.cl" in sources and "epr.h" in sources
     read = {m for text in sources.values() for m in re.findall(r"\bEPR_[A-Z0-9_]+\b", text)}
     knob_macros = {k.macro for k in KNOBS.values() if k.macro}
-    planned = knob_macros | set(CAPABILITY_MACROS.values()) | {PASS_MACRO, TECHNIQUE_MACRO, "EPR_CULL_BACKFACES"}
+    planned = knob_macros | set(CAPABILITY_MACROS.values()) | {PASS_MACRO, "EPR_CULL_BACKFACES"}
     defined = {m for text in sources.values() for m in re.findall(r"#\s*define\s+(EPR_[A-Z0-9_]+)", text)}
     unknown = sorted(read - planned - defined)
     assert not unknown, f"kernels read macros nobody passes or defines: {unknown}"
@@ -196,7 +196,7 @@ def test_every_build_gets_every_knob_macro(int64_atomics):
             got = plan.macros(family, p)
             assert want <= set(got), (family, p, want - set(got))
             assert plan.options(family, p) == tuple(f"-D{m}={v}" for m, v in got.items())
-    assert TECHNIQUE_MACRO in plan.macros("points") and TECHNIQUE_MACRO not in plan.macros("raster")
+    assert len({tuple(plan.macros(f)) for f in FAMILIES}) == 1  # the technique is an entry point, not a macro
 
 
 def test_capability_options():
@@ -219,7 +219,9 @@ def test_frame_stats_carry_the_plan(device, room_scene):
     assert plan["knobs"]["direct_centers"]["value"] <= DIRECT_SMALL
     assert plan["epr_path"] in ("points", "direct texels and points")
     assert plan["macros"]["EPR_EARLY_Z"] == 0
-    assert plan["family_macros"] == {"points": {TECHNIQUE_MACRO: 1}}
+    assert plan["family_macros"] == {}
+    assert plan["point_program"] in ("points_epr.cl", "points_epr_lanes8.cl")
+    assert all(k.startswith("epr_") or k == "scan" for k in plan["cube_map_kernels"])
     st["plan"]["knobs"].clear()  # a copy: the next frame's is whole
     assert set(r.render(0).stats["plan"]["knobs"]) == set(KNOBS)
 

@@ -273,9 +273,12 @@ def _technique_builds(device):
                            raster_lanes=lanes, atomics=atomics, inline_math=inline)
         plan = KernelPlan.resolve(cfg, device)
         for p in plan.passes:
-            families = ["shade", "raster", "composite", "cubemap"] if tech == "mvr" else ["points"]
-            for family in families:
-                out.append((f"{family}.cl", plan.options(family, p)))
+            if tech == "mvr":
+                builds = [(f"{family}.cl", family) for family in ("shade", "raster", "composite", "cubemap")]
+            else:
+                builds = [(f"points_{tech}{'_lanes8' if lanes == 8 else ''}.cl", "points")]
+            for filename, family in builds:
+                out.append((filename, plan.options(family, p)))
     out.append(("lod.cl", ()))
     out.append(("bench.cl", ()))
     return sorted(set(out))

@@ -12,16 +12,14 @@ from __future__ import annotations
 
 from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
 
-# kernel families (program files) a plan builds; every family gets every knob's macro (the kernels
-# keep no defaults of their own for them), the point kernels also the technique's
+# kernel families a plan builds; every family gets every knob's macro (the kernels keep no defaults
+# of their own for them). The point family is a program file per (technique, splat path):
+# points_<technique>[_lanes8].cl, whose entry points the plan names (point_kernel)
 FAMILIES = ("shade", "raster", "points", "composite", "cubemap")
 # Features fields that become capability macros (epr.h takes the portable path for a 0)
 CAPABILITY_MACROS = {"clang_math": "EPR_CLANG_MATH", "clang_vectors": "EPR_CLANG_VECTORS",
                      "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE"}
 PASS_MACRO = "EPR_PASS"  # the fallback's texel pass: 1 distances, 2 the winning distance's payload
-# EPR or VIR in points.cl: until the kernels make the technique an entry point of its own (#18),
-# the plan passes it as a macro to the point kernels' builds
-TECHNIQUE_MACRO = "EPR_TECHNIQUE_EPR"
 SOURCES = ("user", "device", "default")
 
 
@@ -90,10 +88,29 @@ class KernelPlan:
             return ["raster_color"]
         if t not in ("vir", "epr"):
             return []  # the Embree references draw on the host
-        reads = ["group_reads"] if t == "epr" and self.values["read_mask"] else []
+        reads = [self.point_kernel("group_reads")] if t == "epr" and self.values["read_mask"] else []
         if self.values["fused"]:
-            return [*reads, "generate_splat"]
-        return [*reads, "count_points", "scan", "emit_points", "splat_points"]
+            return [*reads, self.point_kernel("generate_splat")]
+        return [*reads, *(self.point_kernel(s) for s in ("count_points", "scan", "emit_points", "splat_points"))]
+
+    POINT_STAGES = ("count_points", "emit_points", "splat_points", "generate_splat", "group_reads")
+
+    def point_program(self) -> str:
+        """The point techniques' kernel file for this plan: kernels/points_<technique>.cl (one point a
+        work item in the splats) or points_<technique>_lanes8.cl (runs of eight in float8 lanes)."""
+        if self.technique not in ("vir", "epr"):
+            raise ValueError(f"{self.technique} has no point kernels")
+        return f"points_{self.technique}{'_lanes8' if self.values['splat_lanes'] == 8 else ''}.cl"
+
+    def point_kernel(self, stage: str) -> str:
+        """The entry point of `stage` (POINT_STAGES, or "scan": the host's prefix sum) in
+        point_program(): <technique>_<stage>, the splats with the lanes' suffix 8."""
+        if stage == "scan":
+            return "scan"
+        if stage not in self.POINT_STAGES or (stage == "group_reads" and self.technique != "epr"):
+            raise ValueError(f"no point stage {stage!r} for {self.technique}")
+        lanes8 = stage in ("splat_points", "generate_splat") and self.values["splat_lanes"] == 8
+        return f"{self.technique}_{stage}{'8' if lanes8 else ''}"
 
     def splat_items(self, n_points: int) -> int:
         """Work items of a point splat launch over n points (runs of splat_lanes of them)."""
@@ -121,8 +138,6 @@ class KernelPlan:
         out["EPR_CULL_BACKFACES"] = int(self.config.cull_backfaces)
         if not self.use64:
             out[PASS_MACRO] = pass_
-        if family == "points":
-            out[TECHNIQUE_MACRO] = int(self.technique == "epr")
         return out
 
     def options(self, family: str, pass_: int = 1) -> tuple[str, ...]:
@@ -139,6 +154,7 @@ class KernelPlan:
                 "technique": self.technique, "device": self.caps.name,
                 "knobs": {n: {"value": self.values[n], "source": self.sources[n]} for n in KNOBS},
                 "epr_path": self.epr_path, "cube_map_kernels": self.cube_map_kernels(),
+                "point_program": self.point_program() if self.technique in ("vir", "epr") else None,
                 "texel_passes": "one 64-bit atom_min pass" if self.use64 else "two 32-bit passes (fallback)",
                 # every build's macros (pass 1), and what a family adds to them
                 "macros": common,

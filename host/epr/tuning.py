@@ -114,7 +114,7 @@ _KNOBS = (
          True, macro="EPR_VIEW_CULL", ablation=(False,)),
     Knob("splat_lanes", int, "point splats: runs of eight points a work item in float8 lanes (8), or one point "
                              "and a scalar loop over its cube maps (1)",
-         PER_DEVICE, per_device=lambda caps: 8 if _cpu(caps) else 1, choices=(1, 8), macro="EPR_SPLAT_LANES",
+         PER_DEVICE, per_device=lambda caps: 8 if _cpu(caps) else 1, choices=(1, 8),
          techniques=POINT_TECHNIQUES, device_doc="8 on CPU devices, 1 elsewhere", ablation=(1,)),
     Knob("fused", bool, "make and splat the points in one kernel, keeping no point cloud in memory",
          False, techniques=POINT_TECHNIQUES, ablation=(True,)),
