@@ -155,10 +155,13 @@ def test_epr_path_and_kernels_by_name():
     assert path == {0: "points", DIRECT_SMALL: "direct texels and points", DIRECT_ALL: "direct texels"}
     assert KernelPlan.resolve(RenderConfig(technique="vir"), dev).epr_path is None
     fused = KernelPlan.resolve(RenderConfig(technique="vir", fused=True), dev).cube_map_kernels()
-    assert fused == ["generate_splat"]
+    assert fused == ["vir_generate_splat"]  # gpu: splat_lanes 1
+    cpu_fused = KernelPlan.resolve(RenderConfig(technique="vir", fused=True), fake_device("cpu"))
+    assert cpu_fused.cube_map_kernels() == ["vir_generate_splat8"]
+    assert cpu_fused.point_program() == "points_vir_lanes8.cl"
     assert KernelPlan.resolve(RenderConfig(technique="mvr"), dev).cube_map_kernels() == ["raster_color"]
     epr_kernels = KernelPlan.resolve(RenderConfig(technique="epr", fused=False, read_mask=True), dev).cube_map_kernels()
-    assert epr_kernels == ["group_reads", "count_points", "scan", "emit_points", "splat_points"]
+    assert epr_kernels == ["epr_group_reads", "epr_count_points", "scan", "epr_emit_points", "epr_splat_points"]
 
 
 # ---- the macros the kernels read ----
@@ -172,10 +175,9 @@ def _kernel_sources() -> dict[str, str]:
 
 def test_every_macro_a_kernel_reads_is_planned_or_defined():
     """Each EPR_* name in the kernels is a registered knob's macro, a capability macro
-    (Features), the fallback's pass, the technique (until it becomes entry points), or a constant
-    the sources #define themselves (knob macros excepted: the plan passes them)."""
+    (Features), the fallback's pass, or a constant the sources #define themselves (knob macros excepted: the plan passes them)."""
     sources = _kernel_sources()
-    assert "points.cl" in sources and "epr.h" in sources
+    assert {"points_epr.cl", "points_vir.cl", "knobs.h", "epr.h"} <= set(sources)
     read = {m for text in sources.values() for m in re.findall(r"\bEPR_[A-Z0-9_]+\b", text)}
     knob_macros = {k.macro for k in KNOBS.values() if k.macro}
     planned = knob_macros | set(CAPABILITY_MACROS.values()) | {PASS_MACRO, "EPR_CULL_BACKFACES"}
