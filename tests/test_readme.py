@@ -1,4 +1,6 @@
-"""The README's examples run as written (issue 21), reduced in size.
+"""The README's examples run as written (issue 21), reduced in size; and what the README and
+docs/ name exists (issue 18): its set-up is what CI runs, every command-line option and `epr.` name
+it or a docs page uses is real, and every test its guarantees table cites is defined.
 
 Every `.venv/bin/epr ...` line of the Rendering and cluster sections runs through the real `epr`
 script in a scratch directory laid out like the repository's root (`scenes/` and `.venv` linked
@@ -156,3 +158,116 @@ def test_python_api_example(root, monkeypatch):
     assert env["dirs"].shape == (6, frame.stats["cube_res"][k], frame.stats["cube_res"][k], 3)
     for key in ("points", "texels", "reflective_pixels", "empty_lookups", "wall_ms", "cube_res"):
         assert key in frame.stats, key
+
+
+# ---- what the README and docs/ name exists ------------------------------------------------------
+
+DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+
+def _doc_texts():
+    return [(p.relative_to(REPO), p.read_text()) for p in DOCS]
+
+
+def test_setup_is_what_ci_runs():
+    """The promise at the top: two commands on a fresh machine, the first installing and rendering
+    the embedded default scene, the second installing the test extras and running the tests; CI
+    (.ci/run) runs the same two lines first, so the promise is checked on every run."""
+    setup = re.search(r"^## Set up\b.*?\n(.*?)(?=^## )", README, re.S | re.M)
+    assert setup, "README has no Set up section"
+    lines = [b.strip() for b in blocks(setup.group(1), "sh")]
+    assert len(lines) == 2 and all("\n" not in x for x in lines), lines
+    assert lines[0].startswith("python3 -m venv .venv") and lines[0].endswith(".venv/bin/epr render"), lines[0]
+    assert lines[1].endswith(".venv/bin/pytest") and "[test]" in lines[1], lines[1]
+    ci = [x.strip() for x in (REPO / ".ci" / "run").read_text().splitlines()]
+    ci = [x for x in ci if x and not x.startswith(("#", "set ", "cd ", "rm "))]
+    assert ci[:2] == lines, f".ci/run starts with {ci[:2]}, the README says {lines}"
+
+
+def _cli_options() -> set[str]:
+    """Every option string of `epr` and its commands (tuning ones included), and the suite's own
+    pytest options (tests/conftest.py)."""
+    import argparse
+
+    from epr import cli
+
+    def walk(parser, out):
+        for action in parser._actions:
+            out.update(action.option_strings)
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    walk(sub, out)
+        return out
+
+    conftest = (REPO / "tests" / "conftest.py").read_text()
+    return walk(cli.build_parser(show_all=True), set()) | set(re.findall(r"addoption\(\s*\"(--[\w-]+)\"", conftest))
+
+
+def test_every_option_named_exists():
+    """An option the docs name and the command line lacks (the README once named `--cube-dir`) is
+    a promise the program breaks: every `--option` in README.md and docs/*.md is one of `epr`'s
+    (any command, `--help-all` included) or one of the test suite's."""
+    known = _cli_options()
+    assert "--cube-res" in known and "--epr-device" in known  # the collection works
+    missing = []
+    for path, text in _doc_texts():
+        for name in sorted(set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", text))):
+            if name not in known:
+                missing.append(f"{path}: {name}")
+    assert not missing, "options named in the docs that no command has: " + ", ".join(missing)
+
+
+def _resolve(dotted: str):
+    import importlib
+    parts = dotted.split(".")
+    obj = importlib.import_module(parts[0])
+    for i, part in enumerate(parts[1:], start=1):
+        if not hasattr(obj, part):
+            obj = importlib.import_module(".".join(parts[:i + 1]))  # a submodule not imported by epr itself
+        else:
+            obj = getattr(obj, part)
+    return obj
+
+
+def test_every_epr_name_exists():
+    """Every `epr.X` (or `epr.module.X`) the README and docs/ use resolves to something real."""
+    names = set()
+    for path, text in _doc_texts():
+        names |= {(path, n) for n in re.findall(r"(?<![\w/.-])epr\.[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", text)}
+    assert any(n == "epr.Renderer" for _, n in names)
+    missing = []
+    for path, name in sorted(names):
+        try:
+            _resolve(name)
+        except (ImportError, AttributeError):
+            missing.append(f"{path}: {name}")
+    assert not missing, "names in the docs that epr does not have: " + ", ".join(missing)
+
+
+def _guarantee_rows():
+    body = section("Guarantees")
+    rows = [r for r in body.splitlines() if r.startswith("|")]
+    assert rows[0].replace(" ", "") == "|guarantee|tolerance|provedby|", rows[0]
+    return [[c.strip() for c in r.strip("|").split("|")] for r in rows[2:]]
+
+
+def _defined_tests(path: Path) -> set[str]:
+    import ast
+    tree = ast.parse(path.read_text())
+    return {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")}
+
+
+def test_guarantees_table_cites_defined_tests():
+    """Each row of the guarantees table names at least one test, and every test it names is
+    defined in that file of tests/ (a renamed or deleted test must take its row with it)."""
+    rows = _guarantee_rows()
+    assert len(rows) >= 10
+    missing = []
+    for guarantee, tolerance, proof in rows:
+        cited = re.findall(r"`(test_\w+\.py)::(test_\w+)`", proof)
+        assert cited and guarantee and tolerance, f"a row without a test: {guarantee!r}"
+        for file, name in cited:
+            path = REPO / "tests" / file
+            if not path.is_file() or name not in _defined_tests(path):
+                missing.append(f"{file}::{name}")
+    assert not missing, "the guarantees table cites tests that do not exist: " + ", ".join(missing)
