@@ -230,10 +230,11 @@ def _resolve(dotted: str):
 
 
 def test_every_epr_name_exists():
-    """Every `epr.X` (or `epr.module.X`) the README and docs/ use resolves to something real."""
+    """Every `epr.X` (or `epr.module.X`) the README and docs/ use resolves to something real (a
+    quoted "epr.x" is a string, such as an entry point group, not a name)."""
     names = set()
     for path, text in _doc_texts():
-        names |= {(path, n) for n in re.findall(r"(?<![\w/.-])epr\.[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", text)}
+        names |= {(path, n) for n in re.findall(r"(?<![\w/.\"-])epr\.[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", text)}
     assert any(n == "epr.Renderer" for _, n in names)
     missing = []
     for path, name in sorted(names):
