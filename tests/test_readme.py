@@ -229,12 +229,16 @@ def _resolve(dotted: str):
     return obj
 
 
+FILE_SUFFIXES = {"h", "cl", "py", "toml", "md", "json"}
+
+
 def test_every_epr_name_exists():
     """Every `epr.X` (or `epr.module.X`) the README and docs/ use resolves to something real (a
-    quoted "epr.x" is a string, such as an entry point group, not a name)."""
+    quoted "epr.x" is a string, such as an entry point group, and epr.h a file, not names)."""
     names = set()
     for path, text in _doc_texts():
-        names |= {(path, n) for n in re.findall(r"(?<![\w/.\"-])epr\.[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", text)}
+        found = re.findall(r"(?<![\w/.\"-])epr\.[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*", text)
+        names |= {(path, n) for n in found if n.rsplit(".", 1)[1] not in FILE_SUFFIXES}
     assert any(n == "epr.Renderer" for _, n in names)
     missing = []
     for path, name in sorted(names):
