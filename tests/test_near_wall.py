@@ -2,7 +2,7 @@
 4 x 3 x 4 room, the eye about 2 units away), every technique against the float64 ray cast
 (tests/reference.py): no holes (VIR's wall triangles need ~1e11 points each: they are
 rasterized instead, never sampled coarser), and distances within each technique's stated bound
-(README, "Limits and guarantees")."""
+(docs/design.md, "Precision")."""
 
 from __future__ import annotations
 
