@@ -1,6 +1,12 @@
 /* points_common.h -- what several point stages share: a group's slot mask, a triangle's edge
  * planes through a cube's center, texel-center ranges of a face, the early-z texel write, and the
  * read mask's box query. */
+/* The variant a point program file builds: each points_<technique>[_lanes8].cl defines, before it
+ * includes the stages,
+ *   enum { POINTS_EPR = 1 or 0 (EPR or VIR), POINTS_LANES = 8 or 1 (the splats' points a work item) };
+ * The stages test them with C's `if` and `?:`, never the preprocessor: every variant's code is
+ * type-checked in every build, and as integer constant expressions the compiler emits only the
+ * live arm (so a VIR build carries none of EPR's pair tests and footprints). */
 #ifndef EPR_POINTS_COMMON_H
 #define EPR_POINTS_COMMON_H
 #include "epr.h"

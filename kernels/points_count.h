@@ -24,7 +24,7 @@
     p, tri_list, pos, color, tris, refl, meta, group_masks, counts, spacing, reach, atlas, counters, read_sat,   \
         group_reads, group_spheres, capped_list
 
-EPR_INLINE void count_points(const int epr, COUNT_POINTS_PARAMS)
+EPR_INLINE void count_points(COUNT_POINTS_PARAMS)
 {
     uint t = get_global_id(0);
     if (t >= p.n_triangles)
@@ -32,7 +32,7 @@ EPR_INLINE void count_points(const int epr, COUNT_POINTS_PARAMS)
     uint2 entry = tri_list[t];
     uint4 tri = tris[entry.x];
     lattice_t f;
-    float s = lattice_spacing(epr, &p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
+    float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
                               counters + 1, &f, reach + t * p.mask_words, atlas, read_sat,
                               group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0],
                               capped_list, t);

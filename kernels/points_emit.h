@@ -44,7 +44,7 @@ EPR_INLINE color_ramp_t color_ramp(const lattice_t *f, global const float4 *colo
 }
 
 /* The point of cell (i, j) of triangle t's lattice (list entry `entry`). */
-EPR_INLINE point_t lattice_point(const int epr, const lattice_t *f, float s, int i, uint j, const color_ramp_t *ramp,
+EPR_INLINE point_t lattice_point(const lattice_t *f, float s, int i, uint j, const color_ramp_t *ramp,
                                  uint object, uint t, uint entry)
 {
     float2 q = (float2)(((float)i + 0.5f) * s, ((float)j + 0.5f) * s);
@@ -53,7 +53,7 @@ EPR_INLINE point_t lattice_point(const int epr, const lattice_t *f, float s, int
     float3 c = ramp->ca + qc.x * ramp->gx + qc.y * ramp->gy;
     /* EPR: the footprint cell's center (the footprint is clipped to the triangle); VIR writes the
      * texel under a point of the triangle itself */
-    float2 at = epr ? q : qc;
+    float2 at = POINTS_EPR ? q : qc;
     point_t pt;
     pt.pos = (float4)(f->A + at.x * f->u + at.y * f->v, s);
     pt.axis_u = (float4)(f->u, 0.0f);
@@ -110,7 +110,7 @@ EPR_INLINE void clamp_to_triangle8(float8 qx, float y, float L, float h, float c
 
 /* The points of cells i0 .. i0+n-1 of row j, eight at a time: lattice_point lane by lane (the same
  * bits). */
-EPR_INLINE void emit_row8(const int epr, const lattice_t *f, float s, int i0, uint n, uint j, const color_ramp_t *ramp,
+EPR_INLINE void emit_row8(const lattice_t *f, float s, int i0, uint n, uint j, const color_ramp_t *ramp,
                           uint object, uint t, uint entry, global point_t *out)
 {
     const float8 lane = (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f);
@@ -124,7 +124,7 @@ EPR_INLINE void emit_row8(const int epr, const lattice_t *f, float s, int i0, ui
         float8 g = ramp->ca.y + cx * ramp->gx.y + cy * ramp->gy.y;
         float8 b = ramp->ca.z + cx * ramp->gx.z + cy * ramp->gy.z;
         u8_t col = {pack_rgba8_8(r, g, b)};
-        float8 atx = epr ? x : cx, aty = epr ? (float8)(y) : cy;
+        float8 atx = POINTS_EPR ? x : cx, aty = POINTS_EPR ? (float8)(y) : cy;
         f8_t px = {f->A.x + atx * f->u.x + aty * f->v.x}, py = {f->A.y + atx * f->u.y + aty * f->v.y},
               pz = {f->A.z + atx * f->u.z + aty * f->v.z};
         uint m = n - i < 8u ? n - i : 8u;
@@ -148,7 +148,7 @@ EPR_INLINE void emit_row8(const int epr, const lattice_t *f, float s, int i0, ui
         global const uint4 *tris, global const uint *offsets, global const float *spacing, global point_t *points
 #define EMIT_POINTS_ARGS p, tri_list, pos, color, tris, offsets, spacing, points
 
-EPR_INLINE void emit_points(const int epr, EMIT_POINTS_PARAMS)
+EPR_INLINE void emit_points(EMIT_POINTS_PARAMS)
 {
     /* one chunk of listed triangles whose points fit the budget: [first_triangle, n_triangles) */
     uint e = p.first_triangle + get_global_id(0);
@@ -168,11 +168,11 @@ EPR_INLINE void emit_points(const int epr, EMIT_POINTS_PARAMS)
         int i0;
         uint n = row_cells(&f, s, j, &i0);
 #if EPR_VECTOR_EXACT
-        emit_row8(epr, &f, s, i0, n, j, &ramp, tri.w, t, e, points + out);
+        emit_row8(&f, s, i0, n, j, &ramp, tri.w, t, e, points + out);
         out += n;
 #else
         for (uint i = 0; i < n; ++i)
-            points[out++] = lattice_point(epr, &f, s, i0 + (int)i, j, &ramp, tri.w, t, e);
+            points[out++] = lattice_point(&f, s, i0 + (int)i, j, &ramp, tri.w, t, e);
 #endif
     }
 }

@@ -10,31 +10,31 @@
  *   epr_splat_points8     per point, atom_min into the texels of each map it reaches (points_splat8.h)
  *   epr_generate_splat8   the three in one (the fused option), no cloud stored (points_fused.h)
  *   epr_group_reads       per sampling group, the maps whose read masks it can touch (points_groups.h)
- * Each entry point is a shared body of the points_*.h stages with the technique (and lanes) as
- * compile-time constants; the host picks the file and the entry points by name. */
+ * Each entry point is a shared body of the points_*.h stages; the technique and lanes are this
+ * file's constants (points_common.h). The host picks the file and the entry points by name. */
+enum { POINTS_EPR = 1, POINTS_LANES = 8 };
+
 #include "points_fused.h"
 #include "points_groups.h"
 
-#define TECHNIQUE_EPR 1
-
 kernel void epr_count_points(COUNT_POINTS_PARAMS)
 {
-    count_points(TECHNIQUE_EPR, COUNT_POINTS_ARGS);
+    count_points(COUNT_POINTS_ARGS);
 }
 
 kernel void epr_emit_points(EMIT_POINTS_PARAMS)
 {
-    emit_points(TECHNIQUE_EPR, EMIT_POINTS_ARGS);
+    emit_points(EMIT_POINTS_ARGS);
 }
 
 kernel void epr_splat_points8(SPLAT_POINTS_PARAMS)
 {
-    splat_points8(TECHNIQUE_EPR, SPLAT_POINTS_ARGS);
+    splat_points8(SPLAT_POINTS_ARGS);
 }
 
 kernel void epr_generate_splat8(GENERATE_SPLAT_PARAMS)
 {
-    generate_splat(TECHNIQUE_EPR, 8, GENERATE_SPLAT_ARGS);
+    generate_splat(GENERATE_SPLAT_ARGS);
 }
 
 kernel void epr_group_reads(GROUP_READS_PARAMS)

@@ -35,9 +35,8 @@ EPR_INLINE void map_spacing(const points_params *p, float d, float3 ck, float rk
  * read masks the group's bounding sphere does not touch (not in group_read) come last: each of
  * their pairs is PAIR_DONE or PAIR_UNREAD, so they matter only for a triangle some other map leaves
  * to its points, and only where they could lower its spacing, which the sphere bounds from below
- * (the same spacing as testing them all). `epr`: a compile-time constant, the technique (1 EPR,
- * 0 VIR). */
-EPR_INLINE float triangle_spacing(const int epr, const points_params *p, const lattice_t *f, uint4 tri,
+ * (the same spacing as testing them all). */
+EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, uint4 tri,
                                   global const float4 *pos, global const float4 *color, global const uint *mask,
                                   global const float4 *refl, global const uint4 *meta, global uint *reach,
                                   TEXEL_BUF atlas, global uint *direct, global const uint *read_sat,
@@ -54,15 +53,15 @@ EPR_INLINE float triangle_spacing(const int epr, const points_params *p, const l
     float r2 = epr_fmax(dot3(a - mid, a - mid), epr_fmax(dot3(b - mid, b - mid), dot3(c - mid, c - mid)));
     float3 ca = color[tri.x].xyz, cb = color[tri.y].xyz, cc = color[tri.z].xyz;
     uint written = 0;
-    global const uint *sat = epr && p->read_mask ? read_sat : 0;
+    global const uint *sat = POINTS_EPR && p->read_mask ? read_sat : 0;
     int splats = 0; /* whether any map is left to its points */
-    for (int later = 0; later < (epr ? 2 : 1); ++later) {
+    for (int later = 0; later < (POINTS_EPR ? 2 : 1); ++later) {
         if (later && !(sat && splats))
             break; /* no mask: every map was in the first pass; no map left to points: none matters */
         for (uint k = 0; k < p->n_reflectors; ++k) {
             if (!serves(mask, k))
                 continue;
-            if (epr && (sat && !serves(group_read, k)) != later)
+            if (POINTS_EPR && (sat && !serves(group_read, k)) != later)
                 continue;
             uint4 m = meta[k]; /* res, atlas offset, object, 0 */
             float3 ck = refl[k].xyz;
@@ -72,7 +71,7 @@ EPR_INLINE float triangle_spacing(const int epr, const points_params *p, const l
             if (dot3(f->n, ck - f->A) <= 0.0f) /* faces away from this cube's center */
                 continue;
             float sv, se;
-            if (epr) {
+            if (POINTS_EPR) {
                 if (later) { /* below the group's sphere no spacing of it can be */
                     map_spacing(p, epr_fmax(0.0f, len3(sphere.xyz - ck) - sphere.w), ck, rk, m.x, &sv, &se);
                     if (sv >= s_vir && se >= s_epr) {
@@ -102,11 +101,11 @@ EPR_INLINE float triangle_spacing(const int epr, const points_params *p, const l
             s_epr = epr_fmin(s_epr, se);
         }
     }
-    if (epr && written)
+    if (POINTS_EPR && written)
         atomic_add(direct, written);
     if (s_vir == INFINITY)
         return 0.0f;
-    if (!epr)
+    if (!POINTS_EPR)
         return s_vir;
     if (!splats) /* every map it reaches is one whose texels the eye does not read */
         return 0.0f;
@@ -116,7 +115,7 @@ EPR_INLINE float triangle_spacing(const int epr, const points_params *p, const l
 /* A triangle's lattice frame and spacing (0: no points). A triangle whose lattice would need more
  * than the cap's points gets none: its list entry goes to capped_list (its count in *capped), and the
  * host rasterizes it into the maps left in its reach mask (points.py), never sampling it coarser. */
-EPR_INLINE float lattice_spacing(const int epr, const points_params *p, global const float4 *pos,
+EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *pos,
                                  global const float4 *color, uint4 tri, global const uint *mask, global const float4 *refl, global const uint4 *meta,
                                  global uint *capped, global uint *direct, lattice_t *f, global uint *reach,
                                  TEXEL_BUF atlas, global const uint *read_sat, global const uint *group_read,
@@ -124,7 +123,7 @@ EPR_INLINE float lattice_spacing(const int epr, const points_params *p, global c
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
-    float s = triangle_spacing(epr, p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat, group_read,
+    float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat, group_read,
                                sphere);
     if (s > 0.0f && over_cap(f->L, f->h, p->max_points, s)) {
         capped_list[atomic_inc(capped)] = entry; /* at most one slot per entry: the list never overflows */

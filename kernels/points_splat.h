@@ -68,18 +68,18 @@ typedef struct {
     global const uint *sat; /* EPR: the read mask's face tables (readmask.py), or 0: every texel */
 } splat_ctx_t;
 
-EPR_INLINE splat_ctx_t splat_context(const int epr, point_t pt, global const float4 *pos, global const uint4 *tris,
+EPR_INLINE splat_ctx_t splat_context(point_t pt, global const float4 *pos, global const uint4 *tris,
                                      global const uint *sat)
 {
     splat_ctx_t c;
     c.P = pt.pos.xyz; c.n = pt.normal.xyz; c.color = pt.color; c.sat = sat;
     c.ta = c.tb = c.tc = c.u = c.v = (float3)(0.0f);
     c.s = c.half_s = 0.0f;
-    if (epr || EPR_VIR_EDGE_TEST) {
+    if (POINTS_EPR || EPR_VIR_EDGE_TEST) {
         uint4 tri = tris[pt.triangle];
         c.ta = pos[tri.x].xyz; c.tb = pos[tri.y].xyz; c.tc = pos[tri.z].xyz;
     }
-    if (epr) {
+    if (POINTS_EPR) {
         c.s = pt.pos.w;
         c.u = pt.axis_u.xyz; c.v = cross3(c.n, c.u);
         c.half_s = 0.5f * c.s * (1.0f + FOOTPRINT_SLACK);
@@ -89,7 +89,7 @@ EPR_INLINE splat_ctx_t splat_context(const int epr, point_t pt, global const flo
 
 /* Splat one point into cube map k (a slot its triangle's reach mask holds); returns the texels
  * it wrote. */
-EPR_INLINE uint splat_map(const int epr, const points_params *pp, const splat_ctx_t *pc, uint k,
+EPR_INLINE uint splat_map(const points_params *pp, const splat_ctx_t *pc, uint k,
                           global const float4 *refl, global const uint4 *meta, TEXEL_BUF atlas)
 {
     const points_params p = *pp;
@@ -105,12 +105,12 @@ EPR_INLINE uint splat_map(const int epr, const points_params *pp, const splat_ct
     /* with the triangle at hand, the plane's offset from a vertex, not from the point: points are
      * frame-relative (to the eye) in float32, so a lattice point carries ~ulp(|P|) of rounding,
      * which for geometry near a center far from the eye is a large fraction of the distance */
-    float nq = epr || EPR_VIR_EDGE_TEST ? dot3(n, ta - ck) : dot3(n, q);
+    float nq = POINTS_EPR || EPR_VIR_EDGE_TEST ? dot3(n, ta - ck) : dot3(n, q);
     if (nq >= 0.0f) /* faces away from this cube's center */
         return written;
     int res = (int)m.x;
     float inv = 2.0f / (float)res;
-    if (epr) {
+    if (POINTS_EPR) {
         /* The footprint is the cell square clipped to the triangle: a texel is covered when its
          * center ray passes inside both, and its distance is where that ray meets the plane,
          * t = nq / dot3(n, d). */
@@ -209,16 +209,16 @@ EPR_INLINE uint splat_map(const int epr, const points_params *pp, const splat_ct
 
 /* Splat one point into every cube map its triangle's reach mask holds, one map after another;
  * returns the texels it wrote. */
-EPR_INLINE uint splat_point(const int epr, const points_params *pp, point_t pt, global const float4 *pos,
+EPR_INLINE uint splat_point(const points_params *pp, point_t pt, global const float4 *pos,
                             global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
                             global const uint *reach, TEXEL_BUF atlas, global const uint *sat)
 {
-    splat_ctx_t c = splat_context(epr, pt, pos, tris, sat);
+    splat_ctx_t c = splat_context(pt, pos, tris, sat);
     global const uint *mask = reach + pt.entry * pp->mask_words;
     uint written = 0;
     for (uint k = 0; k < pp->n_reflectors; ++k)
         if (serves(mask, k))
-            written += splat_map(epr, pp, &c, k, refl, meta, atlas);
+            written += splat_map(pp, &c, k, refl, meta, atlas);
     return written;
 }
 
@@ -230,13 +230,13 @@ EPR_INLINE uint splat_point(const int epr, const points_params *pp, point_t pt, 
 #define SPLAT_POINTS_ARGS p, points, pos, tris, refl, meta, reach, atlas, texels_written, read_sat
 
 /* One point a work item. */
-EPR_INLINE void splat_points(const int epr, SPLAT_POINTS_PARAMS)
+EPR_INLINE void splat_points(SPLAT_POINTS_PARAMS)
 {
-    global const uint *sat = epr && p.read_mask ? read_sat : 0;
+    global const uint *sat = POINTS_EPR && p.read_mask ? read_sat : 0;
     uint i = get_global_id(0);
     if (i >= p.n_points)
         return;
-    uint written = splat_point(epr, &p, points[i], pos, tris, refl, meta, reach, atlas, sat);
+    uint written = splat_point(&p, points[i], pos, tris, refl, meta, reach, atlas, sat);
     if (written)
         atomic_add(texels_written, written);
 }

@@ -194,7 +194,7 @@ EPR_INLINE uint splat_point_lanes(const points_params *pp, const splat_ctx_t *pc
             i8_t general = {front & ~box};
             for (int l = 0; l < 8; ++l)
                 if (general.a[l])
-                    written += splat_map(1, &p, &c, k0 + (uint)l, refl, meta, atlas);
+                    written += splat_map(&p, &c, k0 + (uint)l, refl, meta, atlas);
         }
         int8 boxed = front & box;
         if (!any8(boxed))
@@ -248,7 +248,7 @@ EPR_INLINE uint footprints_group8(const points_params *pp, const splat_ctx_t *pc
                 if (general.a[l]) {
                     splat_ctx_t cl = c;
                     cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
-                    written += splat_map(1, &p, &cl, k, refl, meta, atlas);
+                    written += splat_map(&p, &cl, k, refl, meta, atlas);
                 }
         }
         int8 boxed = in_group & box;
@@ -337,7 +337,7 @@ EPR_INLINE uint texels_group8(const points_params *pp, const splat_ctx_t *pc, gl
 /* Splat the points of one triangle (and list entry) in lanes `group` of a run (context c from any
  * of them), lane by lane the scalar code's own expressions (the same bits): footprints_group8 or
  * texels_group8. Returns the texels written. */
-EPR_INLINE uint splat_group8(const int epr, const points_params *pp, const splat_ctx_t *pc, global const uint *mask,
+EPR_INLINE uint splat_group8(const points_params *pp, const splat_ctx_t *pc, global const uint *mask,
                              f8_t px, f8_t py, f8_t pz, u8_t col, uint group, global const float4 *refl,
                              global const uint4 *meta, TEXEL_BUF atlas)
 {
@@ -349,25 +349,25 @@ EPR_INLINE uint splat_group8(const int epr, const points_params *pp, const splat
             if ((group >> l) & 1u) {
                 splat_ctx_t cl = c;
                 cl.P = (float3)(px.a[l], py.a[l], pz.a[l]); cl.color = col.a[l];
-                if (epr) {
+                if (POINTS_EPR) {
                     written += splat_point_lanes(&p, &cl, mask, refl, meta, atlas); /* the maps in lanes */
                     continue;
                 }
                 for (uint k = 0; k < p.n_reflectors; ++k)
                     if (serves(mask, k))
-                        written += splat_map(0, &p, &cl, k, refl, meta, atlas);
+                        written += splat_map(&p, &cl, k, refl, meta, atlas);
             }
         return written;
     }
     const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
     int8 in_group = -(((int8)((int)group) >> lane) & 1);
-    return written + (epr ? footprints_group8(&p, &c, mask, px, py, pz, col, in_group, refl, meta, atlas)
+    return written + (POINTS_EPR ? footprints_group8(&p, &c, mask, px, py, pz, col, in_group, refl, meta, atlas)
                           : texels_group8(&p, &c, mask, px, py, pz, col, in_group, refl, meta, atlas));
 }
 
 /* A run of n <= 8 consecutive points of the cloud: its points of one triangle (and list entry) at a
  * time, the triangle's values read from the first of them (the same bits in every point of it). */
-EPR_INLINE uint splat_run8(const int epr, const points_params *pp, global const point_t *pts, uint n,
+EPR_INLINE uint splat_run8(const points_params *pp, global const point_t *pts, uint n,
                            global const float4 *pos, global const uint4 *tris, global const float4 *refl, global const uint4 *meta,
                            global const uint *reach, TEXEL_BUF atlas, global const uint *sat)
 {
@@ -388,8 +388,8 @@ EPR_INLINE uint splat_run8(const int epr, const points_params *pp, global const 
             if (tri_of[l] == tri_of[l0] && entry_of[l] == entry_of[l0])
                 group |= 1u << l;
         todo &= ~group;
-        splat_ctx_t c = splat_context(epr, pts[l0], pos, tris, sat);
-        written += splat_group8(epr, pp, &c, reach + entry_of[l0] * pp->mask_words, px, py, pz, col, group, refl, meta,
+        splat_ctx_t c = splat_context(pts[l0], pos, tris, sat);
+        written += splat_group8(pp, &c, reach + entry_of[l0] * pp->mask_words, px, py, pz, col, group, refl, meta,
                                 atlas);
     }
     return written;
@@ -398,19 +398,19 @@ EPR_INLINE uint splat_run8(const int epr, const points_params *pp, global const 
 
 /* Runs of eight points a work item: in lanes where the device has them (EPR_VECTOR_EXACT), else one
  * point after another. */
-EPR_INLINE void splat_points8(const int epr, SPLAT_POINTS_PARAMS)
+EPR_INLINE void splat_points8(SPLAT_POINTS_PARAMS)
 {
-    global const uint *sat = epr && p.read_mask ? read_sat : 0;
+    global const uint *sat = POINTS_EPR && p.read_mask ? read_sat : 0;
     uint i = get_global_id(0) * 8u;
     if (i >= p.n_points)
         return;
     uint run = min(8u, p.n_points - i);
 #if EPR_VECTOR_EXACT
-    uint written = splat_run8(epr, &p, points + i, run, pos, tris, refl, meta, reach, atlas, sat);
+    uint written = splat_run8(&p, points + i, run, pos, tris, refl, meta, reach, atlas, sat);
 #else
     uint written = 0;
     for (uint j = 0; j < run; ++j)
-        written += splat_point(epr, &p, points[i + j], pos, tris, refl, meta, reach, atlas, sat);
+        written += splat_point(&p, points[i + j], pos, tris, refl, meta, reach, atlas, sat);
 #endif
     if (written)
         atomic_add(texels_written, written);

@@ -7,28 +7,28 @@
  *   vir_emit_points       per listed triangle, the points of its lattice (points_emit.h)
  *   vir_splat_points      per point, atom_min into the texels of each map it reaches (points_splat.h)
  *   vir_generate_splat    the three in one (the fused option), no cloud stored (points_fused.h)
- * Each entry point is a shared body of the points_*.h stages with the technique (and lanes) as
- * compile-time constants; the host picks the file and the entry points by name. */
-#include "points_fused.h"
+ * Each entry point is a shared body of the points_*.h stages; the technique and lanes are this
+ * file's constants (points_common.h). The host picks the file and the entry points by name. */
+enum { POINTS_EPR = 0, POINTS_LANES = 1 };
 
-#define TECHNIQUE_VIR 0
+#include "points_fused.h"
 
 kernel void vir_count_points(COUNT_POINTS_PARAMS)
 {
-    count_points(TECHNIQUE_VIR, COUNT_POINTS_ARGS);
+    count_points(COUNT_POINTS_ARGS);
 }
 
 kernel void vir_emit_points(EMIT_POINTS_PARAMS)
 {
-    emit_points(TECHNIQUE_VIR, EMIT_POINTS_ARGS);
+    emit_points(EMIT_POINTS_ARGS);
 }
 
 kernel void vir_splat_points(SPLAT_POINTS_PARAMS)
 {
-    splat_points(TECHNIQUE_VIR, SPLAT_POINTS_ARGS);
+    splat_points(SPLAT_POINTS_ARGS);
 }
 
 kernel void vir_generate_splat(GENERATE_SPLAT_PARAMS)
 {
-    generate_splat(TECHNIQUE_VIR, 1, GENERATE_SPLAT_ARGS);
+    generate_splat(GENERATE_SPLAT_ARGS);
 }

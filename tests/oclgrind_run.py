@@ -24,9 +24,9 @@ HERE = Path(__file__).resolve().parent
 SCENE = HERE / "scenes" / "oclgrind_tiny.toml"
 SIZE = (32, 24)
 
-# case -> (technique, knobs): every kernel in kernels/*.cl is launched by at least one (the test
-# checks), and each variant that compiles different code (lanes, the atomics fallback, direct
-# texels, fused, inline math off) runs once
+# case -> (technique, knobs): every kernel entry point in kernels/*.cl is launched by at least one
+# (the test checks), and each variant that compiles different code (lanes, the atomics fallback,
+# direct texels, fused, inline math off) runs once
 CASES = {
     "mvr": ("mvr", {}),
     "mvr-lanes8": ("mvr", {"raster_lanes": 8}),
@@ -35,8 +35,12 @@ CASES = {
     "vir-lanes8-coarse": ("vir", {"splat_lanes": 8, "raster_lanes": 8, "lod_tolerance": 1000.0}),  # the coarser level: its shading
     "epr": ("epr", {}),
     "epr-direct-all-lanes8": ("epr", {"direct_centers": "all", "splat_lanes": 8, "raster_lanes": 8}),
+    "epr-lanes8": ("epr", {"splat_lanes": 8}),  # points left to splat (direct_centers "all" leaves none)
     "epr-points-only": ("epr", {"direct_centers": 0, "read_mask": False}),
     "epr-fused": ("epr", {"fused": True}),
+    "epr-fused-lanes8": ("epr", {"fused": True, "splat_lanes": 8}),
+    "vir-fused": ("vir", {"fused": True}),
+    "vir-fused-lanes8": ("vir", {"fused": True, "splat_lanes": 8}),
     "epr-fallback": ("epr", {"atomics": "fallback"}),
     "epr-builtin-math": ("epr", {"inline_math": False}),
     "epr-distance-lookup": ("epr", {"lookup": "distance", "lookup_steps": 4}),

@@ -91,7 +91,7 @@ def _kernel(report: str) -> str | None:
 
 def test_every_kernel_clean_under_oclgrind(tmp_path):
     """Memory accesses, data races and API use, every case of tests/oclgrind_run.py, with early-z
-    off: early-z's read of a texel before its atomic (points.cl's splat_texel) is the one race epr
+    off: early-z's read of a texel before its atomic (points_common.h's splat_texel) is the one race epr
     has on purpose. It is benign where aligned 64-bit loads are single-copy atomic (x86-64 CPUs,
     GPUs): a stale word is never nearer than the current one (texels only get nearer), so at worst
     the compare-and-swap loop runs once more. Its address is the atomic's, checked here all the same."""

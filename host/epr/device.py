@@ -429,7 +429,7 @@ class Device:
                 source = f.read()
         except OSError as e:
             raise DeviceError(f"kernel source {path} cannot be read: {e.strerror}") from None
-        # arg info (names, qualifiers, types) for the launches' checks: Intel's runtime reports none
+        # arg info (names, qualifiers, types) for the launches' checks: PoCL reports none
         # without it; it changes no generated code
         opts = [f"-I{kdir}", "-cl-kernel-arg-info", *self.features.options, *options]
         t0 = time.perf_counter()
@@ -441,6 +441,10 @@ class Device:
                 warnings.simplefilter("ignore", cl.CompilerWarning)
             try:
                 prog = cl.Program(self.ctx, source).build(options=opts)
+                if not kernelargs.has_arg_info(prog):
+                    # a program pyopencl loaded from its binary cache (kept where the runtime has no
+                    # source cache of its own: Intel's) has lost its arg info: build it from source
+                    prog = cl.Program(self.ctx, source).build(options=opts, cache_dir=False)
             except cl.Error as e:
                 prog = e
         said = cap.text.strip()

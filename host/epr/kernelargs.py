@@ -47,9 +47,26 @@ def signature(kernel) -> tuple[KernelArg, ...]:
                                  address=names[kernel.get_arg_info(i, cl.kernel_arg_info.ADDRESS_QUALIFIER)],
                                  type_name=kernel.get_arg_info(i, cl.kernel_arg_info.TYPE_NAME).strip()))
     except cl.Error as e:
-        raise DeviceError(f"kernel {kernel.function_name}: the runtime reports no argument info ({e.what()}); "
+        raise DeviceError(f"kernel {kernel.function_name}: the runtime reports no argument info ({e}); "
                           "its program must be built with -cl-kernel-arg-info") from None
     return tuple(out)
+
+
+def has_arg_info(program) -> bool:
+    """Whether the built program's kernels report their parameters (False for one created from a
+    binary that dropped them; True where it cannot tell, e.g. no kernel with a parameter)."""
+    try:
+        kernels = program.all_kernels()
+    except cl.Error:  # a kernel the runtime cannot create: Device.kernel reports it by name
+        return True
+    for k in kernels:
+        if k.get_info(cl.kernel_info.NUM_ARGS):
+            try:
+                k.get_arg_info(0, cl.kernel_arg_info.NAME)
+            except cl.Error:
+                return False
+            return True
+    return True
 
 
 def bind(kernel_name: str, params: tuple[KernelArg, ...], positional: tuple, named: dict) -> list:
