@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import pyopencl as cl
 
-from . import kernelargs
+from . import kernelargs, structs
 from .errors import DeviceError, InputError
 from .plan import capability_options
 
@@ -591,3 +591,35 @@ def span_ms(first, last) -> float:
         return max(0, last.profile.end - first.profile.end) * 1e-6
     except cl.Error as e:
         raise DeviceError(f"an OpenCL command failed on the device: {_status(e)}") from None
+
+
+def check_struct_layouts(device: "Device", options=()) -> None:
+    """Raise DeviceError if any struct's layout on `device` differs from its numpy mirror in
+    epr.structs (a generated kernel writes each struct's sizeof and field offsets)."""
+    import numpy as np
+
+    STRUCTS = structs.STRUCTS
+    names = sorted(STRUCTS)
+    count = sum(1 + len(STRUCTS[n].names) for n in names)
+    try:
+        with warnings.catch_warnings():  # a chatty compiler's log (Intel's) is no news: the build worked
+            warnings.simplefilter("ignore", cl.CompilerWarning)
+            prog = cl.Program(device.ctx, structs.layout_source(names)).build(
+                options=[f"-I{kernel_dir()}", *capability_options(device.features), *options])
+    except cl.Error as e:
+        raise DeviceError(f"building the struct layout check (kernels/epr.h) for {device.caps.name} failed:\n{e}") from None
+    out = np.zeros(count, np.uint32)
+    buf = cl.Buffer(device.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
+    prog.layouts(device.queue, (1,), None, buf)
+    cl.enqueue_copy(device.queue, out, buf)
+    i = 0
+    for name in names:
+        dt = STRUCTS[name]
+        if out[i] != dt.itemsize:
+            raise DeviceError(f"struct {name} is {out[i]} bytes on {device.caps.name}, numpy mirror {dt.itemsize}")
+        i += 1
+        for member in dt.names:
+            if out[i] != dt.fields[member][1]:
+                raise DeviceError(f"struct {name}.{member} at offset {out[i]} on {device.caps.name}, "
+                                  f"numpy mirror {dt.fields[member][1]}")
+            i += 1

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import progress, structs
+from . import progress
 from .config import RenderConfig
-from .device import Device, default_device, event_ms, open_device
+from .device import Device, check_struct_layouts, default_device, event_ms, open_device
 from .errors import InputError
 from .eye import EyeStage
 from .geometry import SceneGeometry
@@ -287,5 +287,5 @@ _checked: set = set()
 def _check_layouts_once(dev, plan):
     key = (id(dev), plan.options("shade"))
     if key not in _checked:
-        structs.check_layouts(dev, key[1])
+        check_struct_layouts(dev, key[1])
         _checked.add(key)

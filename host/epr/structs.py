@@ -1,7 +1,7 @@
 """numpy mirrors of the params structs in kernels/epr.h, checked against the device's layout.
 
-Each dtype lists the C struct's fields in order; `check_layouts` compiles a small kernel that
-writes `offsetof` and `sizeof` of every field as the device sees them and refuses to run if
+Each dtype lists the C struct's fields in order; `epr.device.check_struct_layouts` compiles a
+small kernel that writes `offsetof` and `sizeof` of every field as the device sees them and refuses to run if
 they differ from numpy's.
 """
 
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import DeviceError
 
 F4 = (np.float32, 4)
 
@@ -49,7 +48,7 @@ def make(dtype: np.dtype, **fields) -> np.ndarray:
     return v
 
 
-def _layout_source(names) -> str:
+def layout_source(names) -> str:
     lines = ['#include "epr.h"', "kernel void layouts(global uint *out) {", "  int i = 0;"]
     for name in names:
         lines.append(f"  out[i++] = sizeof({name});")
@@ -57,37 +56,3 @@ def _layout_source(names) -> str:
             lines.append(f"  out[i++] = __builtin_offsetof({name}, {field});")
     lines.append("}")
     return "\n".join(lines)
-
-
-def check_layouts(device, options=()) -> None:
-    """Raise DeviceError if any struct's device layout differs from its numpy mirror."""
-    import pyopencl as cl
-
-    from .device import kernel_dir
-    from .plan import capability_options
-
-    names = sorted(STRUCTS)
-    count = sum(1 + len(STRUCTS[n].names) for n in names)
-    import warnings
-    try:
-        with warnings.catch_warnings():  # a chatty compiler's log (Intel's) is no news: the build worked
-            warnings.simplefilter("ignore", cl.CompilerWarning)
-            prog = cl.Program(device.ctx, _layout_source(names)).build(
-                options=[f"-I{kernel_dir()}", *capability_options(device.features), *options])
-    except cl.Error as e:
-        raise DeviceError(f"building the struct layout check (kernels/epr.h) for {device.caps.name} failed:\n{e}") from None
-    out = np.zeros(count, np.uint32)
-    buf = cl.Buffer(device.ctx, cl.mem_flags.WRITE_ONLY, out.nbytes)
-    prog.layouts(device.queue, (1,), None, buf)
-    cl.enqueue_copy(device.queue, out, buf)
-    i = 0
-    for name in names:
-        dt = STRUCTS[name]
-        if out[i] != dt.itemsize:
-            raise DeviceError(f"struct {name} is {out[i]} bytes on {device.caps.name}, numpy mirror {dt.itemsize}")
-        i += 1
-        for field in dt.names:
-            if out[i] != dt.fields[field][1]:
-                raise DeviceError(f"struct {name}.{field} at offset {out[i]} on {device.caps.name}, "
-                                  f"numpy mirror {dt.fields[field][1]}")
-            i += 1
