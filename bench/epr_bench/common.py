@@ -88,13 +88,22 @@ def add_common(p, frames: int, warmup: int, size: float, res: str):
     p.add_argument("--size", type=float, default=size,
                    help=f"breakfast-room triangle-count knob, 1.0 = the paper's 1.5M (default {size})")
     p.add_argument("--resolution", default=res, help=f"eye image WxH (default {res})")
-    p.add_argument("--out-dir", default="bench/out", help="where JSON/CSV/PNG go (default bench/out)")
+    p.add_argument("--out-dir", default=None,
+                   help="where JSON/CSV/PNG go (default bench/out; with --smoke bench/out-smoke)")
     p.add_argument("--device", default=None, help="OpenCL device spec (default: PYOPENCL_CTX, else GPU, else PoCL)")
     p.add_argument("--smoke", action="store_true", help="tiny scene, two frames: seconds (CI)")
     p.add_argument("--no-verify", action="store_true", help="skip the first-frame check (not recommended)")
 
 
+def default_out_dir(smoke: bool) -> str:
+    """A smoke run never overwrites the recorded figures in bench/out."""
+    return "bench/out-smoke" if smoke else "bench/out"
+
+
 def check_counts(args):
+    """Check the common arguments (and fill in --out-dir's default, which depends on --smoke)."""
+    if args.out_dir is None:
+        args.out_dir = default_out_dir(args.smoke)
     if args.frames < 1:
         raise InputError("--frames", f"must be >= 1, got {args.frames}")
     if args.warmup < 0:

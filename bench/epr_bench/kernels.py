@@ -206,7 +206,7 @@ def parser():
     p.add_argument("--size", type=float, default=0.05, help="breakfast-room size knob (default 0.05)")
     p.add_argument("--resolution", default="320x180", help="eye image WxH (default 320x180)")
     p.add_argument("--cases", default=None, help="comma-separated case names (default: all)")
-    p.add_argument("--out-dir", default="bench/out")
+    p.add_argument("--out-dir", default=None, help="default bench/out; with --smoke bench/out-smoke")
     p.add_argument("--device", default=None)
     p.add_argument("--smoke", action="store_true", help="tiny cases, two iterations")
     p.add_argument("--no-verify", action="store_true")
@@ -215,6 +215,8 @@ def parser():
 
 def run(argv) -> int:
     args = parser().parse_args(argv)
+    if args.out_dir is None:
+        args.out_dir = bc.default_out_dir(args.smoke)
     if args.smoke:
         args.iters, args.warmup, args.scale, args.size, args.resolution = 2, 0, 0.002, 0.01, "64x36"
     if args.iters < 1 or args.warmup < 0 or not 0 < args.scale <= 4:
