@@ -481,20 +481,34 @@ class Device:
 
 
 class Uploads:
-    """Small per-frame tables copied to the device, each kept in a buffer reused while it fits."""
+    """Small per-frame tables copied to the device, each kept in a buffer reused while it fits.
+
+    The copies do not block: the host goes on preparing the frame while the device works through
+    the commands before them (the queue is in order, so every kernel enqueued after a copy reads
+    the new table). Each copy's source is a private copy of the caller's table, held by the
+    transfer's event until the next upload of that name."""
 
     def __init__(self, device: "Device"):
         self.device = device
         self._bufs: dict = {}
+        self._pending: dict = {}  # name -> the last copy's event (it keeps its host array alive)
 
     def __call__(self, name: str, host) -> cl.Buffer:
         import numpy as np
-        host = np.ascontiguousarray(host)
+        host = np.array(host, order="C", copy=True)  # the caller may reuse its array at once
         buf = self._bufs.get(name)
         if buf is None or buf.size < host.nbytes:
             buf = self._bufs[name] = cl.Buffer(self.device.ctx, cl.mem_flags.READ_ONLY, max(host.nbytes, 16))
-        cl.enqueue_copy(self.device.queue, buf, host)
+        self._pending[name] = write(self.device.queue, buf, host)
         return buf
+
+
+def write(queue, buf, host, offset: int = 0):
+    """Enqueue a copy of the contiguous host array `host` into `buf` at byte `offset` without
+    waiting; returns its event, which keeps `host` alive (pyopencl waits for the copy when the
+    event is dropped, so hold it until the queue has moved past it). The host array must not
+    change until then."""
+    return cl.enqueue_copy(queue, buf, host, dst_offset=offset, is_blocking=False)
 
 
 def _round_up(n: int, m: int) -> int:

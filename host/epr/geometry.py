@@ -12,7 +12,7 @@ import numpy as np
 import pyopencl as cl
 
 from . import structs
-from .device import event_ms
+from .device import event_ms, write
 from .lod import LodTable, mesh_levels
 
 MF = cl.mem_flags
@@ -103,6 +103,7 @@ class SceneGeometry:
         self.lod = LodTable(starts, counts, errors, np.array([o.mesh.bounding_radius for o in objs]), radii)
         self.models = np.zeros((0, 4, 4))  # this frame's model matrices (world), set by transform
         self.scales = np.zeros(0)          # ... and each one's largest singular value
+        self._last_linear = None           # the last frame's 3x3 parts (bits) and what was made of them
         local_pos = _f4(np.concatenate([v for _, v, _, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         local_nrm = _f4(np.concatenate([n for _, _, n, _ in parts])) if parts else np.zeros((0, 4), np.float32)
         self._local_pos_host = local_pos  # the item spheres of a deformed object are remade from it
@@ -166,20 +167,20 @@ class SceneGeometry:
             models = scene.model_matrices(frame)
         models = np.array(models, np.float64).reshape(n_obj, 4, 4)
         self.models = models
-        self._wind(np.linalg.det(models[:, :3, :3]) < 0)
-        self.scales = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
+        mirrored, self.scales, normal_m = self._linear_parts(models[:, :3, :3])
+        self.lod.frame_scales = (models, self.scales)  # choose's scales for these very matrices
+        self._wind(mirrored)
         if self.n_vertices == 0:
             return 0.0
         rel = models.copy()
         rel[:, :3, 3] -= np.asarray(origin, np.float64)
-        normal_m = np.linalg.inv(models[:, :3, :3]).transpose(0, 2, 1)
         x = np.zeros((n_obj, 3, 4), np.float32)
         x[:] = rel[:, :3, :4]
         nx = np.zeros((n_obj, 3, 4), np.float32)
         nx[:, :, :3] = normal_m
         q = self.device.queue
-        cl.enqueue_copy(q, self.xform, x)
-        cl.enqueue_copy(q, self.nxform, nx)
+        # not waited for (the queue is in order); the events keep x and nx alive until the next frame's
+        self._copies = [write(q, self.xform, x), write(q, self.nxform, nx)]
         light = scene.light
         self._shade = structs.make(structs.SHADE_PARAMS,
                                    light_pos=np.asarray(light.position, np.float64) - np.asarray(origin, np.float64),
@@ -190,11 +191,31 @@ class SceneGeometry:
         ev = [self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, p=self._shade, **self._shade_args(),
                                  local_size=self.local_size)]
         if self.n_items:
-            cl.enqueue_copy(q, self._scale, self.scales.astype(np.float32))
+            self._copies.append(write(q, self._scale, self.scales.astype(np.float32)))
             ev.append(self.device.launch(self._item_kernel, self.n_items, n_items=np.uint32(self.n_items),
                                          in_object=self._item_local, item_object=self._item_object, xform=self.xform,
                                          scale=self._scale, out=self.items, local_size=self.local_size))
         return event_ms(ev)
+
+    def _linear_parts(self, lin):
+        """Per object: whether its 3x3 part mirrors (det < 0), its largest singular value and its
+        normal matrix (inverse transpose). Most objects do not move: only the rows that differ
+        from the last frame's are factored again (the same per-matrix LAPACK calls, the same bits)."""
+        bits = np.ascontiguousarray(lin).view(np.uint64)  # bitwise: -0.0 and NaN are changes too
+        last = self._last_linear
+        if last is None or last[0].shape != bits.shape:
+            changed = np.arange(len(lin))
+            mirrored, scales, normal_m = np.zeros(len(lin), bool), np.zeros(len(lin)), np.zeros(lin.shape)
+        else:
+            changed = np.nonzero((bits != last[0]).any(axis=(1, 2)))[0]
+            mirrored, scales, normal_m = (a.copy() for a in last[1:])
+        if len(changed):
+            part = lin[changed]
+            mirrored[changed] = np.linalg.det(part) < 0
+            scales[changed] = np.linalg.svd(part, compute_uv=False).max(axis=1)
+            normal_m[changed] = np.linalg.inv(part).transpose(0, 2, 1)
+        self._last_linear = (bits.copy(), mirrored, scales, normal_m)
+        return mirrored, scales, normal_m
 
     def _shade_args(self) -> dict:
         """transform_shade's and transform_shade_list's buffers: the meshes in, this frame's vertices out."""

@@ -222,6 +222,7 @@ class LodTable:
     errors: list      # per object: geometric error of each level, local units (0 for the full mesh)
     local_radius: np.ndarray  # (N,) bounding radius about the local origin, local units
     level_radius: list = None  # per object: each level's bounding radius about the local origin (full mesh first)
+    frame_scales: tuple = None  # (models, their largest singular values) of the frame, from SceneGeometry.transform
 
     def choose(self, models, layout, tolerance: float, per_map: bool = True) -> np.ndarray:
         """(objects, reflector slots): the level each object is sampled at for each slot's cube
@@ -235,7 +236,10 @@ class LodTable:
         choice = np.where(reach, 0, -1)
         if n == 0 or not reach.any() or tolerance <= 0:
             return choice
-        scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
+        if self.frame_scales is not None and self.frame_scales[0] is models:
+            scale = self.frame_scales[1]  # transform factored these very matrices already
+        else:
+            scale = np.linalg.svd(models[:, :3, :3], compute_uv=False).max(axis=1)
         radii = self.local_radius * scale
         dist = np.linalg.norm(models[:, None, :3, 3] - layout.centers[None], axis=2) - radii[:, None]
         texel = np.maximum(dist, 0.0) * (SMALLEST_TEXEL / np.maximum(layout.res, 1)[None, :].astype(np.float64))
@@ -273,13 +277,13 @@ def lod_report(table: LodTable, choice, names, scales, layout) -> dict:
     name; maps it cannot land in are left out). For frame.stats["lod"]."""
     out = {}
     slot_names = [names[int(o)] for o in layout.objects]
+    rows, scale = choice.tolist(), np.asarray(scales, np.float64).tolist()  # plain Python values, once
     for i, errs in enumerate(table.errors):
         if len(errs) < 2:
             continue
-        row = choice[i].tolist()
-        maps = {slot_names[k]: v for k, v in enumerate(row) if v >= 0}
+        maps = {name: v for name, v in zip(slot_names, rows[i]) if v >= 0}
         out[names[i]] = {"faces": [int(c) for c in table.counts[i]],
-                         "error": [float(e) * float(scales[i]) for e in errs], "maps": maps}
+                         "error": [float(e) * scale[i] for e in errs], "maps": maps}
     return out
 
 

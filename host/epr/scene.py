@@ -147,6 +147,24 @@ def _pose_key(o):
     return tuple((a.shape, a.tobytes()) for a in parts)
 
 
+_F64 = np.dtype(np.float64)
+
+
+def _poses_key(objects):
+    """Every object's pose values and whether it spins, as one bytes value (None when some pose
+    is not plain float64 3-vectors: nothing is kept then)."""
+    parts = [a for o in objects for a in (o.rotate, o.scale, o.translate)]
+    if not parts or any(type(a) is not np.ndarray for a in parts) or {a.dtype for a in parts} != {_F64}:
+        return None
+    try:
+        flat = np.concatenate(parts)
+    except ValueError:  # not all 1-D
+        return None
+    if flat.shape != (3 * len(parts),):
+        return None
+    return flat.tobytes() + bytes([bool(o.reflective) for o in objects])
+
+
 @dataclass
 class Light:
     position: np.ndarray
@@ -232,8 +250,21 @@ class Scene:
         """(N,4,4) float64 model matrices at `frame` (only reflectors spin)."""
         spin = self.spin_deg(frame)
         spin_rot = rotation_xyz((0.0, spin, 0.0))  # one rotation for every reflector (the same bits)
-        return np.stack([o.model_matrix(spin, spin_rot) if o.reflective else o.model_matrix(0.0)
-                         for o in self.objects])
+        objs = self.objects
+        key = _poses_key(objs)
+        kept = self.__dict__.get("_unspun")
+        if key is None or kept is None or kept[0] != key:
+            out = np.stack([o.model_matrix(spin, spin_rot) if o.reflective else o.model_matrix(0.0) for o in objs])
+            if key is not None:
+                self.__dict__["_unspun"] = (key, out.copy())
+            return out
+        # no pose changed since: the unspun objects' matrices as they were, the reflectors spun
+        # anew from their kept R_xyz (model_matrix's operations, the same bits)
+        out = kept[1].copy()
+        for i, o in enumerate(objs):
+            if o.reflective:
+                out[i, :3, :3] = spin_rot @ o.__dict__["_pose_cache"][1] * o.scale
+        return out
 
     def posed(self, frame) -> list:
         """Every object in world coordinates at `frame`.
