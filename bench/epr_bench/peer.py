@@ -118,6 +118,12 @@ def parser():
     p.add_argument("--res", type=int, default=256, help="fixed cube-map resolution (default 256)")
     p.add_argument("--max-cube-res", type=int, default=512, help="adaptive upper clamp (default 512, the table's)")
     p.add_argument("--backend", default="egl", help="moderngl standalone backend (default egl)")
+    p.add_argument("--raytrace", action="store_true",
+                   help="the CPU peer instead: Embree (embreex) ray-tracing the same pixels and casting whole cube "
+                        "maps at --res, against epr's techniques (bench/epr_bench/raypeer.py)")
+    p.add_argument("--view", default="table1", choices=("table1", "closeup"),
+                   help="with --raytrace: Table 1's frames, or the close-up (orbit radius 1.2, height 1.9, "
+                        "target (0, 1.9, -1); give --resolution 1024x576 for the issue's)")
     return p
 
 
@@ -141,6 +147,8 @@ def run(argv) -> int:
         raise InputError("--res", f"cube-map resolutions must be >= 1, got {args.res}, {args.max_cube_res}")
     res = bc.resolution(args.resolution)
     rows_r = bc.int_list(args.reflectors, "--reflectors")
+    if args.raytrace:
+        return run_raytrace(args, res, rows_r)
     dev = default_device(args.device)
     env = bc.environment(dev)
     bc.stderr(f"peer: epr on {env['device']}")
@@ -290,4 +298,150 @@ def markdown(rows, args) -> str:
                    f"{row['epr_fixed_x_peer_wall']:.2f}× / {row['epr_adaptive_x_peer_wall']:.2f}×. Drawing whole cube "
                    f"maps, the peer's job (read mask off): {row['eprw_fixed_x_peer_gl']:.2f}× / "
                    f"{row['eprw_adaptive_x_peer_gl']:.2f}×.\n")
+    return "\n".join(out)
+
+
+# ---- the CPU peer: Embree ray tracing (--raytrace) ----
+
+RT_UNITS = ("mvr", "vir", "epr", "eprw", "embree_rt", "embree_cubes")
+RT_LABELS = {"mvr": "MVR (adaptive)", "vir": "VIR (adaptive)", "epr": "EPR (adaptive, read mask)",
+             "eprw": "EPR whole cube maps (fixed res, read mask off)", "embree_rt": "Embree ray-traced image",
+             "embree_cubes": "Embree whole cube maps (fixed res)"}
+RT_AGREE_MIN = 0.99  # fraction of pixels where the peer's image is within 1/255 of epr.raytrace's
+
+
+def run_raytrace(args, res, rows_r) -> int:
+    try:
+        import embreex  # noqa: F401  (the optional extra)
+    except ImportError:
+        bc.stderr("peer --raytrace: skipped: Intel Embree's Python binding 'embreex' is not installed "
+                  "(pip install embreex, or the 'test' extra)")
+        return 0
+    dev = default_device(args.device)
+    env = bc.environment(dev)
+    bc.stderr(f"peer --raytrace: epr on {env['device']}, Embree on the host CPU")
+    rows, csv_rows = [], []
+    for n_refl in rows_r:
+        row = measure_raytrace_row(n_refl, args, res, dev)
+        rows.append(row)
+        csv_rows += row.pop("_csv")
+    md = raytrace_markdown(rows, args, res)
+    doc = {"bench": "peer_raytrace", "env": env, "args": vars(args), "rows": rows}
+    paths = bc.write_outputs(args.out_dir, "peer_raytrace", doc, csv_rows)
+    print(md)
+    bc.stderr(f"wrote {paths['json']} and {paths['csv']}")
+    return 0
+
+
+def measure_raytrace_row(n_refl, args, res, dev) -> dict:
+    import time
+
+    from epr import raytrace as rt
+    from epr.inputs import animation_input
+
+    from epr_bench.raypeer import EmbreeTracer
+    from epr_bench.table import CLOSEUP_CAMERA, scene_of
+
+    sw = bc.Stopwatch()
+    total = args.warmup + args.frames
+    scene = scene_of(n_refl, args.size, res, max(total, 2), CLOSEUP_CAMERA if args.view == "closeup" else {})
+    adaptive = {**bc.paper_knobs(), "max_cube_res": args.max_cube_res}
+    rs = {t: bc.renderer(scene, t, dev, res, **adaptive) for t in bc.TECHS}
+    rs["eprw"] = bc.renderer(scene, "epr", dev, res, adaptive=False, cube_res=args.res, read_mask=False)
+    t0 = time.perf_counter()
+    tracer = EmbreeTracer(scene, res)
+    build_ms = (time.perf_counter() - t0) * 1e3
+    frames = bc.frame_indices(scene.animation.frames, args.warmup, args.frames)
+    # the peer's image against epr.raytrace's (everything rebuilt, relative to the eye) on the first frame
+    inp = animation_input(scene, frames[0])
+    ref, _ = rt.trace_image(scene, inp.poses.matrices, {}, inp.camera.eye, inp.camera.basis(), scene.camera.fov, res)
+    img, _ = tracer.frame(frames[0])
+    agree = float(np.mean(np.abs(img - ref).max(axis=2) <= 1.0 / 255.0))
+    # and its cube map of the first reflector against epr.raytrace.ideal_cubemap's (distances)
+    check_res = min(args.res, 64)
+    k0 = int(tracer.refl_ids[0])
+    models = np.asarray(inp.poses.matrices, np.float64)
+    words = rt.ideal_cubemap(rt.WorldGeometry(scene, models, {}, np.zeros(3)), models[k0, :3, 3], k0, check_res).ravel()
+    ref_hit = words != np.uint64(0xFFFFFFFFFFFFFFFF)
+    ref_d = np.full(words.shape, np.inf)
+    ref_d[ref_hit] = (words[ref_hit] >> np.uint64(32)).astype(np.uint32).view(np.float32)
+    got_d = tracer.cube_maps(frames[0], [check_res] + [0] * (len(tracer.refl_ids) - 1))[0][0][0].ravel()
+    both = np.isfinite(got_d) & ref_hit
+    cube_agree = float(np.mean(np.where(both, np.abs(got_d - ref_d) <= PEER_DIST_TOL * ref_d, np.isfinite(got_d) == ref_hit)))
+    ver = {"embree_rt_agree_1lsb": agree, "embree_cube_agree": cube_agree}
+    bc.stderr(f"verify Embree peer: {100 * agree:.3f}% of pixels within 1/255 of epr.raytrace's image; cube map "
+              f"{100 * cube_agree:.3f}% of texels as epr.raytrace.ideal_cubemap's at {check_res}^2")
+    if not args.no_verify:
+        if cube_agree < RT_AGREE_MIN:
+            raise bc.VerificationError(f"the Embree peer's cube map differs from epr.raytrace's ideal one: "
+                                       f"{100 * cube_agree:.2f}% of texels agree (need >= {100 * RT_AGREE_MIN:.0f}%)")
+        if agree < RT_AGREE_MIN:
+            raise bc.VerificationError(f"the Embree peer's image differs from epr.raytrace's on frame {frames[0]}: "
+                                       f"{100 * agree:.2f}% of pixels within 1/255 (need >= {100 * RT_AGREE_MIN:.0f}%)")
+        ver.update(bc.verify(scene, dev, res, knobs=adaptive, log=bc.stderr))
+    per = {u: [] for u in RT_UNITS}
+    for i, fi in enumerate(frames):
+        order = RT_UNITS[i % len(RT_UNITS):] + RT_UNITS[:i % len(RT_UNITS)]
+        got = {}
+        for u in order:
+            t0 = time.perf_counter()
+            if u == "embree_rt":
+                _, rays = tracer.frame(fi)
+                got[u] = {"wall_ms": (time.perf_counter() - t0) * 1e3, "rays": rays}
+            elif u == "embree_cubes":
+                _, rays = tracer.cube_maps(fi, [args.res] * len(scene.reflectors))
+                got[u] = {"wall_ms": (time.perf_counter() - t0) * 1e3, "rays": rays}
+            else:  # as a user renders: no cube maps read back (EPR whole maps: drawn whole all the same)
+                f = rs[u].render(fi, read_cubemaps=False, whole_cubemaps=u == "eprw")
+                got[u] = {k: f.stats[k] for k in ("wall_ms", "total_ms", "cubemap_ms")}
+                got[u]["cube_maps"] = sum(1 for r in f.stats["cube_res"] if r)
+        if i < args.warmup:
+            continue
+        for u, rec in got.items():
+            per[u].append({"frame": fi, **rec})
+    med = {u: {k: bc.median([r[k] for r in recs]) for k in recs[0] if k != "frame"} for u, recs in per.items()}
+    row = {"reflectors": n_refl, "triangles": rs["mvr"].geometry.n_triangles, "view": args.view,
+           "resolution": f"{res[0]}x{res[1]}", "res": args.res, "static_build_ms": build_ms, "verification": ver,
+           "median": med, "frames": per}
+    # per frame ratios, then their median (same frame, same moment of the run)
+    by_frame = {u: {r["frame"]: r for r in recs} for u, recs in per.items()}
+    ratio = lambda a, ka, b, kb: bc.median([by_frame[a][f][ka] / by_frame[b][f][kb] for f in by_frame[b]])  # noqa: E731
+    row["embree_rt_x_epr_wall"] = ratio("embree_rt", "wall_ms", "epr", "wall_ms")
+    row["embree_cubes_x_eprw_wall"] = ratio("embree_cubes", "wall_ms", "eprw", "wall_ms")
+    row["embree_cubes_x_eprw_cubemap"] = ratio("embree_cubes", "wall_ms", "eprw", "cubemap_ms")
+    row["epr_wall_x_device"] = ratio("epr", "wall_ms", "epr", "total_ms")
+    row["epr_x_mvr"] = ratio("mvr", "total_ms", "epr", "total_ms")
+    row["epr_x_vir"] = ratio("vir", "total_ms", "epr", "total_ms")
+    row["seconds"] = sw.s()
+    row["_csv"] = [{"reflectors": n_refl, "unit": u, **r} for u, recs in per.items() for r in recs]
+    bc.stderr(f"peer --raytrace: {n_refl} reflectors: Embree image {med['embree_rt']['wall_ms']:.0f} ms, EPR "
+              f"{med['epr']['wall_ms']:.0f} ms wall; Embree cube maps {med['embree_cubes']['wall_ms']:.0f} ms, EPR "
+              f"whole maps {med['eprw']['wall_ms']:.0f} ms wall ({row['seconds']:.0f} s)")
+    return row
+
+
+def raytrace_markdown(rows, args, res) -> str:
+    out = []
+    for row in rows:
+        med = row["median"]
+        out.append(f"Embree (CPU) vs epr ({row['reflectors']} reflectors, {row['triangles']:,} triangles, breakfast room "
+                   f"size {args.size}, view {row['view']}, eye {row['resolution']}, epr adaptive ≤{args.max_cube_res}², "
+                   f"whole maps and Embree's at {row['res']}²; medians of {args.frames} frames after {args.warmup} "
+                   f"warm-up, interleaved; epr device ms from profiling events, wall ms of render(); Embree's static "
+                   f"BVH built once in {row['static_build_ms']:.0f} ms, the reflectors' per frame)\n")
+        header = ["what", "cube maps", "device ms", "cube-map ms", "wall ms", "rays"]
+        md_rows = []
+        for u in RT_UNITS:
+            m = med[u]
+            md_rows.append([RT_LABELS[u], f"{m['cube_maps']:.0f}" if "cube_maps" in m else "—",
+                            f"{m['total_ms']:.1f}" if "total_ms" in m else "—",
+                            f"{m['cubemap_ms']:.1f}" if "cubemap_ms" in m else "—", f"{m['wall_ms']:.1f}",
+                            f"{m['rays']:,.0f}" if "rays" in m else "—"])
+        out.append(bc.markdown_table(header, md_rows))
+        out.append(f"\nEmbree's ray-traced frame / EPR's frame (wall, target ≥ 2): {row['embree_rt_x_epr_wall']:.2f}×. "
+                   f"Embree's whole cube maps / EPR's whole maps (target ≥ 5): {row['embree_cubes_x_eprw_wall']:.2f}× "
+                   f"wall, {row['embree_cubes_x_eprw_cubemap']:.2f}× against EPR's cube-map device ms. EPR wall/device "
+                   f"{row['epr_wall_x_device']:.2f}; EPR {row['epr_x_mvr']:.2f}× MVR, {row['epr_x_vir']:.2f}× VIR "
+                   f"(device). Peer image vs epr.raytrace: {100 * row['verification']['embree_rt_agree_1lsb']:.3f}% of "
+                   f"pixels within 1/255.\n")
     return "\n".join(out)

@@ -606,7 +606,7 @@ def _clean_stale(opts: RenderOptions) -> int:
 def run_in_process(opts: RenderOptions, args) -> tuple:
     """Render the frames here, one at a time (skipping complete ones with --resume), the stats
     streamed to --stats in frame order. (plan or None, summary)."""
-    from .frames import frame_done, render_frame
+    from .frames import BackgroundWriter, frame_done, write_frame
     probe = _job(opts, "", opts.config, None, None)
     first_left = opts.frames.start
     if args.resume:
@@ -625,16 +625,25 @@ def run_in_process(opts: RenderOptions, args) -> tuple:
         if video is not None:
             finish.enter_context(video)  # moved into place only once every frame is in
         with _stats_writer(opts, stats_head(plan, opts, args)) as stats:
-            with progress.phase("rendering", total=len(opts.frames), unit="frame", kind="frames") as ph:
-                for f in opts.frames:
-                    st = frame_done(probe, f) if args.resume else None
-                    skipped = st is not None
-                    if not skipped:
-                        st = render_frame(plan.renderer, plan.job, f, video)
+            def account(results):
+                for st, skipped in results:
                     summary.add(st, skipped)
                     if stats is not None:
                         stats.add(st)
                     ph.advance()
+
+            # frame N's files are written on a thread while frame N+1 renders (frames.BackgroundWriter)
+            with progress.phase("rendering", total=len(opts.frames), unit="frame", kind="frames") as ph, \
+                    BackgroundWriter() as writer:
+                for f in opts.frames:
+                    st = frame_done(probe, f) if args.resume else None
+                    if st is not None:
+                        writer.submit(lambda done: (done, True), st)  # in order with the written ones
+                    else:
+                        frame = plan.renderer.render(f, read_cubemaps=plan.job.cube_dir is not None)
+                        writer.submit(lambda *a: (write_frame(*a), False), plan.renderer.scene, plan.job, f, frame, video)
+                    account(writer.completed())
+                account(writer.finish())
             if stats is not None:
                 stats.commit()
     return plan, summary

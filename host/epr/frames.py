@@ -84,8 +84,13 @@ def render_frame(renderer, job: FrameJob, frame: int, video=None, extra: dict | 
     """Render `frame`, write its image (and cube crosses), then its stats sidecar (with `extra`'s
     fields added); its stats. With `video` (an epr.export.VideoWriter) the image goes to the
     video instead (no sidecar: a video is one file, written whole or not at all)."""
+    f = renderer.render(frame, read_cubemaps=job.cube_dir is not None)
+    return write_frame(renderer.scene, job, frame, f, video, extra)
+
+
+def write_frame(scene, job: FrameJob, frame: int, f, video=None, extra: dict | None = None) -> dict:
+    """render_frame's writing half: the rendered Frame `f`'s files, then its stats."""
     want_cubes = job.cube_dir is not None
-    f = renderer.render(frame, read_cubemaps=want_cubes)
     path = job.image_path(frame)
     if video is not None:
         video.write(f.image)
@@ -97,7 +102,7 @@ def render_frame(renderer, job: FrameJob, frame: int, video=None, extra: dict | 
         st.update(extra)
     if want_cubes:
         written = []
-        for cpath, words in zip(cube_paths(job.cube_dir, frame, renderer.scene), f.cubemaps):
+        for cpath, words in zip(cube_paths(job.cube_dir, frame, scene), f.cubemaps):
             if words.shape[-1] == 0:  # no cube map this frame (adaptive: off screen)
                 continue
             output.write_cubemap_cross(cpath, words)
@@ -109,3 +114,72 @@ def render_frame(renderer, job: FrameJob, frame: int, video=None, extra: dict | 
     st["output_bytes"] = os.path.getsize(path)
     output.write_json(sidecar_path(path), st)
     return st
+
+
+class BackgroundWriter:
+    """Runs a sequence's writes on one thread while the next frames render, in order.
+
+    `submit(fn, *args)` queues a write (it waits while `depth` writes are already waiting: a
+    slow disk holds the renderer back rather than frames piling up in memory); `completed()`
+    hands back the results of the writes finished so far, in submission order, and `finish()`
+    waits for the rest. The first write that fails stops the rest (nothing queued after it is
+    written) and its exception is raised in the caller's thread by the next submit, completed
+    or finish, so it reaches the user as any error does. Each write is atomic on its own
+    (output.write_image, write_json), so a failure or an interrupt leaves no half-written file.
+    Leaving the `with` block early (an exception) drops the queued writes and waits only for
+    the one being written."""
+
+    def __init__(self, depth: int = 2):
+        import queue
+        import threading
+        self._queue = queue.Queue(maxsize=max(int(depth), 1))
+        self._done = queue.Queue()
+        self._error = None
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="epr-frame-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            if self._error is not None or self._stop:
+                continue  # after a failure (or an abandoned run) nothing more is written
+            fn, args = item
+            try:
+                self._done.put(fn(*args))
+            except BaseException as e:  # handed to the caller's thread
+                self._error = e
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def submit(self, fn, *args) -> None:
+        self._raise()
+        self._queue.put((fn, args))
+
+    def completed(self) -> list:
+        self._raise()
+        out = []
+        while not self._done.empty():
+            out.append(self._done.get())
+        return out
+
+    def finish(self) -> list:
+        """Wait for every queued write; their results (those completed() has not handed back)."""
+        self._queue.put(None)
+        self._thread.join()
+        self._raise()
+        return self.completed()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, value, tb):
+        if self._thread.is_alive():
+            self._stop = True  # drop what is queued; the write in progress completes (atomic)
+            self._queue.put(None)
+            self._thread.join()
+        return False
