@@ -67,3 +67,13 @@ def test_sequence_write_error_is_exit_2_with_nothing_half_written(capsys, tmp_pa
     assert "frame_0000.png" in files and "frame_0001.png" not in files
     assert "frame_0002.png" not in files and "frame_0003.png" not in files
     assert no_temp_files(tmp_path)
+
+
+def test_compact_sidecar_json_holds_the_same_values():
+    import json
+
+    import numpy as np
+    data = {"a": np.float64(1.5), "b": np.int64(3), "c": np.array([1, 2]), "d": [np.bool_(True), (1, 2.0)],
+            "e": {"x": np.float32(0.1)}, "f": None, 7: "int key", "g": np.float32("inf"), "h": [float("nan")]}
+    assert json.loads(output._dumps(data, None)) == json.loads(output._dumps(data, 2))
+    assert json.loads(output._dumps({"x": np.float32(0.1)}, None)) == {"x": float(np.float32(0.1))}

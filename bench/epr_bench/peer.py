@@ -427,8 +427,9 @@ def raytrace_markdown(rows, args, res) -> str:
         out.append(f"Embree (CPU) vs epr ({row['reflectors']} reflectors, {row['triangles']:,} triangles, breakfast room "
                    f"size {args.size}, view {row['view']}, eye {row['resolution']}, epr adaptive ≤{args.max_cube_res}², "
                    f"whole maps and Embree's at {row['res']}²; medians of {args.frames} frames after {args.warmup} "
-                   f"warm-up, interleaved; epr device ms from profiling events, wall ms of render(); Embree's static "
-                   f"BVH built once in {row['static_build_ms']:.0f} ms, the reflectors' per frame)\n")
+                   f"warm-up, interleaved; epr device ms from profiling events, wall ms of render(); Embree's BVHs "
+                   f"(the static scene, one per reflector as a hand-made instance) built once in "
+                   f"{row['static_build_ms']:.0f} ms)\n")
         header = ["what", "cube maps", "device ms", "cube-map ms", "wall ms", "rays"]
         md_rows = []
         for u in RT_UNITS:

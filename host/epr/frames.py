@@ -112,7 +112,7 @@ def write_frame(scene, job: FrameJob, frame: int, f, video=None, extra: dict | N
         st["video_frame"] = video.frames - 1
         return st
     st["output_bytes"] = os.path.getsize(path)
-    output.write_json(sidecar_path(path), st)
+    output.write_json(sidecar_path(path), st, indent=None)  # read by frame_done, not by people
     return st
 
 

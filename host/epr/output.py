@@ -386,10 +386,35 @@ def _json_safe(x):
     return str(x)
 
 
-def write_json(path, data) -> None:
-    """Write `data` as indented JSON (numpy values converted, NaN/inf as null), atomically."""
+def _plain(x):
+    """json.dumps' `default` for what _json_safe converts and the encoder does not know."""
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating):  # float32 (float64 is a float already); non-finite: refused, the full path
+        return float(x)
+    return str(x)
+
+
+def _dumps(data, indent) -> str:
+    if indent is None:
+        # the C encoder (compact output only): numpy values through _plain; a non-finite float
+        # or a key the encoder refuses takes the full conversion below
+        try:
+            return json.dumps(data, allow_nan=False, default=_plain)
+        except (ValueError, TypeError):
+            pass
+    return json.dumps(_json_safe(data), indent=indent, allow_nan=False)
+
+
+def write_json(path, data, indent: int | None = 2) -> None:
+    """Write `data` as JSON (numpy values converted, NaN/inf as null), atomically; indented
+    for people to read, or compact (`indent` None: a machine's, written several times faster)."""
     path = os.fspath(path)
-    text = json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n"
+    text = _dumps(data, indent) + "\n"
     _make_parent(path)
     with signals_deferred():
         tmp = _temp_name(path)
