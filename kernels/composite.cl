@@ -17,6 +17,64 @@ EPR_INLINE uint cube_texel(uint offset, uint res, float3 d)
     return offset + ((uint)f * res + (uint)row) * res + (uint)col;
 }
 
+/* ---- seamless bilinear lookups (GL_TEXTURE_CUBE_MAP_SEAMLESS) ----
+ * The 2x2 texels about a direction's point on its face, weighted bilinearly between their centers.
+ * A texel of the footprint past one edge of the face is the neighbour face's texel across that edge
+ * (the face folded over the edge: the same distance past the edge, the same place along it); past
+ * two edges (at a cube corner) there is none, and its weight goes in equal parts to the other three
+ * (GL's average of the three texels that meet at the corner). */
+#define NO_TEXEL 0xffffffffu
+
+/* Atlas index of texel (col, row) of face f, folded onto the neighbour face when it lies past one
+ * edge; NO_TEXEL past two. */
+EPR_INLINE uint seamless_texel(uint offset, int res, int f, int col, int row)
+{
+    int out_c = col < 0 || col >= res, out_r = row < 0 || row >= res;
+    if (out_c && out_r)
+        return NO_TEXEL;
+    if (!out_c && !out_r)
+        return offset + ((uint)f * (uint)res + (uint)row) * (uint)res + (uint)col;
+    float sc = 2.0f * ((float)col + 0.5f) / (float)res - 1.0f, tc = 2.0f * ((float)row + 0.5f) / (float)res - 1.0f;
+    float3 axis = face_direction(f, 0.0f, 0.0f); /* the face's own axis */
+    float3 d = out_c ? face_direction(f, sc > 0.0f ? 1.0f : -1.0f, tc) - (epr_fabs(sc) - 1.0f) * axis
+                     : face_direction(f, sc, tc > 0.0f ? 1.0f : -1.0f) - (epr_fabs(tc) - 1.0f) * axis;
+    return cube_texel(offset, (uint)res, d); /* a texel center of the neighbour: far from its texel's edges */
+}
+
+/* The footprint of direction d: four atlas texels (NO_TEXEL: the missing corner) and weights. */
+EPR_INLINE void cube_footprint(uint offset, uint res, float3 d, uint *texel, float *weight)
+{
+    float sc, tc, ma;
+    int f = cube_face(d, &sc, &tc, &ma);
+    float u = 0.5f * (sc / ma + 1.0f) * (float)res - 0.5f, v = 0.5f * (tc / ma + 1.0f) * (float)res - 0.5f;
+    float u0 = epr_floor(u), v0 = epr_floor(v);
+    float au = u - u0, av = v - v0;
+    weight[0] = (1.0f - au) * (1.0f - av); weight[1] = au * (1.0f - av);
+    weight[2] = (1.0f - au) * av;          weight[3] = au * av;
+    float missing = 0.0f;
+    for (int i = 0; i < 4; ++i) {
+        texel[i] = seamless_texel(offset, (int)res, f, (int)u0 + (i & 1), (int)v0 + (i >> 1));
+        if (texel[i] == NO_TEXEL) {
+            missing = weight[i];
+            weight[i] = 0.0f;
+        }
+    }
+    for (int i = 0; i < 4; ++i)
+        if (texel[i] != NO_TEXEL)
+            weight[i] += missing / 3.0f; /* at most one is missing; otherwise missing is 0 */
+}
+
+/* Sets read[] for every texel of d's footprint. */
+EPR_INLINE void mark_footprint(global uint *read, uint offset, uint res, float3 d)
+{
+    uint texel[4];
+    float weight[4];
+    cube_footprint(offset, res, d, texel, weight);
+    for (int i = 0; i < 4; ++i)
+        if (texel[i] != NO_TEXEL)
+            read[texel[i]] = 1u;
+}
+
 /* The unit primary ray through pixel (x, y) (the eye is the frame origin) and the barycentrics
  * of its hit on triangle tri's plane (Moller-Trumbore), clamped so a pixel center a snapping
  * step outside the edge does not extrapolate. */
@@ -45,7 +103,8 @@ EPR_INLINE float3 pixel_hit(const composite_params *p, int x, int y, global cons
 /* The texel each mirror pixel of the eye pass reads: the reflection of its view ray about the
  * interpolated normal, looked up nearest in its reflector's cube map (NO_LOOKUP for every other
  * pixel). It needs only the frame's cube-map layout, so it runs before the cube maps are drawn;
- * with `mark`, it also sets read[texel] = 1 (the read mask; every writer stores the same 1). */
+ * with `mark`, it also sets read[texel] = 1 (the read mask; every writer stores the same 1), for
+ * the whole footprint with `bilinear`, which also keeps the direction for the composite. */
 kernel void cube_lookups(composite_params p,
                          global const ulong *eye,            /* W*H words: depth | triangle id */
                          global const float4 *pos,           /* per vertex, relative to the eye */
@@ -54,8 +113,10 @@ kernel void cube_lookups(composite_params p,
                          global const int *object_reflector, /* reflector slot per object, -1 if none */
                          global const uint2 *cube,           /* per reflector slot: atlas offset, res (0: no map) */
                          global uint *lookup,                /* W*H: atlas texel index, or NO_LOOKUP */
+                         global float4 *lookup_dir,          /* W*H: the reflected direction (with bilinear) */
                          global uint *read,                  /* per atlas texel: 1 where read (with mark) */
-                         uint mark)
+                         uint mark,
+                         uint bilinear)                      /* the composite filters: keep (and mark) the footprint */
 {
     int x = get_global_id(0), y = get_global_id(1);
     if (x >= p.width || y >= p.height)
@@ -74,8 +135,13 @@ kernel void cube_lookups(composite_params p,
             n = nl > 0.0f ? n / nl : -d;
             if (dot3(n, d) > 0.0f) /* seen from behind: mirror about the visible side */
                 n = -n;
-            out = cube_texel(cube[slot].x, cube[slot].y, d - 2.0f * dot3(d, n) * n);
-            if (mark)
+            float3 r = d - 2.0f * dot3(d, n) * n;
+            out = cube_texel(cube[slot].x, cube[slot].y, r);
+            if (bilinear)
+                lookup_dir[pix] = (float4)(r, 0.0f);
+            if (mark && bilinear)
+                mark_footprint(read, cube[slot].x, cube[slot].y, r);
+            else if (mark)
                 read[out] = 1u;
         }
     }
@@ -94,16 +160,49 @@ EPR_INLINE float3 mirror_texel(const composite_params *p, ulong c, float3 tint, 
     return unpack_rgba8((uint)(c & 0xffffffffUL)) * tint;
 }
 
+/* A mirror pixel's shade with the seamless bilinear filter: the footprint's non-empty texels
+ * blended, their weights renormalized (a hole or a texel nothing reached does not darken the
+ * rest), tinted; the background where all are empty (counted in *empty). */
+EPR_INLINE float3 mirror_bilinear(const composite_params *p, global const ulong *atlas, uint2 m, float3 d, float3 tint,
+                                  uint *mirror, uint *empty)
+{
+    ++*mirror;
+    uint texel[4];
+    float weight[4];
+    cube_footprint(m.x, m.y, d, texel, weight);
+    float3 sum = (float3)(0.0f);
+    float total = 0.0f;
+    for (int i = 0; i < 4; ++i) {
+        if (texel[i] == NO_TEXEL)
+            continue;
+        ulong c = atlas[texel[i]];
+        if (c == EPR_EMPTY_WORD)
+            continue;
+        sum += weight[i] * unpack_rgba8((uint)(c & 0xffffffffUL));
+        total += weight[i];
+    }
+    if (!(total > 0.0f)) {
+        ++*empty;
+        return p->background.xyz;
+    }
+    return sum / total * tint;
+}
+
 /* One pixel's shade: background, the cube-map texel cube_lookups chose (tinted; *mirror and
  * *empty count it), or the vertex colors at the hit. */
 EPR_INLINE float3 composite_pixel(const composite_params *p, int x, int y, ulong w, uint l, global const float4 *pos,
                                   global const float4 *color, global const uint4 *tris,
                                   global const int *object_reflector, global const float4 *tint,
-                                  global const ulong *atlas, uint *mirror, uint *empty)
+                                  global const ulong *atlas, global const uint2 *cube, global const float4 *lookup_dir,
+                                  uint pix, uint bilinear, uint *mirror, uint *empty)
 {
     if (w == EPR_EMPTY_WORD)
         return p->background.xyz;
     uint4 tri = tris[(uint)(w & 0xffffffffUL)];
+    if (l != NO_LOOKUP && bilinear) {
+        int slot = object_reflector[tri.w];
+        return mirror_bilinear(p, atlas, cube[slot], lookup_dir[pix].xyz, tint[slot].xyz, mirror, empty);
+    }
     if (l != NO_LOOKUP)
         return mirror_texel(p, atlas[l], tint[object_reflector[tri.w]].xyz, mirror, empty);
     float3 b;
@@ -183,6 +282,9 @@ kernel void composite(composite_params p,
                       global const int *object_reflector, /* reflector slot per object, -1 if none */
                       global const float4 *tint,          /* per reflector slot: mirror tint rgb */
                       global const uint *lookup,          /* W*H: cube_lookups' texel, or NO_LOOKUP */
+                      global const float4 *lookup_dir,    /* W*H: the lookup's direction (with bilinear) */
+                      global const uint2 *cube,           /* per reflector slot: atlas offset, res */
+                      uint bilinear,                      /* filter the mirror lookups (else the nearest texel) */
                       global const ulong *atlas,          /* every cube map's texels */
                       global float4 *image,               /* W*H linear rgb */
                       global uint *counters)              /* [0] reflective pixels, [1] of them reading an empty texel */
@@ -230,7 +332,8 @@ kernel void composite(composite_params p,
             continue;
         uint pix = row + (uint)(x0 + l);
         image[pix] = (float4)(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris,
-                                              object_reflector, tint, atlas, &mirror, &empty), 1.0f);
+                                              object_reflector, tint, atlas, cube, lookup_dir, pix, bilinear,
+                                              &mirror, &empty), 1.0f);
     }
     /* one atomic per counter and work item, not per pixel */
     if (mirror)
@@ -360,7 +463,9 @@ kernel void distance_lookups(composite_params p,
                              global const float4 *center,        /* per reflector slot: cube center, relative to the eye */
                              global const ulong *atlas,          /* every cube map's texels */
                              global uint *lookup,                /* W*H: plain texel in, searched texel out */
-                             uint steps)                         /* equal steps in phi before refining */
+                             global float4 *lookup_dir,          /* W*H: with bilinear, plain direction in, searched out */
+                             uint steps,                         /* equal steps in phi before refining */
+                             uint bilinear)
 {
     uint pix;
     uint2 m;
@@ -392,9 +497,13 @@ kernel void distance_lookups(composite_params p,
         float gc = arc_g(atlas, m, u0, r, alpha, k, c, &tc);
         if (gc >= 0.0f) { b = c; gb = gc; } else { a = c; ga = gc; }
     }
-    uint t = cube_texel(m.x, m.y, arc_dir(u0, r, alpha, a + (b - a) * (ga / (ga - gb))));
-    if (atlas[t] != EPR_EMPTY_WORD) /* a hole: keep the plain lookup */
+    float3 dir = arc_dir(u0, r, alpha, a + (b - a) * (ga / (ga - gb)));
+    uint t = cube_texel(m.x, m.y, dir);
+    if (atlas[t] != EPR_EMPTY_WORD) { /* a hole: keep the plain lookup */
         lookup[pix] = t;
+        if (bilinear)
+            lookup_dir[pix] = (float4)(dir, 0.0f);
+    }
 }
 
 /* The read mask of the distance search: every texel within one of the arc of each mirror pixel
@@ -402,11 +511,12 @@ kernel void distance_lookups(composite_params p,
  * the face (the gnomonic projection stretches an angle by at most 1 + a^2 + b^2 at face
  * coordinates (a, b), evaluated a texel's margin beyond the current point, 3 near an edge) and
  * marks the 3x3 texels about each point on its face, so every point of the arc between two
- * marches (and a read a rounding error off it) lies in a marked texel. */
+ * marches (and a read a rounding error off it) lies in a marked texel. With `bilinear` it marks
+ * 5x5 (seamless across the face's edges), which hold the footprint of every such point. */
 kernel void mark_arcs(composite_params p, global const ulong *eye, global const float4 *pos,
                       global const float4 *nrm, global const uint4 *tris, global const int *object_reflector,
                       global const uint2 *cube, global const float4 *center, global const uint *lookup,
-                      global uint *read)
+                      global uint *read, uint bilinear)
 {
     uint pix;
     uint2 m;
@@ -422,10 +532,19 @@ kernel void mark_arcs(composite_params p, global const ulong *eye, global const 
         float fa = sc / ma, fb = tc / ma;
         int col = clamp_i((int)epr_floor(0.5f * (fa + 1.0f) * (float)res), 0, res - 1);
         int row = clamp_i((int)epr_floor(0.5f * (fb + 1.0f) * (float)res), 0, res - 1);
-        global uint *face = read + m.x + (uint)f * (uint)res * (uint)res;
-        for (int yy = row > 0 ? row - 1 : 0; yy <= min_i(row + 1, res - 1); ++yy)
-            for (int xx = col > 0 ? col - 1 : 0; xx <= min_i(col + 1, res - 1); ++xx)
-                face[yy * res + xx] = 1u;
+        if (bilinear) { /* the footprints of points within a texel of this one: 5x5 texels, across edges */
+            for (int yy = row - 2; yy <= row + 2; ++yy)
+                for (int xx = col - 2; xx <= col + 2; ++xx) {
+                    uint t = seamless_texel(m.x, res, f, xx, yy);
+                    if (t != NO_TEXEL)
+                        read[t] = 1u;
+                }
+        } else {
+            global uint *face = read + m.x + (uint)f * (uint)res * (uint)res;
+            for (int yy = row > 0 ? row - 1 : 0; yy <= min_i(row + 1, res - 1); ++yy)
+                for (int xx = col > 0 ? col - 1 : 0; xx <= min_i(col + 1, res - 1); ++xx)
+                    face[yy * res + xx] = 1u;
+        }
         if (phi >= alpha)
             break;
         float ea = epr_fabs(fa) + margin, eb = epr_fabs(fb) + margin;

@@ -36,7 +36,7 @@ def _options_of() -> dict:
     out = {"size": "--size", "frame": "--frames", "chunk_size": "--chunk-size"}
     out.update({name: "--" + name.replace("_", "-") for name in
                 ("technique", "cube_res", "adaptive", "min_cube_res", "max_cube_res", "density_scale", "lod",
-                 "lod_tolerance", "memory_budget", "lookup", "lookup_steps")})
+                 "lod_tolerance", "memory_budget", "lookup", "lookup_steps", "lookup_filter")})
     out.update({name: option(k) for name, k in KNOBS.items()})
     return out
 
@@ -276,6 +276,9 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                         "against each texel's stored distance: less parallax error) (default: nearest)")
     g.add_argument("--lookup-steps", type=_int_option("lookup-steps"), default=16, metavar="N",
                    help="with --lookup distance: steps of the search along the ray (default: 16)")
+    g.add_argument("--lookup-filter", default="nearest", choices=("nearest", "bilinear"),
+                   help="how a lookup reads the cube map: its nearest texel, or the 2x2 about it blended "
+                        "bilinearly, seamless across the faces' edges (default: nearest)")
 
     g = r.add_argument_group("device")
     g.add_argument("--device", "-d", default=None, metavar="SPEC",
@@ -366,6 +369,7 @@ def check_options(args) -> RenderOptions:
                               min_cube_res=args.min_cube_res, max_cube_res=args.max_cube_res,
                               density_scale=args.density_scale, memory_budget=args.memory_budget, lod=args.lod,
                               lod_tolerance=args.lod_tolerance, lookup=args.lookup, lookup_steps=args.lookup_steps,
+                              lookup_filter=args.lookup_filter,
                               tuning={name: getattr(args, name) for name in KNOBS}).validated()
     except InputError as e:
         raise _option_error(e) from None

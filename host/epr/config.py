@@ -18,6 +18,7 @@ from .tuning import KNOBS, Tuning
 
 TECHNIQUES = ("mvr", "vir", "epr", "raytrace", "ideal")  # the last two: Embree references (raytrace.py)
 LOOKUPS = ("nearest", "distance")  # mirror lookups (composite.cl)
+LOOKUP_FILTERS = ("nearest", "bilinear")  # how a lookup reads its texels (composite.cl)
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class RenderConfig:
     lookup: str = "nearest"        # mirror lookups: "nearest" (the reflected direction's texel, environment at infinity)
                                    # or "distance" (search along the reflected ray against the stored distances)
     lookup_steps: int = 16         # lookup="distance": equal angle steps of the search before it refines
+    lookup_filter: str = "nearest"  # "nearest" (one texel) or "bilinear" (2x2, seamless across faces)
     # the tuning knobs set explicitly (epr.tuning.KNOBS); the rest are the plan's per-device choice
     tuning: Tuning = field(default_factory=Tuning)
 
@@ -89,6 +91,9 @@ class RenderConfig:
             raise InputError("--lookup", f"unknown lookup {self.lookup!r}; choose one of {', '.join(LOOKUPS)}")
         if not isinstance(self.lookup_steps, int) or isinstance(self.lookup_steps, bool) or not 1 <= self.lookup_steps <= 256:
             raise InputError("--lookup-steps", f"must be an integer in [1, 256], got {self.lookup_steps!r}")
+        if self.lookup_filter not in LOOKUP_FILTERS:
+            raise InputError("--lookup-filter", f"unknown filter {self.lookup_filter!r}; "
+                                                f"choose one of {', '.join(LOOKUP_FILTERS)}")
         return self
 
     def merged(self, source: str = "Renderer", **given) -> "RenderConfig":

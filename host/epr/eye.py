@@ -37,6 +37,9 @@ class EyeStage:
         self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 16 * self.width * self.height)
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
         self.lookup = cl.Buffer(ctx, MF.READ_WRITE, 4 * self.width * self.height)
+        self._bilinear = np.uint32(self.config.lookup_filter == "bilinear")
+        # the bilinear filter blends about each lookup's direction, which the lookups keep per pixel
+        self.lookup_dir = cl.Buffer(ctx, MF.READ_WRITE, 16 * self.width * self.height) if self._bilinear else None
         self._seen = None
         self._raster = [device.kernel("raster.cl", "raster_id", plan.options("raster", p)) for p in self.target.passes]
         self._composite = device.kernel("composite.cl", "composite", plan.options("composite"))
@@ -115,15 +118,28 @@ class EyeStage:
         object_reflector, _, cube = self._frame_tables
         ev = self.device.launch(self._lookups, (self.width, self.height), p=self._params(), eye=self.target.words,
                                 pos=g.pos, nrm=g.nrm, tris=g.tris, object_reflector=object_reflector, cube=cube,
-                                lookup=self.lookup, read=read if read is not None else self.device.placeholder(),
-                                mark=np.uint32(read is not None), local_size=self.plan.work_group)
+                                lookup=self.lookup, lookup_dir=self._lookup_dir(),
+                                read=read if read is not None else self.device.placeholder(),
+                                mark=np.uint32(read is not None), bilinear=self._bilinear,
+                                local_size=self.plan.work_group)
         ev = [ev]
         if self._distance and read is not None:  # every texel the distance search can read
             ev.append(self.device.launch(self._mark_arcs, (self.width, self.height), p=self._params(),
                                          eye=self.target.words, pos=g.pos, nrm=g.nrm, tris=g.tris,
                                          object_reflector=object_reflector, cube=cube, center=self._centers,
-                                         lookup=self.lookup, read=read, local_size=self.plan.work_group))
+                                         lookup=self.lookup, read=read, bilinear=self._bilinear,
+                                         local_size=self.plan.work_group))
         return event_ms(ev)
+
+    def _lookup_dir(self):
+        return self.lookup_dir if self.lookup_dir is not None else self.device.placeholder()
+
+    def read_lookup_dirs(self) -> np.ndarray:
+        """With the bilinear filter: the last lookups' direction per pixel (H, W, 3), float32 (valid
+        where read_lookups has a texel)."""
+        out = np.empty((self.height, self.width, 4), np.float32)
+        cl.enqueue_copy(self.device.queue, out, self.lookup_dir)
+        return out[:, :, :3].copy()
 
     @property
     def cube_table(self):
@@ -144,11 +160,13 @@ class EyeStage:
             search_ms = event_ms([self.device.launch(
                 self._search, (self.width, self.height), p=self._params(), eye=self.target.words, pos=g.pos, nrm=g.nrm,
                 tris=g.tris, object_reflector=object_reflector, cube=cube, center=self._centers, atlas=atlas_words,
-                lookup=self.lookup, steps=np.uint32(self.config.lookup_steps), local_size=self.plan.work_group)])
+                lookup=self.lookup, lookup_dir=self._lookup_dir(), steps=np.uint32(self.config.lookup_steps),
+                bilinear=self._bilinear, local_size=self.plan.work_group)])
         # eight pixels of a row a work item
         cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), p=self._params(background),
                                  eye=self.target.words, pos=g.pos, color=g.color, tris=g.tris,
-                                 object_reflector=object_reflector, tint=tint, lookup=self.lookup, atlas=atlas_words,
+                                 object_reflector=object_reflector, tint=tint, lookup=self.lookup,
+                                 lookup_dir=self._lookup_dir(), cube=cube, bilinear=self._bilinear, atlas=atlas_words,
                                  image=self.image, counters=self.counters, local_size=self.plan.work_group)
         counters = np.empty(2, np.uint32)
         cl.enqueue_copy(q, counters, self.counters)

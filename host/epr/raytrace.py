@@ -180,6 +180,30 @@ def eye_directions(basis, fov, width, height) -> np.ndarray:
     return _unit(d)
 
 
+def mirror_reflections(geo, dirs):
+    """The exact one-bounce reflections of eye rays `dirs` (N, 3) (the eye at the origin): every
+    ray's primary hit (triangle or -1, u, v) and, for the rays that hit a mirror, a dict of their
+    indices (`pixels`), mirror triangle, hit point, reflected direction and the reflected ray's
+    front hit (`hit`: triangle or -1, `u`, `v`)."""
+    tri, _, u, v = _Caster(geo, geo.facing((0.0, 0.0, 0.0))).cast(np.zeros_like(dirs), dirs)
+    hit = np.nonzero(tri >= 0)[0]
+    mirror = hit[geo.reflective[geo.obj[tri[hit]]]]
+    t, mu, mv = tri[mirror], u[mirror], v[mirror]
+    b = np.stack([1.0 - mu - mv, mu, mv], axis=1)
+    point = (b[:, :, None] * geo.pos[t]).sum(axis=1)
+    n = _unit((b[:, :, None] * geo.nrm[t]).sum(axis=1))
+    d = dirs[mirror]
+    n = np.where((np.linalg.norm(n, axis=1) > 0)[:, None], n, -d)
+    n = np.where(((n * d).sum(axis=1) > 0)[:, None], -n, n)  # seen from behind: its visible side
+    r = _unit(d - 2.0 * (d * n).sum(axis=1)[:, None] * n)
+    rt, ru, rv = np.full(len(mirror), -1, np.int64), np.zeros(len(mirror)), np.zeros(len(mirror))
+    if len(mirror):
+        everything = _Caster(geo, np.nonzero(np.linalg.norm(geo.front, axis=1) > 0)[0])
+        rt, ru, rv = _front_hits(geo, everything, point, r, t)
+    refl = {"pixels": mirror, "mirror": t, "point": point, "dir": r, "hit": rt, "u": ru, "v": rv}
+    return (tri, u, v), refl
+
+
 def trace_image(scene, models, vertices, eye, basis, fov, size):
     """Exact one-bounce reflections with epr's shading; (image (H, W, 3) float32, stats)."""
     width, height = size
@@ -187,27 +211,16 @@ def trace_image(scene, models, vertices, eye, basis, fov, size):
     dirs = eye_directions(basis, fov, width, height).reshape(-1, 3)
     bg = np.asarray(scene.background, np.float64)[:3]
     image = np.tile(bg, (len(dirs), 1))
-    primary = _Caster(geo, geo.facing((0.0, 0.0, 0.0)))
-    tri, _, u, v = primary.cast(np.zeros_like(dirs), dirs)
+    (tri, u, v), refl = mirror_reflections(geo, dirs)
     hit = np.nonzero(tri >= 0)[0]
-    mirror = hit[geo.reflective[geo.obj[tri[hit]]]]
     diffuse = hit[~geo.reflective[geo.obj[tri[hit]]]]
     image[diffuse] = geo.shade(tri[diffuse], u[diffuse], v[diffuse])
+    mirror, rt = refl["pixels"], refl["hit"]
     if len(mirror):
-        t, mu, mv = tri[mirror], u[mirror], v[mirror]
-        b = np.stack([1.0 - mu - mv, mu, mv], axis=1)
-        point = (b[:, :, None] * geo.pos[t]).sum(axis=1)
-        n = _unit((b[:, :, None] * geo.nrm[t]).sum(axis=1))
-        d = dirs[mirror]
-        n = np.where((np.linalg.norm(n, axis=1) > 0)[:, None], n, -d)
-        n = np.where(((n * d).sum(axis=1) > 0)[:, None], -n, n)  # seen from behind: its visible side
-        r = _unit(d - 2.0 * (d * n).sum(axis=1)[:, None] * n)
-        everything = _Caster(geo, np.nonzero(np.linalg.norm(geo.front, axis=1) > 0)[0])
-        rt, ru, rv = _front_hits(geo, everything, point, r, t)
         c = np.tile(bg, (len(mirror), 1))
         got = rt >= 0
-        c[got] = geo.shade(rt[got], ru[got], rv[got])
-        image[mirror] = c * geo.tint[geo.obj[t]]
+        c[got] = geo.shade(rt[got], refl["u"][got], refl["v"][got])
+        image[mirror] = c * geo.tint[geo.obj[refl["mirror"]]]
     stats = {"rays": int(len(dirs) + len(mirror)), "reflective_pixels": int(len(mirror)),
              "empty_lookups": 0}
     return image.reshape(height, width, 3).astype(np.float32), stats
