@@ -2,8 +2,10 @@
 
     python bench/accuracy.py --runs 3 --json bench/out/accuracy.json
 
-Views: Table 1's frame (breakfast, 20 reflectors, size 0.1, 512x288, adaptive <= 512, frame 0) and
-a close-up (camera orbit radius 1.2, height 1.9, target (0, 1.9, -1), 1024x576, same settings).
+Views: Table 1's frame (breakfast, 20 reflectors, size 0.1, 512x288, adaptive <= 512, frame 0), the
+same at 1024x576 (table1-1024), and a close-up (camera orbit radius 1.2, height 1.9, target
+(0, 1.9, -1), 1024x576, same settings). Lookups: LOOKUP[:STEPS][+bilinear] (the search's steps;
+the seamless bilinear filter, else the nearest texel).
 References per view: `raytrace` (exact one-bounce reflections with epr's shading, Embree) and
 `ideal` (a ray per cube-map texel through epr's composite, with the row's lookup). Errors are over
 the mirror pixels (the eye pass's pixels on reflectors, the same for every technique): FLIP
@@ -29,6 +31,7 @@ from epr_bench import common as bc
 
 VIEWS = {
     "table1": ({}, (512, 288)),
+    "table1-1024": ({}, (1024, 576)),
     "closeup": ({"orbit": {"radius": 1.2, "height": 1.9, "target": [0.0, 1.9, -1.0]}}, (1024, 576)),
 }
 TECHNIQUES = ("mvr", "vir", "epr")
@@ -40,16 +43,27 @@ def flip_map(ref, img):
     return fmap
 
 
+def parse_lookup(spec):
+    """LOOKUP[:STEPS][+bilinear] -> (lookup, steps, filter)."""
+    spec, _, filt = spec.partition("+")
+    lk, _, steps = spec.partition(":")
+    return lk, int(steps) if steps else 16, filt or "nearest"
+
+
+def lookup_name(lk, steps, filt):
+    return lk + (f":{steps}" if lk == "distance" else "") + ("+bilinear" if filt == "bilinear" else "")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--views", default="table1,closeup")
-    ap.add_argument("--lookups", default="nearest,distance:8,distance:16")
+    ap.add_argument("--lookups", default="nearest,distance:8,distance:16,nearest+bilinear,distance:16+bilinear")
     ap.add_argument("--reflectors", type=int, default=20)
     ap.add_argument("--size-knob", type=float, default=0.1)
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
-    lookups = [(s.split(":")[0], int(s.split(":")[1]) if ":" in s else 16) for s in a.lookups.split(",")]
+    lookups = [parse_lookup(s) for s in a.lookups.split(",")]
     rows, dev_name = [], None
     for view in a.views.split(","):
         cam_over, size = VIEWS[view]
@@ -63,10 +77,12 @@ def main(argv=None):
         exact_ms = (time.perf_counter() - t0) * 1e3
         renderers = {}
         for tech in TECHNIQUES:
-            for lk, steps in lookups:
-                renderers[(tech, lk, steps)] = epr.Renderer(scene, tech, lookup=lk, lookup_steps=steps, **kw)
-        ideal = {(lk, steps): epr.Renderer(scene, "ideal", lookup=lk, lookup_steps=steps, **kw).render(camera=camera)
-                 for lk, steps in lookups}
+            for lk, steps, filt in lookups:
+                renderers[(tech, lk, steps, filt)] = epr.Renderer(scene, tech, lookup=lk, lookup_steps=steps,
+                                                                  lookup_filter=filt, **kw)
+        ideal = {(lk, steps, filt): epr.Renderer(scene, "ideal", lookup=lk, lookup_steps=steps, lookup_filter=filt,
+                                                 **kw).render(camera=camera)
+                 for lk, steps, filt in lookups}
         first = next(iter(renderers.values()))
         dev_name = first.device.caps.name
         images, times = {}, {k: [] for k in renderers}
@@ -82,23 +98,23 @@ def main(argv=None):
                 times[k].append((time.perf_counter() - t0) * 1e3)
                 assert np.array_equal(f.image, images[k])
         fm_ideal = {}
-        for (lk, steps), f in ideal.items():
-            fm_ideal[(lk, steps)] = f.image
-            rows.append({"view": view, "technique": "ideal", "lookup": lk, "steps": steps,
+        for (lk, steps, filt), f in ideal.items():
+            fm_ideal[(lk, steps, filt)] = f.image
+            rows.append({"view": view, "technique": "ideal", "lookup": lk, "steps": steps, "filter": filt,
                          "mirror_pixels": int(mirror.sum()),
                          "flip_exact": float(flip_map(ref.image, f.image)[mirror].mean()),
                          "mae_exact": float(np.abs(ref.image - f.image)[mirror].mean()),
                          "flip_ideal": 0.0, "mae_ideal": 0.0, "wall_ms": None})
-        for (tech, lk, steps), img in images.items():
-            ide = fm_ideal[(lk, steps)]
-            rows.append({"view": view, "technique": tech, "lookup": lk, "steps": steps,
+        for (tech, lk, steps, filt), img in images.items():
+            ide = fm_ideal[(lk, steps, filt)]
+            rows.append({"view": view, "technique": tech, "lookup": lk, "steps": steps, "filter": filt,
                          "mirror_pixels": int(mirror.sum()),
                          "flip_exact": float(flip_map(ref.image, img)[mirror].mean()),
                          "mae_exact": float(np.abs(ref.image - img)[mirror].mean()),
                          "flip_ideal": float(flip_map(ide, img)[mirror].mean()),
                          "mae_ideal": float(np.abs(ide - img)[mirror].mean()),
-                         "wall_ms": statistics.median(times[(tech, lk, steps)])})
-        rows.append({"view": view, "technique": "raytrace", "lookup": "-", "steps": 0,
+                         "wall_ms": statistics.median(times[(tech, lk, steps, filt)])})
+        rows.append({"view": view, "technique": "raytrace", "lookup": "-", "steps": 0, "filter": "-",
                      "mirror_pixels": int(mirror.sum()), "flip_exact": 0.0, "mae_exact": 0.0,
                      "flip_ideal": None, "mae_ideal": None, "wall_ms": exact_ms})
     env = bc.environment(first.device)
@@ -109,7 +125,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|---|---|")
     f4 = lambda v: "—" if v is None else f"{v:.4f}"
     for r in rows:
-        lk = r["lookup"] + (f":{r['steps']}" if r["lookup"] == "distance" else "")
+        lk = lookup_name(r["lookup"], r["steps"], r["filter"]) if r["technique"] != "raytrace" else "-"
         ms = "—" if r["wall_ms"] is None else f"{r['wall_ms']:.1f}"
         print(f"| {r['view']} | {r['technique']} | {lk} | {r['mirror_pixels']} | {f4(r['flip_exact'])} | "
               f"{f4(r['mae_exact'])} | {f4(r['flip_ideal'])} | {f4(r['mae_ideal'])} | {ms} |")

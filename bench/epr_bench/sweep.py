@@ -93,15 +93,47 @@ def reference_images(scene, dev, res, frames, ref_res) -> dict:
     return {fi: ref_r.render(fi, read_cubemaps=False).image for fi in frames}
 
 
-def measure_tradeoff(scene, dev, res, configs: dict, frames, warmup, refs: dict) -> list[dict]:
+EXACT_ERRORS = ("flip_exact_mirror", "mae_exact_mirror", "flip_exact", "mae_exact")
+
+
+def exact_references(scene, dev, res, frames) -> dict:
+    """The exact one-bounce frames (`raytrace`, Embree) by frame index, each (image, mirror mask):
+    the mirror mask is the eye pass's mirror pixels (the same for every technique)."""
+    exact = bc.renderer(scene, "raytrace", dev, res)
+    eye = bc.renderer(scene, "mvr", dev, res)
+    out = {}
+    for fi in frames:
+        eye.render(fi, read_cubemaps=False)
+        out[fi] = (exact.render(fi).image, eye.eye.read_lookups() != 0xFFFFFFFF)
+    return out
+
+
+def exact_errors(exact, image) -> dict:
+    """FLIP (the map's mean) and MAE (linear RGB) of `image` against exact = (image, mirror mask),
+    over the mirror pixels and over the image."""
+    import flip_evaluator
+    ref, mirror = exact
+    fmap, _, _ = flip_evaluator.evaluate(bc.to_srgb(ref), bc.to_srgb(image), "LDR", applyMagma=False)
+    err = np.abs(np.asarray(image, np.float64) - ref).mean(axis=2)
+    some = bool(mirror.any())
+    return {"flip_exact_mirror": float(fmap[mirror].mean()) if some else 0.0,
+            "mae_exact_mirror": float(err[mirror].mean()) if some else 0.0,
+            "flip_exact": float(fmap.mean()), "mae_exact": float(err.mean())}
+
+
+def measure_tradeoff(scene, dev, res, configs: dict, frames, warmup, refs: dict, exact: dict | None = None) -> list[dict]:
     """Render `configs` interleaved frame by frame on `dev`; one row per configuration with its
     median device time, its speed-up over MVR at the same cube-map setting (same run, same device)
-    and its error against `refs` (the reference frames, rendered on the same device)."""
+    and its error against `refs` (the reference frames, rendered on the same device), and with
+    `exact` (exact_references) its errors against the exact frames (EXACT_ERRORS)."""
     rs = {k: bc.renderer(scene, k[0], dev, res, **kn) for k, kn in configs.items()}
 
     def quality(k, fi, f):
         ref = refs[fi]
-        return {"flip": bc.flip_mean(ref, f.image), "psnr": bc.psnr(ref, f.image), "ssim": bc.ssim(ref, f.image)}
+        q = {"flip": bc.flip_mean(ref, f.image), "psnr": bc.psnr(ref, f.image), "ssim": bc.ssim(ref, f.image)}
+        if exact is not None:
+            q.update(exact_errors(exact[fi], f.image))
+        return q
     per = interleaved(rs, frames, warmup, quality)
     who = worker_id()
     rows = []
@@ -113,6 +145,7 @@ def measure_tradeoff(scene, dev, res, configs: dict, frames, warmup, refs: dict)
                      "psnr": float(np.mean([r["psnr"] for r in recs])),
                      "ssim": float(np.mean([r["ssim"] for r in recs])),
                      "empty_lookups": int(sum(r["empty_lookups"] for r in recs)),
+                     **({k: float(np.mean([r[k] for r in recs])) for k in EXACT_ERRORS} if exact is not None else {}),
                      "worker": who, "device": dev.caps.name})
     mvr = {r["setting"]: r["total_ms"] for r in rows if r["technique"] == "mvr"}
     for r in rows:
