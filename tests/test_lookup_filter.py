@@ -139,3 +139,10 @@ def test_read_mask_marks_the_footprints(device, load_test_scene, lookup):
     e.lookups(layout)
     e.composite(r.atlas, scene.background)
     assert not np.array_equal(e.read_image(), frame.image)
+
+
+def test_unknown_filter_is_an_input_error():
+    from epr.config import RenderConfig
+    from epr.errors import InputError
+    with pytest.raises(InputError, match="--lookup-filter"):
+        RenderConfig(lookup_filter="trilinear").validated()
