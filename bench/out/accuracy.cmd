@@ -1,1 +1,1 @@
-{"command": "python bench/accuracy.py --runs 3", "rc": 0, "seconds": 143.0543315410614, "date": "2026-12-18T14:07:53+00:00"}
+{"command": "python bench/accuracy.py --runs 3 --json bench/out/accuracy.json", "rc": 0, "seconds": 1667.24, "date": "2026-12-18T19:23:40+00:00"}

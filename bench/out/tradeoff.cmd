@@ -1,1 +1,1 @@
-{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 70.05820655822754, "date": "2026-12-15T10:28:19+00:00"}
+{"command": "epr bench tradeoff --size 0.05 --reflectors 5 --resolution 320x180 --frames 3 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 875.49, "date": "2026-12-18T19:36:55+00:00"}

@@ -1,0 +1,1 @@
+{"command": "python bench/accuracy_floor.py --scales 1,2,4,8 --json bench/out/accuracy_floor.json", "rc": 0, "seconds": 2760, "date": "2026-12-18T19:12:02+00:00"}
