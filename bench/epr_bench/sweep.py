@@ -68,8 +68,10 @@ def tradeoff_configs(cres, dens, lods=()) -> dict:
 
 
 def base_setting(label: str) -> str:
-    """The cube-map setting a row is compared with MVR at: 'fixed 512, density 2' -> 'fixed 512'."""
-    return label.split(", ")[0]
+    """The cube-map setting (and mirror lookup) a row is compared with MVR at: 'fixed 512, density 2'
+    -> 'fixed 512'; 'adaptive max 512, lookup distance:16' -> itself (MVR with the same lookup)."""
+    parts = label.split(", ")
+    return ", ".join([parts[0], *(p for p in parts[1:] if p.startswith("lookup "))])
 
 
 def tradeoff_groups(configs: dict) -> dict:

@@ -6,7 +6,7 @@ largest adaptive setting); each final frame against a high-quality reference (MV
 fixed cube maps) by FLIP, PSNR and SSIM, and against the exact one-bounce reflections
 (`raytrace`, Embree) by FLIP and MAE over the mirror pixels and over the image; a table and a
 time-vs-error plot with Pareto fronts (against exact; with --no-exact, against MVR 1024^2).
-"× vs MVR" is MVR's time at the same cube-map setting over the row's. --view closeup: a close-up
+"× vs MVR" is MVR's time at the same cube-map setting (and lookup) over the row's. --view closeup: a close-up
 whose mirrors cover hundreds of pixels (bench/accuracy.py's: orbit radius 1.2, height 1.9, target
 (0, 1.9, -1)).
 
@@ -136,7 +136,7 @@ def run(argv) -> int:
           f"{args.reflectors} reflectors, eye {res[0]}x{res[1]}; {against}{args.ref_res}^2 cube maps; "
           f"Pareto fronts of total ms against {pareto_of}; "
           f"median ms of {args.frames} frames after {args.warmup} warm-up, errors averaged over them; × vs MVR: "
-          f"MVR's time at the same cube-map setting over the row's, same run and device)\n")
+          f"MVR's time at the same cube-map setting (and lookup) over the row's, same run and device)\n")
     print(md)
     doc = {"bench": "tradeoff", "env": env, "args": vars(args), "rows": rows}
     paths = bc.write_outputs(args.out_dir, "tradeoff", doc, rows)
