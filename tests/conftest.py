@@ -36,6 +36,11 @@ def _register_intel_runtime():
 
 _register_intel_runtime()
 
+# the suite does not pay the measured tuning (epr.autotune) on every fresh cache: the plans take the
+# registry's per-device defaults; tests/test_autotune.py turns it on where it is what is tested.
+# Set before any test and inherited by the `epr` subprocesses; EPR_TUNING=measure runs the suite measured.
+os.environ.setdefault("EPR_TUNING", "off")
+
 
 def pytest_addoption(parser):
     parser.addoption("--epr-device", action="store", default=None,

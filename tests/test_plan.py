@@ -235,7 +235,8 @@ def test_epr_devices_plan(device, capsys, monkeypatch):
     out = capsys.readouterr().out
     assert rc == 0
     for name in KNOBS:
-        assert re.search(rf"^\s+{name}\s+\S+\s+(user|device|default)\b", out, re.M), name
+        assert re.search(rf"^\s+{name}\s+\S+\s+(user|measured|device|default)\b", out, re.M), name
+    assert re.search(r"^\s+tuning not measured \(EPR_TUNING=off", out, re.M)  # the suite's setting
     assert re.search(r"^\s+epr: path (points|direct texels|direct texels and points); cube maps by ", out, re.M)
     assert re.search(r"^\s+mvr: cube maps by raster_color$", out, re.M)
     rc = cli.main(["devices"])

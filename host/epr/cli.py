@@ -302,7 +302,9 @@ def build_parser(show_all: bool = False) -> argparse.ArgumentParser:
                                    "capabilities; '*' marks the one epr uses by default.")
     d.add_argument("--plan", action="store_true",
                    help="also print the kernel plan each technique gets on each device: every tuning "
-                        "knob's value and where it comes from, EPR's path, the cube-map kernels")
+                        "knob's value and where it comes from, EPR's path, the cube-map kernels (the "
+                        "per-device speed knobs are measured at a device's first use and cached; "
+                        "EPR_TUNING=remeasure measures again, EPR_TUNING=off uses the device's defaults)")
     d.set_defaults(func=cmd_devices)
 
     b = sub.add_parser("bench", help="run a benchmark: epr bench NAME [ARGS...]", add_help=False,
@@ -766,6 +768,11 @@ def _plan_text(spec: str) -> str:
         lines.append(f"           {t}: {path}cube maps by {', '.join(plan.cube_map_kernels())}")
     d = first.describe()
     lines.append(f"           texels: {d['texel_passes']}; capability options: {d['capabilities'] or 'none'}")
+    m = d["measured"]
+    lines.append(f"           measured tuning: {'read from' if m['from_cache'] else 'measured now in'} "
+                 f"{m['cache'] if m['from_cache'] else str(m['seconds']) + ' s, cached in ' + str(m['cache'])} "
+                 f"(measured {m['measured_at']}; EPR_TUNING=remeasure measures again)" if m else
+                 "           tuning not measured (EPR_TUNING=off, or a simulator): the device's defaults")
     return "\n".join(lines)
 
 

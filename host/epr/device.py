@@ -48,6 +48,7 @@ class Capabilities:
     compute_units: int
     driver: str = ""      # driver version string (what the probe cache is keyed on, with the names)
     opencl_c: str = ""    # the device's OpenCL C version string, e.g. "OpenCL C 1.2 PoCL"
+    vendor: str = ""      # the device's vendor string (the measured tuning's cache is keyed on it too)
 
     @property
     def simulator(self) -> bool:
@@ -93,7 +94,8 @@ def capabilities(dev) -> Capabilities:
         int64_atomics="cl_khr_int64_base_atomics" in ext and "cl_khr_int64_extended_atomics" in ext,
         global_mem_bytes=int(dev.global_mem_size), max_alloc_bytes=int(dev.max_mem_alloc_size),
         max_work_group_size=int(dev.max_work_group_size), compute_units=int(dev.max_compute_units),
-        driver=str(dev.driver_version).strip(), opencl_c=str(dev.opencl_c_version).strip())
+        driver=str(dev.driver_version).strip(), opencl_c=str(dev.opencl_c_version).strip(),
+        vendor=str(dev.vendor).strip())
 
 
 def list_devices():

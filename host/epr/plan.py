@@ -1,8 +1,9 @@
 """The kernel plan: what runs on one device for one config, resolved once per Renderer.
 
 `KernelPlan.resolve(config, device)` takes every tuning knob's value from the user (the config's
-`tuning`), else the device (the registry's per-device default for its capabilities), else the
-registry default, and remembers where each came from. It is the only producer of the kernels'
+`tuning`), else a measurement on the device (the per-device same-bits knobs, `epr.autotune`), else
+the device (the registry's per-device default for its capabilities), else the registry default,
+and remembers where each came from. It is the only producer of the kernels'
 `-D` options (`options(family, pass_)`, and `capability_options` for what the device's compiler
 lacks) and of the choices between kernels (EPR's path, the fused kernel, the fallback's passes);
 `describe()` says all of it as JSON (`frame.stats["plan"]`, `epr devices --plan`).
@@ -10,6 +11,7 @@ lacks) and of the choices between kernels (EPR's path, the fused kernel, the fal
 
 from __future__ import annotations
 
+from . import autotune
 from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
 
 # kernel families a plan builds; every family gets every knob's macro (the kernels keep no defaults
@@ -20,7 +22,7 @@ FAMILIES = ("shade", "raster", "points", "composite", "cubemap")
 CAPABILITY_MACROS = {"clang_math": "EPR_CLANG_MATH", "clang_vectors": "EPR_CLANG_VECTORS",
                      "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE"}
 PASS_MACRO = "EPR_PASS"  # the fallback's texel pass: 1 distances, 2 the winning distance's payload
-SOURCES = ("user", "device", "default")
+SOURCES = ("user", "measured", "device", "default")
 
 
 def capability_options(features) -> tuple[str, ...]:
@@ -36,8 +38,9 @@ class KernelPlan:
     Knob values read as attributes (`plan.early_z`, `plan.work_group`, ...); `config` is the
     user's intent, unchanged."""
 
-    def __init__(self, config, caps, features, values: dict, sources: dict):
+    def __init__(self, config, caps, features, values: dict, sources: dict, measurement=None):
         self.config = config
+        self.measurement = measurement  # epr.autotune.Measurement where a knob's source is "measured"
         self.caps = caps
         self.features = features
         self.values = dict(values)
@@ -50,14 +53,20 @@ class KernelPlan:
     def resolve(cls, config, device) -> "KernelPlan":
         """The plan of `config` (a validated RenderConfig) on `device` (an epr Device)."""
         values, sources = {}, {}
+        # the measurement is looked up only for knobs the user leaves (its own renderers set them all)
+        left = [n for n in autotune.MEASURED if n not in config.tuning]
+        measurement = autotune.measured(device) if left else None
         for name, knob in KNOBS.items():
             if name in config.tuning:
                 values[name], sources[name] = config.tuning[name], "user"
+            elif measurement is not None and name in measurement.values:
+                values[name], sources[name] = measurement.values[name], "measured"
             elif knob.default is PER_DEVICE:
                 values[name], sources[name] = knob.per_device(device.caps), "device"
             else:
                 values[name], sources[name] = knob.default, "default"
-        return cls(config, device.caps, device.features, values, sources)
+        used = measurement if "measured" in sources.values() else None
+        return cls(config, device.caps, device.features, values, sources, used)
 
     def __getattr__(self, name):
         values = self.__dict__.get("values")
@@ -161,6 +170,7 @@ class KernelPlan:
                 "family_macros": {f: {m: v for m, v in self.macros(f).items() if m not in common}
                                   for f in FAMILIES if self.macros(f) != common},
                 "capabilities": " ".join(capability_options(self.features)),
+                "measured": self.measurement.describe() if self.measurement is not None else None,
             }
         return _copy(self._describe)
 

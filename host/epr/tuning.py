@@ -214,10 +214,17 @@ class Tuning(Mapping):
         return Tuning({**dict(self._items), **changes})
 
 
+def measured(knob: Knob) -> bool:
+    """Whether a short measurement at a device's first use chooses this knob (epr.autotune): the
+    per-device knobs that change only speed."""
+    return knob.default is PER_DEVICE and knob.same_bits
+
+
 def default_text(knob: Knob) -> str:
     """The default in words, as the CLI help and the docs say it."""
     if knob.default is PER_DEVICE:
-        return f"per device: {knob.device_doc}"
+        how = "; measured at a device's first use (this where it is not measured)" if measured(knob) else ""
+        return f"per device: {knob.device_doc}{how}"
     if knob.kind is bool:
         return "on" if knob.default else "off"
     return str(knob.default)
@@ -233,6 +240,10 @@ def markdown() -> str:
              "`RenderConfig().with_(early_z=False)`) or its `epr render` option (listed by `epr render --help-all`). "
              "`epr devices --plan` prints what every technique resolves to on every device, and each frame's "
              "`stats[\"plan\"]` says what ran and where each value came from.", "",
+             "The per-device knobs that change only speed are *measured*: at a device's first use a short timing of "
+             "the real kernels on a small built-in scene chooses among their values, cached per device, "
+             "driver and kernel source in `$XDG_CACHE_HOME/epr/tuning/` (`EPR_TUNING=remeasure` measures again, "
+             "`EPR_TUNING=off` keeps the device defaults below; `epr.autotune`). A knob you set is never measured.", "",
              "*Same bits*: yes means only speed changes (the image and cube-map bits are the same either way; "
              "`bench/golden.py` and the tests check it).", "",
              "| knob | option | values | default | same bits | techniques | macro | what it does |",

@@ -1,0 +1,280 @@
+"""Measured tuning: the per-device knobs that change only speed, chosen by timing the real kernels.
+
+At a device's first use `KernelPlan.resolve` asks `measured(device)` for the values of
+`MEASURED` (the knobs the registry marks per-device *and* same-bits: work-group size and the
+lane paths). Those come from a cache file, else from a short measurement: the real kernels on a
+small built-in scene (the breakfast room at a tiny size), each candidate value rendered in
+turn, frame by frame interleaved, the fastest of a few frames' device time deciding (another
+process's load only ever adds time). Only same-bits
+values are ever candidates, so a measured plan renders the same bits as the registry's default.
+
+The cache: one JSON file per (device name, vendor, driver version, platform, hash of epr's kernel
+sources) under `$XDG_CACHE_HOME/epr/tuning/` (`~/.cache/epr/tuning/` without it). A file that
+cannot be read, is not what this version writes, or names another key or values the device
+cannot take is ignored with a notice and measured over. `EPR_TUNING` chooses what happens:
+`measure` (the default: the cache, else a measurement), `remeasure` (measure at first use in this
+process and overwrite the cache) or `off` (the registry's per-device defaults, no cache).
+Simulators are never measured (their timings say nothing). The user's explicit knob always
+wins: a knob the config sets is not looked up at all.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import logging
+import os
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import DeviceError, EprError, InputError, InputNotice
+from .tuning import KNOBS
+from .tuning import measured as is_measured
+
+log = logging.getLogger(__name__)
+
+ENV = "EPR_TUNING"
+MODES = ("measure", "remeasure", "off")
+FORMAT = 1  # the cache file's layout; a file of another format is measured over
+# the knobs a measurement may choose: per device, and only ever speed
+MEASURED = tuple(n for n, k in KNOBS.items() if is_measured(k))
+# work-group sizes tried besides the registry's per-device default (0: the driver's choice)
+WORK_GROUPS = (0, 32, 64, 128, 256)
+ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the kernels)
+MARGIN = 0.05     # another value wins only if its best frame is this much faster than the default's
+# the built-in scene: Table 1's breakfast room, tiny (about 7,600 triangles, 3 mirrors)
+SCENE = {"generator": {"reflectors": 3, "size": 0.005}, "camera": {"resolution": [64, 36]}}
+CUBE_RES = {"mvr": 64, "vir": 32}
+# what each knob is timed on: the technique whose kernels it changes most
+TIMED_ON = {"raster_lanes": "mvr", "splat_lanes": "vir", "work_group": ("mvr", "vir")}
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """The measured values of one device and how they were found (`record`: JSON, as cached)."""
+
+    values: dict
+    record: dict
+
+    def describe(self) -> dict:
+        """What `frame.stats["plan"]["measured"]` says: when, how long, each candidate's best ms."""
+        r = self.record
+        return {"cache": r.get("cache"), "measured_at": r.get("measured_at"), "seconds": r.get("seconds"),
+                "best_ms": r.get("best_ms"), "from_cache": r.get("from_cache", False)}
+
+
+def mode() -> str:
+    """EPR_TUNING's value (default "measure"); anything else is an InputError."""
+    m = os.environ.get(ENV, "").strip().lower() or "measure"
+    if m not in MODES:
+        raise InputError(ENV, f"unknown value {m!r}; choose one of {', '.join(MODES)}")
+    return m
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME", "").strip()
+    root = Path(base) if base and os.path.isabs(base) else Path.home() / ".cache"  # XDG: relative is invalid
+    return root / "epr" / "tuning"
+
+
+_source_hash: dict = {}
+
+
+def kernel_source_hash() -> str:
+    """sha256 of epr's kernel sources (every file of the kernel directory, by name): a change of any
+    kernel measures again."""
+    from .device import kernel_dir
+    kdir = kernel_dir()
+    h = _source_hash.get(kdir)
+    if h is None:
+        digest = hashlib.sha256()
+        for name in sorted(os.listdir(kdir)):
+            if name.endswith((".cl", ".h")):
+                digest.update(name.encode() + b"\0")
+                digest.update(Path(kdir, name).read_bytes() + b"\0")
+        h = _source_hash[kdir] = digest.hexdigest()
+    return h
+
+
+def cache_key(caps) -> dict:
+    return {"device": caps.name, "vendor": caps.vendor, "driver": caps.driver, "platform": caps.platform,
+            "kernels": kernel_source_hash()}
+
+
+def cache_path(key: dict) -> Path:
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    slug = "".join(c if c.isalnum() else "-" for c in key["device"].lower()).strip("-")[:40] or "device"
+    return cache_dir() / f"{slug}-{digest}.json"
+
+
+def candidates(name: str, caps) -> tuple:
+    """The values a measurement tries for knob `name` on a device with capabilities `caps`, the
+    registry's per-device default first. Only same-bits, per-device knobs have any."""
+    knob = KNOBS[name]
+    if name not in MEASURED:
+        raise ValueError(f"{name} is not a measured knob (measured: {', '.join(MEASURED)})")
+    default = knob.default_on(caps)
+    if knob.choices is not None:
+        pool = knob.choices
+    else:
+        pool = tuple(w for w in WORK_GROUPS if w <= caps.max_work_group_size)
+    return (default, *(v for v in pool if v != default))
+
+
+def _valid(values, caps) -> str | None:
+    """Why `values` (from a cache file) cannot be used on `caps`, or None."""
+    if not isinstance(values, dict) or set(values) != set(MEASURED):
+        return f"it holds {sorted(values) if isinstance(values, dict) else values!r}, not the knobs {list(MEASURED)}"
+    for name, v in values.items():
+        if v not in candidates(name, caps) or isinstance(v, bool):
+            return f"{name}={v!r} is not a value this device can take ({', '.join(map(str, candidates(name, caps)))})"
+    return None
+
+
+def _notice(path, problem: str) -> None:
+    warnings.warn(InputNotice(path, problem), stacklevel=3)
+
+
+def load(key: dict, caps) -> Measurement | None:
+    """The cached measurement of `key`, or None (no file; or a bad one, with a notice)."""
+    path = cache_path(key)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        _notice(path, f"the tuning cache cannot be read ({e.strerror}); measuring again")
+        return None
+    try:
+        data = json.loads(text)
+    except ValueError as e:
+        _notice(path, f"the tuning cache is not JSON ({e}); ignored, measuring again")
+        return None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        _notice(path, f"the tuning cache is not of format {FORMAT}; ignored, measuring again")
+        return None
+    if data.get("key") != key:
+        _notice(path, "the tuning cache is of another device, driver or kernel source; ignored, measuring again")
+        return None
+    why = _valid(data.get("values"), caps)
+    if why:
+        _notice(path, f"the tuning cache is stale: {why}; ignored, measuring again")
+        return None
+    return Measurement(dict(data["values"]), {**data, "cache": str(path), "from_cache": True})
+
+
+def save(key: dict, m: Measurement) -> None:
+    """Write the cache file atomically; a directory that cannot be written is a notice, not an error."""
+    path = cache_path(key)
+    record = {k: v for k, v in m.record.items() if k not in ("cache", "from_cache")}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({"format": FORMAT, "key": key, "values": m.values, **record}, indent=1) + "\n",
+                       encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as e:
+        _notice(path, f"the tuning measurement cannot be cached ({e.strerror}); it is measured again next time")
+        return
+    m.record["cache"] = str(path)
+
+
+_measured: dict = {}
+
+
+def measured(device) -> Measurement | None:
+    """The measured values of `device` (an epr Device), once per process per cache key; None where
+    measuring is off, for simulators, or where the measurement itself failed."""
+    m = mode()
+    if m == "off" or device.caps.simulator:
+        return None
+    key = cache_key(device.caps)
+    memo = json.dumps(key, sort_keys=True)
+    if memo in _measured:
+        return _measured[memo]
+    found = load(key, device.caps) if m == "measure" else None
+    if found is None:
+        try:
+            found = measure(device)
+        except EprError as e:  # a device that cannot render the scene gets its defaults, said once
+            warnings.warn(InputNotice(ENV, f"measuring the tuning of {device.caps.name} failed ({e}); "
+                                           "using its defaults"), stacklevel=2)
+            found = None
+        if found is not None:
+            save(key, found)
+    _measured[memo] = found
+    return found
+
+
+def choose(best_ms: dict, default):
+    """The fastest value, the default unless another beats it by MARGIN."""
+    best = min(best_ms, key=best_ms.get)
+    return best if best_ms[best] < best_ms[default] * (1.0 - MARGIN) else default
+
+
+def measure(device, frame_ms=None) -> Measurement:
+    """Measure MEASURED on `device`, one knob after another (lanes first, then the work group
+    with the lanes chosen), every candidate's frames interleaved. `frame_ms(technique, knobs)` is
+    the device ms of one frame under `knobs` (all of MEASURED); the default renders the built-in
+    scene on `device`. A candidate whose kernels fail on the device (a work group it cannot take)
+    is dropped; the default failing fails the measurement."""
+    from . import progress
+    t0 = time.perf_counter()
+    caps = device.caps
+    frame_ms = frame_ms or _Frames(device)
+    chosen = {n: KNOBS[n].default_on(caps) for n in MEASURED}
+    found = {}
+    order = [n for n in ("raster_lanes", "splat_lanes") if n in MEASURED] + \
+            [n for n in MEASURED if n not in ("raster_lanes", "splat_lanes")]
+    with progress.phase("measuring the tuning", total=len(order), unit="knob", kind="tuning") as ph:
+        for name in order:
+            techs = TIMED_ON.get(name, ("mvr",))
+            techs = (techs,) if isinstance(techs, str) else techs
+            times = {v: [] for v in candidates(name, caps)}
+            for round_ in range(ROUNDS + 1):
+                for v in list(times):
+                    try:
+                        ms = sum(frame_ms(t, {**chosen, name: v}) for t in techs)
+                    except DeviceError as e:
+                        if v == chosen[name]:
+                            raise
+                        log.info("measured tuning: %s=%s dropped on %s: %s", name, v, caps.name, e)
+                        del times[v]
+                        continue
+                    if round_:  # the first round builds kernels: untimed
+                        times[v].append(ms)
+            best = {v: min(t) for v, t in times.items()}
+            chosen[name] = choose(best, KNOBS[name].default_on(caps))
+            found[name] = {str(v): round(ms, 3) for v, ms in best.items()}
+            ph.advance(detail=f"{name}={chosen[name]}")
+    seconds = time.perf_counter() - t0
+    log.info("measured tuning on %s in %.1f s: %s", caps.name, seconds, chosen)
+    record = {"measured_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+              "seconds": round(seconds, 2), "rounds": ROUNDS, "best_ms": found,
+              "scene": SCENE, "cube_res": CUBE_RES}
+    return Measurement(chosen, record)
+
+
+class _Frames:
+    """Device ms of a frame of the built-in scene on one device, a Renderer per (technique, knobs)."""
+
+    def __init__(self, device):
+        self.device = device
+        self.renderers = {}
+        self.scene = None
+
+    def __call__(self, technique: str, knobs: dict) -> float:
+        from .renderer import Renderer
+        from .scene import load_scene
+        if self.scene is None:
+            self.scene = load_scene("breakfast", **SCENE)
+        key = (technique, tuple(sorted(knobs.items())))
+        r = self.renderers.get(key)
+        if r is None:
+            # every measured knob set: this Renderer's plan does not ask for a measurement itself
+            r = self.renderers[key] = Renderer(self.scene, technique, cube_res=CUBE_RES[technique], device=self.device,
+                                               lod=False, **knobs)
+        return r.render(0, read_cubemaps=False, whole_cubemaps=True).stats["total_ms"]

@@ -1,0 +1,266 @@
+"""The measured tuning (epr.autotune): which knobs it may choose, the cache (keying, invalidation,
+corrupt and stale files, the off and remeasure modes), the plan's "measured" source, and one
+real measurement on the device under test (its values are valid choices and render the same bits).
+No test here depends on what a timing comes out as: the timings are fakes, except in the last,
+which checks only that the chosen values are among the candidates."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import random
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from epr import autotune
+from epr.config import RenderConfig
+from epr.device import Capabilities, Features, kernel_dir
+from epr.errors import DeviceError, InputError, InputNotice
+from epr.plan import KernelPlan
+from epr.tuning import KNOBS, PER_DEVICE
+
+
+def fake_caps(kind="cpu", max_wg=256, **changes):
+    caps = Capabilities(name=f"fake {kind}", platform="fake platform", kind=kind, int64_atomics=True,
+                        global_mem_bytes=1 << 30, max_alloc_bytes=1 << 28, max_work_group_size=max_wg,
+                        compute_units=4, driver="1.0", vendor="fake vendor")
+    return dataclasses.replace(caps, **changes)
+
+
+def fake_device(caps=None):
+    features = Features(compiler="clang 15", opencl_c=120, clang_math=True, clang_vectors=True, clang_cas=True,
+                        ctz=True)
+    return SimpleNamespace(caps=caps or fake_caps(), features=features)
+
+
+@pytest.fixture
+def tuning_on(tmp_path, monkeypatch):
+    """Measuring on (the suite turns it off), the cache under tmp_path, no measurement remembered."""
+    monkeypatch.setenv("EPR_TUNING", "measure")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(autotune, "_measured", {})
+    return tmp_path / "cache" / "epr" / "tuning"
+
+
+def stub_measure(monkeypatch, values=None):
+    """autotune.measure replaced: counts its calls, returns `values` (else every knob's last candidate)."""
+    calls = []
+
+    def measure(device, frame_ms=None):
+        calls.append(device)
+        v = values or {n: autotune.candidates(n, device.caps)[-1] for n in autotune.MEASURED}
+        return autotune.Measurement(dict(v), {"measured_at": "now", "seconds": 0.0, "best_ms": {}})
+    monkeypatch.setattr(autotune, "measure", measure)
+    return calls
+
+
+# ---- which knobs, which values ----
+
+def test_only_per_device_same_bits_knobs_are_measured():
+    assert set(autotune.MEASURED) == {"work_group", "raster_lanes", "splat_lanes"}
+    for name in autotune.MEASURED:
+        assert KNOBS[name].same_bits and KNOBS[name].default is PER_DEVICE, name
+    # a knob that can change bits is never a measured one, per device or not
+    assert not [n for n, k in KNOBS.items() if not k.same_bits and n in autotune.MEASURED]
+    with pytest.raises(ValueError):
+        autotune.candidates("direct_centers", fake_caps())
+
+
+@pytest.mark.parametrize("kind,max_wg", [("cpu", 4096), ("gpu", 1024), ("gpu", 64), ("cpu", 16)])
+def test_candidates_are_valid_values_default_first(kind, max_wg):
+    caps = fake_caps(kind, max_wg)
+    for name in autotune.MEASURED:
+        cands = autotune.candidates(name, caps)
+        assert cands[0] == KNOBS[name].default_on(caps)
+        assert len(set(cands)) == len(cands) > 1
+        for v in cands:
+            assert KNOBS[name].validate(v) == v
+        if name == "work_group":
+            assert all(v <= max_wg for v in cands) and 0 in cands
+
+
+def test_measure_only_ever_chooses_among_candidates():
+    rng = random.Random(5)
+    caps = fake_caps("gpu", 128)
+    for _ in range(50):
+        m = autotune.measure(fake_device(caps), frame_ms=lambda t, knobs: rng.uniform(1.0, 100.0))
+        assert set(m.values) == set(autotune.MEASURED)
+        for name, v in m.values.items():
+            assert v in autotune.candidates(name, caps), (name, v)
+
+
+def test_measure_keeps_the_default_unless_clearly_faster():
+    caps = fake_caps("cpu", 256)  # defaults: work_group 64, lanes 8
+
+    def frames(speedup):
+        return lambda technique, knobs: 10.0 * (speedup if knobs["work_group"] == 128 else 1.0)
+    slightly = autotune.measure(fake_device(caps), frame_ms=frames(1.0 - autotune.MARGIN / 2)).values
+    assert slightly == {"work_group": 64, "raster_lanes": 8, "splat_lanes": 8}
+    clearly = autotune.measure(fake_device(caps), frame_ms=frames(0.5)).values
+    assert clearly == {"work_group": 128, "raster_lanes": 8, "splat_lanes": 8}
+
+    def lanes1(technique, knobs):
+        return 5.0 if knobs["raster_lanes"] == 1 else 10.0
+    assert autotune.measure(fake_device(caps), frame_ms=lanes1).values["raster_lanes"] == 1
+
+
+def test_a_failing_candidate_is_dropped_the_default_failing_fails():
+    caps = fake_caps("gpu", 256)
+
+    def big_groups_fail(technique, knobs):
+        if knobs["work_group"] >= 128:
+            raise DeviceError("INVALID_WORK_GROUP_SIZE")
+        return 10.0 - knobs["work_group"] / 100  # larger is faster, up to what runs
+    assert autotune.measure(fake_device(caps), frame_ms=big_groups_fail).values["work_group"] == 64
+
+    def default_fails(technique, knobs):
+        if knobs["splat_lanes"] == KNOBS["splat_lanes"].default_on(caps):
+            raise DeviceError("broken")
+        return 1.0
+    with pytest.raises(DeviceError):
+        autotune.measure(fake_device(caps), frame_ms=default_fails)
+
+
+# ---- the cache ----
+
+def test_cache_is_keyed_on_device_vendor_driver_and_kernel_source(tuning_on, monkeypatch):
+    caps = fake_caps()
+    key = autotune.cache_key(caps)
+    assert key["kernels"] == autotune.kernel_source_hash() and len(key["kernels"]) == 64
+    path = autotune.cache_path(key)
+    assert path.parent == tuning_on
+    others = [dataclasses.replace(caps, name="other"), dataclasses.replace(caps, vendor="other"),
+              dataclasses.replace(caps, driver="1.1"), dataclasses.replace(caps, platform="other")]
+    paths = {autotune.cache_path(autotune.cache_key(c)) for c in others}
+    assert path not in paths and len(paths) == len(others)
+    monkeypatch.setattr(autotune, "_source_hash", {kernel_dir(): "0" * 64})
+    assert autotune.cache_path(autotune.cache_key(caps)) != path  # another kernel source
+
+
+def test_measured_once_then_read_from_the_cache(tuning_on, monkeypatch):
+    calls = stub_measure(monkeypatch)
+    dev = fake_device()
+    first = autotune.measured(dev)
+    assert len(calls) == 1 and autotune.measured(dev) is first  # once per process
+    files = list(tuning_on.glob("*.json"))
+    assert len(files) == 1 and json.loads(files[0].read_text())["values"] == first.values
+    monkeypatch.setattr(autotune, "_measured", {})  # a new process
+    again = autotune.measured(dev)
+    assert len(calls) == 1 and again.values == first.values and again.record["from_cache"]
+    # another driver version is another key: measured again
+    autotune.measured(fake_device(dataclasses.replace(dev.caps, driver="2.0")))
+    assert len(calls) == 2 and len(list(tuning_on.glob("*.json"))) == 2
+
+
+@pytest.mark.parametrize("content,words", [
+    ("{not json", "not JSON"),
+    ("[1, 2]", "format"),
+    (json.dumps({"format": autotune.FORMAT + 1}), "format"),
+    ("KEY", "another device"),
+    ("VALUES", "stale"),
+])
+def test_a_corrupt_or_stale_cache_is_ignored_with_a_notice(tuning_on, monkeypatch, content, words):
+    calls = stub_measure(monkeypatch)
+    dev = fake_device()
+    key = autotune.cache_key(dev.caps)
+    path = autotune.cache_path(key)
+    path.parent.mkdir(parents=True)
+    good = {"format": autotune.FORMAT, "key": key, "values": {n: autotune.candidates(n, dev.caps)[0]
+                                                             for n in autotune.MEASURED}}
+    if content == "KEY":
+        content = json.dumps({**good, "key": {**key, "kernels": "f" * 64}})
+    elif content == "VALUES":  # a work group this device cannot take (the device changed under the name)
+        content = json.dumps({**good, "values": {**good["values"], "work_group": 4096}})
+    path.write_text(content)
+    with pytest.warns(InputNotice, match=words):
+        m = autotune.measured(dev)
+    assert len(calls) == 1 and m is not None and not m.record.get("from_cache")
+    assert json.loads(path.read_text())["values"] == m.values  # measured over
+
+
+def test_an_unwritable_cache_is_a_notice(tuning_on, monkeypatch):
+    stub_measure(monkeypatch)
+    tuning_on.parent.mkdir(parents=True)
+    tuning_on.write_text("a file where the directory should be")
+    with pytest.warns(InputNotice, match="cannot be cached"):
+        assert autotune.measured(fake_device()) is not None
+
+
+def test_off_remeasure_and_a_bad_mode(tuning_on, monkeypatch):
+    calls = stub_measure(monkeypatch)
+    dev = fake_device()
+    monkeypatch.setenv("EPR_TUNING", "off")
+    assert autotune.measured(dev) is None and not calls and not tuning_on.exists()
+    plan = KernelPlan.resolve(RenderConfig(technique="vir"), dev)
+    assert {plan.sources[n] for n in autotune.MEASURED} == {"device"} and plan.describe()["measured"] is None
+    monkeypatch.setenv("EPR_TUNING", "measure")
+    autotune.measured(dev)
+    monkeypatch.setenv("EPR_TUNING", "remeasure")
+    monkeypatch.setattr(autotune, "_measured", {})
+    autotune.measured(dev)
+    assert len(calls) == 2  # the cache file was there, and measured over
+    monkeypatch.setenv("EPR_TUNING", "sometimes")
+    with pytest.raises(InputError, match="EPR_TUNING"):
+        autotune.measured(dev)
+
+
+def test_simulators_are_not_measured(tuning_on, monkeypatch):
+    calls = stub_measure(monkeypatch)
+    assert autotune.measured(fake_device(fake_caps("simulator"))) is None and not calls
+
+
+def test_a_failed_measurement_is_a_notice_and_the_defaults(tuning_on, monkeypatch):
+    def broken(device, frame_ms=None):
+        raise DeviceError("no luck")
+    monkeypatch.setattr(autotune, "measure", broken)
+    with pytest.warns(InputNotice, match="no luck"):
+        assert autotune.measured(fake_device()) is None
+    assert not tuning_on.exists()
+
+
+# ---- the plan ----
+
+def test_the_plan_reports_measured_values_and_the_user_wins(tuning_on, monkeypatch):
+    dev = fake_device(fake_caps("cpu", 256))
+    values = {"work_group": 128, "raster_lanes": 1, "splat_lanes": 1}
+    calls = stub_measure(monkeypatch, values)
+    plan = KernelPlan.resolve(RenderConfig(technique="vir"), dev)
+    for name, v in values.items():
+        assert plan.values[name] == v and plan.sources[name] == "measured"
+    d = plan.describe()
+    assert d["knobs"]["work_group"] == {"value": 128, "source": "measured"} and d["measured"]["cache"]
+    assert plan.sources["direct_centers"] == "device"  # not same bits: never measured
+    mine = KernelPlan.resolve(RenderConfig(technique="vir", work_group=32), dev)
+    assert mine.sources["work_group"] == "user" and mine.values["work_group"] == 32
+    assert mine.sources["raster_lanes"] == "measured"
+    monkeypatch.setattr(autotune, "_measured", {})
+    all_mine = KernelPlan.resolve(RenderConfig(technique="vir", work_group=32, raster_lanes=8, splat_lanes=8), dev)
+    assert len(calls) == 1 and all_mine.describe()["measured"] is None  # nothing left to measure: not looked up
+
+
+# ---- one real measurement ----
+
+def test_a_real_measurement_chooses_valid_values_that_render_the_same_bits(device, tuning_on, monkeypatch):
+    if device.caps.simulator:
+        pytest.skip("simulators are not measured")
+    monkeypatch.setattr(autotune, "ROUNDS", 1)  # the mechanism, not a good choice: keep it short
+    monkeypatch.setattr(autotune, "WORK_GROUPS", (0, 32))
+    m = autotune.measured(device)
+    assert m is not None and m.record["seconds"] > 0
+    for name, v in m.values.items():
+        assert v in autotune.candidates(name, device.caps), (name, v)
+        assert set(m.record["best_ms"][name]) <= {str(c) for c in autotune.candidates(name, device.caps)}
+    assert autotune.cache_path(autotune.cache_key(device.caps)).is_file()
+    import epr
+    scene = epr.load_scene("breakfast", **autotune.SCENE)
+    measured = epr.Renderer(scene, "vir", cube_res=16, device=device, lod=False)
+    assert {measured.plan.sources[n] for n in autotune.MEASURED} == {"measured"}
+    defaults = {n: KNOBS[n].default_on(device.caps) for n in autotune.MEASURED}
+    default = epr.Renderer(scene, "vir", cube_res=16, device=device, lod=False, **defaults)
+    a, b = measured.render(0), default.render(0)
+    assert a.stats["plan"]["measured"]["cache"] and a.stats["plan"]["knobs"]["splat_lanes"]["source"] == "measured"
+    assert np.array_equal(a.image.view(np.uint32), b.image.view(np.uint32))
+    for x, y in zip(a.cubemaps, b.cubemaps):
+        assert np.array_equal(x, y)
