@@ -35,7 +35,13 @@
  * EPR_CLANG_CAS: clang's __sync_val_compare_and_swap on a global ulong (Oclgrind runs it as a
  *   no-op); 0: the extension's atom_cmpxchg.
  * EPR_HAVE_CTZ: OpenCL C 2.0's ctz without asking for 2.0 (PoCL has it, Intel's runtime at its
- *   default OpenCL C version does not); 0: epr_ctz counts with popcount. */
+ *   default OpenCL C version does not); 0: epr_ctz counts with popcount.
+ * EPR_VEC_LEN_HINT: cl_intel_vec_len_hint (Intel's CPU runtime); EPR_SCALAR_ITEMS then asks its
+ *   compiler not to vectorize a kernel across work items. That compiler runs eight or sixteen work
+ *   items in the lanes of one vector, masked through every branch: in a kernel whose items diverge
+ *   (a triangle's pixel loop, a pixel's cube-map search) each vector runs its slowest lane's whole
+ *   path. Measured there (bench/RESULTS.md, Portability): raster_color 8-10x slower vectorized
+ *   than not. A kernel that takes it has items that diverge; 0 (every other compiler): nothing. */
 #ifndef EPR_CLANG_MATH
 #ifdef __clang__
 #define EPR_CLANG_MATH 1
@@ -70,6 +76,14 @@
 #else
 #define EPR_HAVE_CTZ 0
 #endif
+#endif
+#ifndef EPR_VEC_LEN_HINT
+#define EPR_VEC_LEN_HINT 0
+#endif
+#if EPR_VEC_LEN_HINT
+#define EPR_SCALAR_ITEMS __attribute__((intel_vec_len_hint(1)))
+#else
+#define EPR_SCALAR_ITEMS
 #endif
 #if EPR_HAVE_CTZ
 #define epr_ctz(x) ctz(x)

@@ -353,8 +353,9 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
 #endif
 }
 
-/* Cube faces: the payload is the interpolated shaded color (RGBA8). */
-kernel void raster_color(view_params v, global const float4 *pos, global const float4 *color,
+/* Cube faces: the payload is the interpolated shaded color (RGBA8). Its work items diverge (most
+ * leave at the cull; the others loop over boxes of any size): EPR_SCALAR_ITEMS (epr.h). */
+kernel EPR_SCALAR_ITEMS void raster_color(view_params v, global const float4 *pos, global const float4 *color,
                          global const uint4 *tris, TEXEL_BUF out,
                          global const float4 *items) /* per eight triangles: item_spheres' bound */
 {

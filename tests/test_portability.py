@@ -102,9 +102,12 @@ def test_features_are_probed_and_every_build_carries_them(device):
     assert isinstance(f, Features)
     assert f.opencl_c >= 100 and f.compiler
     opts = capability_options(f)
-    for name in ("EPR_CLANG_MATH", "EPR_CLANG_VECTORS", "EPR_CLANG_CAS", "EPR_HAVE_CTZ", "EPR_ALWAYS_INLINE"):
+    for name in ("EPR_CLANG_MATH", "EPR_CLANG_VECTORS", "EPR_CLANG_CAS", "EPR_HAVE_CTZ", "EPR_ALWAYS_INLINE",
+                 "EPR_VEC_LEN_HINT"):
         assert sum(o.startswith(f"-D{name}=") for o in opts) == 1
     assert ("-cl-opt-disable" in opts) == (not f.optimized)
+    # Intel's per-kernel vector length only where the device declares it (no other compiler knows it)
+    assert not f.vec_len_hint or "cl_intel_vec_len_hint" in device.device.extensions.split()
     # the probe is cached per (platform, device, driver): a second Device does not probe again
     again = epr.device.open_device(ctx=device.ctx)
     assert again.features is f

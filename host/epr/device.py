@@ -237,6 +237,10 @@ kernel void epr_probe(global uint *u)
 _PROBE_CTZ = """
 kernel void epr_probe(global uint *u) { u[1] = ctz(u[0]); }
 """
+# Intel's per-kernel vector length (1: one work item at a time), where the device declares it
+_PROBE_VEC_LEN_HINT = """
+kernel __attribute__((intel_vec_len_hint(1))) void epr_probe(global uint *u) { u[get_global_id(0)] += 1u; }
+"""
 
 
 @dataclass(frozen=True)
@@ -253,12 +257,16 @@ class Features:
     ctz: bool           # ctz() with the default OpenCL C version
     optimized: bool = True  # optimized builds load and run (else every build adds -cl-opt-disable)
     always_inline: bool = True  # __attribute__((always_inline)) on helpers returning structs
+    # __attribute__((intel_vec_len_hint(1))): the compiler vectorizes across work items unless told
+    # not to (the device declares cl_intel_vec_len_hint, and a kernel with it builds and runs)
+    vec_len_hint: bool = False
 
     def describe(self) -> str:
         missing = [n for n in ("clang_math", "clang_vectors", "clang_cas", "ctz", "optimized", "always_inline")
                    if not getattr(self, n)]
         return (f"{self.compiler}, OpenCL C {self.opencl_c // 100}.{self.opencl_c % 100 // 10}; portable path for "
-                f"{', '.join(missing) if missing else 'nothing'}")
+                f"{', '.join(missing) if missing else 'nothing'}"
+                f"{'; vectorizes across work items (diverging kernels opt out)' if self.vec_len_hint else ''}")
 
 
 class _StderrCapture:
@@ -338,13 +346,16 @@ def probe_features(ctx, queue, caps: Capabilities) -> Features:
     # built as the kernels will be: unoptimized where optimized code does not load
     inl = _run_probe(ctx, queue, _PROBE_ALWAYS_INLINE, np.array([5, 3, 0], np.uint32),
                      () if optimized else ("-cl-opt-disable",))
+    hint = _run_probe(ctx, queue, _PROBE_VEC_LEN_HINT, np.array([4], np.uint32)) \
+        if "cl_intel_vec_len_hint" in ctx.devices[0].extensions.split() else None
     f = _features[key] = Features(
         compiler=compiler, opencl_c=opencl_c,
         clang_math=math is not None and tuple(float(x) for x in math) == _PROBE_CLANG_MATH_WANT,
         clang_vectors=vec is not None and tuple(float(x) for x in vec) == tuple(float(3 + i) for i in range(8)),
         clang_cas=cas is not None and tuple(int(x) for x in cas) == (5, 7),
         ctz=ctz is not None and int(ctz[1]) == 3, optimized=optimized,
-        always_inline=inl is not None and int(inl[2]) == 5 + 3 + 5)
+        always_inline=inl is not None and int(inl[2]) == 5 + 3 + 5,
+        vec_len_hint=hint is not None and int(hint[0]) == 5)
     log.info("%s: %s", caps.name, f.describe())
     return f
 

@@ -20,7 +20,8 @@ from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
 FAMILIES = ("shade", "raster", "points", "composite", "cubemap")
 # Features fields that become capability macros (epr.h takes the portable path for a 0)
 CAPABILITY_MACROS = {"clang_math": "EPR_CLANG_MATH", "clang_vectors": "EPR_CLANG_VECTORS",
-                     "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE"}
+                     "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE",
+                     "vec_len_hint": "EPR_VEC_LEN_HINT"}
 PASS_MACRO = "EPR_PASS"  # the fallback's texel pass: 1 distances, 2 the winning distance's payload
 SOURCES = ("user", "measured", "device", "default")
 
