@@ -112,7 +112,7 @@ def test_a_failing_candidate_is_dropped_the_default_failing_fails():
     def big_groups_fail(technique, knobs):
         if knobs["work_group"] >= 128:
             raise DeviceError("INVALID_WORK_GROUP_SIZE")
-        return 10.0 - knobs["work_group"] / 100  # larger is faster, up to what runs
+        return 10.0 / (1 + knobs["work_group"] / 16)  # larger is faster, up to what runs
     assert autotune.measure(fake_device(caps), frame_ms=big_groups_fail).values["work_group"] == 64
 
     def default_fails(technique, knobs):

@@ -44,10 +44,15 @@ MEASURED = tuple(n for n, k in KNOBS.items() if is_measured(k))
 # work-group sizes tried besides the registry's per-device default (0: the driver's choice)
 WORK_GROUPS = (0, 32, 64, 128, 256)
 ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the kernels)
-MARGIN = 0.05     # another value wins only if its best frame is this much faster than the default's
-# the built-in scene: Table 1's breakfast room, tiny (about 7,600 triangles, 3 mirrors)
-SCENE = {"generator": {"reflectors": 3, "size": 0.005}, "camera": {"resolution": [64, 36]}}
-CUBE_RES = {"mvr": 64, "vir": 32}
+# another value wins only if its best frame is this much faster than the default's: on Intel's CPU
+# runtime the work group of 0 was 13% faster here and 1.27x slower on VIR's Table 1 frame
+# (bench/RESULTS.md, Portability); a small scene's timings decide only what they show clearly
+MARGIN = 0.15
+# the built-in scene: Table 1's breakfast room, small (63,000 triangles, 2 mirrors, small cube maps and
+# eye). Enough triangles to fill a CPU's cores as the real frames do: at 7,600 the lanes' choice flipped
+# (Intel's runtime measured raster_lanes=1 faster there, and it was 2.2x slower on Table 1's frame)
+SCENE = {"generator": {"reflectors": 2, "size": 0.04}, "camera": {"resolution": [64, 36]}}
+CUBE_RES = {"mvr": 32, "vir": 16}
 # what each knob is timed on: the technique whose kernels it changes most
 TIMED_ON = {"raster_lanes": "mvr", "splat_lanes": "vir", "work_group": ("mvr", "vir")}
 
