@@ -135,6 +135,11 @@ def test_cache_is_keyed_on_device_vendor_driver_and_kernel_source(tuning_on, mon
               dataclasses.replace(caps, driver="1.1"), dataclasses.replace(caps, platform="other")]
     paths = {autotune.cache_path(autotune.cache_key(c)) for c in others}
     assert path not in paths and len(paths) == len(others)
+    rounds = autotune.ROUNDS
+    monkeypatch.setattr(autotune, "ROUNDS", rounds + 1)
+    assert autotune.cache_path(autotune.cache_key(caps)) != path  # another measurement
+    monkeypatch.setattr(autotune, "ROUNDS", rounds)
+    assert autotune.cache_path(autotune.cache_key(caps)) == path
     monkeypatch.setattr(autotune, "_source_hash", {kernel_dir(): "0" * 64})
     assert autotune.cache_path(autotune.cache_key(caps)) != path  # another kernel source
 

@@ -3,13 +3,13 @@
 At a device's first use `KernelPlan.resolve` asks `measured(device)` for the values of
 `MEASURED` (the knobs the registry marks per-device *and* same-bits: work-group size and the
 lane paths). Those come from a cache file, else from a short measurement: the real kernels on a
-small built-in scene (the breakfast room at a tiny size), each candidate value rendered in
+small built-in scene (the breakfast room at a small size), each candidate value rendered in
 turn, frame by frame interleaved, the fastest of a few frames' device time deciding (another
 process's load only ever adds time). Only same-bits
 values are ever candidates, so a measured plan renders the same bits as the registry's default.
 
 The cache: one JSON file per (device name, vendor, driver version, platform, hash of epr's kernel
-sources) under `$XDG_CACHE_HOME/epr/tuning/` (`~/.cache/epr/tuning/` without it). A file that
+sources, hash of the measurement's own settings) under `$XDG_CACHE_HOME/epr/tuning/` (`~/.cache/epr/tuning/` without it). A file that
 cannot be read, is not what this version writes, or names another key or values the device
 cannot take is ignored with a notice and measured over. `EPR_TUNING` chooses what happens:
 `measure` (the default: the cache, else a measurement), `remeasure` (measure at first use in this
@@ -104,9 +104,16 @@ def kernel_source_hash() -> str:
     return h
 
 
+def method() -> str:
+    """What a measurement is (scene, candidates, rounds, margin), in a few words: a cache file of
+    another method is measured over."""
+    return json.dumps({"scene": SCENE, "cube_res": CUBE_RES, "work_groups": WORK_GROUPS, "rounds": ROUNDS,
+                       "margin": MARGIN, "timed_on": TIMED_ON}, sort_keys=True)
+
+
 def cache_key(caps) -> dict:
     return {"device": caps.name, "vendor": caps.vendor, "driver": caps.driver, "platform": caps.platform,
-            "kernels": kernel_source_hash()}
+            "kernels": kernel_source_hash(), "method": hashlib.sha256(method().encode()).hexdigest()[:16]}
 
 
 def cache_path(key: dict) -> Path:
