@@ -50,7 +50,6 @@ echo "gpu_check: devices --plan with the measurement took ${SECONDS} s wall"
 cp "$XDG_CACHE_HOME"/epr/tuning/*.json "$out/tuning.json" 2>/dev/null || echo "gpu_check: no tuning cache file"
 # the measured plan renders the same image and cube-map bits as the device's defaults
 "$py" - <<'EOF' || echo "gpu_check: the same-bits check failed"
-import os
 import numpy as np
 import epr
 from epr import autotune
