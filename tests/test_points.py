@@ -793,11 +793,16 @@ def test_epr_never_more_points_than_vir(device, name, frame):
     _, se = re_.technique.read_counts()
     sampled = se > 0
     assert np.all(se[sampled] >= sv[sampled])  # per triangle: EPR's spacing is never finer
+    # a triangle over the cap at VIR's spacing VIR rasterizes (spacing 0), while EPR's coarser
+    # spacing may fit it under the cap: EPR samples it (a GPU's plan does so on room's walls)
+    vir_capped = np.zeros(len(sv), bool)
+    vir_capped[rv.technique.read_capped(fv.stats["capped_triangles"])] = True
+    assert not np.any(vir_capped & (sv > 0))
     if re_.plan.reach_cull or re_.plan.direct_centers:
         # EPR also skips the triangles no texel center of any map sees, or whose texels the count wrote
-        assert np.all(sv[sampled] > 0)
+        assert np.all((sv > 0)[sampled] | vir_capped[sampled])
     else:
-        assert np.array_equal(sampled, sv > 0)
+        assert np.array_equal(sampled & ~vir_capped, sv > 0)
 
 
 @pytest.mark.parametrize("technique", ["vir", "epr"])

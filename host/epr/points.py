@@ -364,6 +364,13 @@ class PointTechnique(Technique):
             cl.enqueue_copy(self.device.queue, out, self.points)
         return out
 
+    def read_capped(self, n) -> np.ndarray:
+        """The tri_list entries of this frame's n triangles over the cap (stats["capped_triangles"]), sorted."""
+        entries = np.empty(n, np.uint32)
+        if n:
+            cl.enqueue_copy(self.device.queue, entries, self.capped_list)
+        return np.sort(entries)
+
     def read_counts(self) -> tuple[np.ndarray, np.ndarray]:
         """Offsets and spacings of this frame's sampled triangles, in tri_list order."""
         self._need_cloud()
