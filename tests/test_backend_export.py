@@ -19,6 +19,7 @@ from epr import export
 from epr.cubemap import EMPTY, cubemap_directions, lookup
 
 SIZE = (64, 48)
+NO_LOOKUP = 0xFFFFFFFF  # a pixel that reads no cube map (cube_lookups)
 
 
 @pytest.fixture(scope="module")
@@ -63,18 +64,26 @@ def test_device_cubemaps_are_the_atlas_without_a_copy(device, scene):
 
 
 def test_read_mask_frames_hand_over_partial_maps(device, scene):
-    """EPR's read mask (a caller frame's default) draws only the texels the image reads: the
-    image is the same bits, and every texel drawn is the whole map's."""
+    """EPR's read mask (a caller frame's default) draws only what the image needs: the image is the
+    same bits, so is every texel a pixel reads, and no texel holds a nearer word than the whole
+    map's (the mask only drops writes). A texel no pixel reads may keep a farther surface: a point
+    whose footprint window holds a read texel writes the whole window, while a nearer triangle
+    whose box holds none was dropped (a GPU's plan, direct_centers=64, shows it here)."""
     r = epr.Renderer(scene, "epr", 32, device=device)
     cam, poses = scene.frame_input(2)
     whole = r.render(camera=cam, poses=poses, read_cubemaps=True)
     part = r.render(camera=cam, poses=poses)
     np.testing.assert_array_equal(whole.image.view(np.uint32), part.image.view(np.uint32))
-    for k in range(len(scene.reflectors)):
-        p = part.device_cubemaps.read(k)
+    looks = r.eye.read_lookups().reshape(-1)
+    read = np.unique(looks[looks != NO_LOOKUP]).astype(np.int64)
+    for k, slot in enumerate(part.device_cubemaps.slots):
+        p, w = part.device_cubemaps.read(k).reshape(-1), whole.cubemaps[k].reshape(-1)
         drawn = p != EMPTY
         assert 0 < drawn.sum() < drawn.size
-        np.testing.assert_array_equal(p[drawn], whole.cubemaps[k][drawn])
+        mine = read[(read >= slot.offset) & (read < slot.offset + slot.n_texels)] - slot.offset
+        assert len(mine) > 0
+        np.testing.assert_array_equal(p[mine], w[mine])
+        assert np.all(p >= w)  # empty (all ones) or the same or a farther word
 
 
 # ---- KTX2, parsed from the specification ------------------------------------------------------
