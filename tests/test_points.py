@@ -34,7 +34,7 @@ import points_reference as R
 import epr
 from epr import structs
 from epr.tuning import DIRECT_ALL
-from knobs import batch_plan
+from knobs import batch_plan, points_path
 from epr.cubemap import decode
 from epr.lod import sampling_groups
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
@@ -852,6 +852,28 @@ def test_capped_triangles_counted_and_rasterized(device, monkeypatch):
     for a, b in zip(full.cubemaps, f1.cubemaps):
         lost = (a != epr.cubemap.EMPTY) & (b == epr.cubemap.EMPTY)
         assert lost.sum() == 0, lost.sum()
+
+
+def test_fallback_recount_caps_from_zero(device, monkeypatch):
+    """The two-pass fallback runs EPR's count again in its payload pass (for its direct texels); its
+    capped triangles go to a list indexed by a counter, which must start from zero there too (it
+    was never reset: uninitialized memory, growing frame by frame, it wrote past the list; PoCL
+    segfaulted in test_readmask's extreme_mirror_floor case). So each pass caps the same count and
+    the cube maps are the 64-bit path's."""
+    monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
+    scene = _scene("points_wall")
+    kw = dict(technique="epr", cube_res=32, size=SIZE, device=device, fused=False, **points_path())
+    fallback = epr.Renderer(scene, atomics="fallback", **kw)
+    for frame in (0, 1, 1):
+        f = fallback.render(frame)
+        assert f.stats["capped_triangles"] > 0
+        recounted = np.empty(4, np.uint32)
+        cl.enqueue_copy(device.queue, recounted, fallback.technique._recount_buffers()[3])
+        assert recounted[0] == f.stats["capped_triangles"], frame
+    if device.caps.int64_atomics:
+        one_pass = epr.Renderer(scene, atomics="64", **kw).render(1)
+        for a, b in zip(one_pass.cubemaps, f.cubemaps):
+            assert np.array_equal(a, b)
 
 
 def test_reflector_inside_its_own_closed_box_sees_the_room(device):

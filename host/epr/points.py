@@ -193,7 +193,10 @@ class PointTechnique(Technique):
         # one chunk is emitted again in each pass
         for i, p in enumerate(target.passes):
             if i and recount and n_tri:
-                gen_ms += event_ms([self._count(counts[i], params, target, *self._recount_buffers())])
+                again = self._recount_buffers()
+                # its counters from zero, as the first count's: counters[0] indexes capped_list
+                zero = cl.enqueue_fill_buffer(q, again[3], np.uint32(0), 0, 8)
+                gen_ms += event_ms([zero, self._count(counts[i], params, target, *again)])
             splat = self._kernel("splat_points", self.plan.options("points", p))
             for t0, t1, p0, p1 in chunks:
                 params["first_triangle"], params["n_triangles"], params["first_point"] = t0, t1, p0
