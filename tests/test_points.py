@@ -37,6 +37,7 @@ from epr.tuning import DIRECT_ALL
 from knobs import batch_plan, points_path
 from epr.cubemap import decode
 from epr.lod import sampling_groups
+from epr.plan import POCL_DRIVER_GROUP
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
 
 MF = cl.mem_flags
@@ -874,6 +875,47 @@ def test_fallback_recount_caps_from_zero(device, monkeypatch):
         one_pass = epr.Renderer(scene, atomics="64", **kw).render(1)
         for a, b in zip(one_pass.cubemaps, f.cubemaps):
             assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("platform,kind,runs", [("Portable Computing Language", "cpu", POCL_DRIVER_GROUP),
+                                                ("Intel(R) OpenCL", "cpu", 0), ("Portable Computing Language", "gpu", 0)])
+def test_pocl_cpu_never_chooses_the_work_group(platform, kind, runs):
+    """The plan's device-problem rule: on PoCL's CPU driver the driver's work group (work_group=0)
+    becomes POCL_DRIVER_GROUP, said in the plan; elsewhere, and for an explicit size, the value stays."""
+    from types import SimpleNamespace
+
+    from epr.config import RenderConfig
+    from epr.device import Capabilities, Features
+    from epr.plan import KernelPlan
+
+    caps = Capabilities(name="cpu", platform=platform, kind=kind, int64_atomics=True, global_mem_bytes=1 << 30,
+                        max_alloc_bytes=1 << 28, max_work_group_size=4096, compute_units=2)
+    dev = SimpleNamespace(caps=caps, features=Features(compiler="clang 15", opencl_c=120, clang_math=True,
+                                                       clang_vectors=True, clang_cas=True, ctz=True, optimized=True))
+    plan = KernelPlan.resolve(RenderConfig(technique="epr", work_group=0, fused=True), dev)
+    assert plan.work_group == runs
+    knob = plan.describe()["knobs"]["work_group"]
+    assert knob["source"] == ("device problem" if runs else "user")
+    assert ("work_group" in plan.describe()["device_problems"]) == bool(runs)
+    assert KernelPlan.resolve(RenderConfig(technique="epr", work_group=32), dev).work_group == 32
+
+
+@pytest.mark.parametrize("fused", [False, True], ids=["three-kernel", "fused"])
+def test_driver_work_group_renders_the_same_bits(device, fused):
+    """work_group=0 (the driver's choice) with EPR's float8 splats: on PoCL the driver chose groups of
+    2000-4000 items for epr_splat_points8 / epr_generate_splat8 (3.4 / 7 KB of private data an
+    item, all on one 8 MiB worker stack) and segfaulted; the plan's rule gives those launches
+    POCL_DRIVER_GROUP. Same bits as groups of 64 (work groups never change them)."""
+    kw = dict(technique="epr", cube_res=64, size=SIZE, device=device, fused=fused, splat_lanes=8, direct_centers=0)
+    driver = epr.Renderer(_scene("default"), work_group=0, **kw)
+    f = driver.render(0)
+    assert f.stats["points"] > 0
+    if driver.plan.problems:
+        assert driver.plan.work_group == POCL_DRIVER_GROUP
+    g = epr.Renderer(_scene("default"), work_group=64, **kw).render(0)
+    for a, b in zip(f.cubemaps, g.cubemaps):
+        assert np.array_equal(a, b)
+    assert np.array_equal(f.image.view(np.uint32), g.image.view(np.uint32))
 
 
 def test_reflector_inside_its_own_closed_box_sees_the_room(device):

@@ -20,7 +20,23 @@ FAMILIES = ("shade", "raster", "points", "composite", "cubemap")
 CAPABILITY_MACROS = {"clang_math": "EPR_CLANG_MATH", "clang_vectors": "EPR_CLANG_VECTORS",
                      "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE"}
 PASS_MACRO = "EPR_PASS"  # the fallback's texel pass: 1 distances, 2 the winning distance's payload
-SOURCES = ("user", "device", "default")
+SOURCES = ("user", "device", "default", "device problem")
+# PoCL's CPU driver, left to choose a launch's work group (work_group=0), picks up to 4096 work
+# items and runs them on one worker thread whose stack (8 MiB) holds every item's private data: the
+# float8 splats need 3.4-7 KB an item and overflow it (a segfault, or writes past the stack). Its
+# groups are this size instead (under 2 MiB of private data for the largest kernel)
+POCL_DRIVER_GROUP = 256
+
+
+def device_problems(values: dict, caps) -> dict:
+    """{knob: (the value that runs instead, why)} for the knob values `values` that the driver of
+    a device with capabilities `caps` cannot run."""
+    problems = {}
+    if values["work_group"] == 0 and caps.kind == "cpu" and "portable computing language" in caps.platform.lower():
+        problems["work_group"] = (POCL_DRIVER_GROUP, f"PoCL's CPU driver picks groups of up to 4096 work items, whose "
+                                                     f"private data overflow its worker thread's stack; groups of "
+                                                     f"{POCL_DRIVER_GROUP} instead")
+    return problems
 
 
 def capability_options(features) -> tuple[str, ...]:
@@ -42,6 +58,9 @@ class KernelPlan:
         self.features = features
         self.values = dict(values)
         self.sources = dict(sources)
+        self.problems = {}  # knob -> why its value was replaced
+        for name, (value, why) in device_problems(self.values, caps).items():
+            self.values[name], self.sources[name], self.problems[name] = value, "device problem", why
         self.use64 = atomics64(self.values["atomics"], caps)
         self.passes = (1,) if self.use64 else (1, 2)  # the fallback draws distances, then payloads
         self._describe = None
@@ -153,6 +172,7 @@ class KernelPlan:
             self._describe = {
                 "technique": self.technique, "device": self.caps.name,
                 "knobs": {n: {"value": self.values[n], "source": self.sources[n]} for n in KNOBS},
+                "device_problems": dict(self.problems),
                 "epr_path": self.epr_path, "cube_map_kernels": self.cube_map_kernels(),
                 "point_program": self.point_program() if self.technique in ("vir", "epr") else None,
                 "texel_passes": "one 64-bit atom_min pass" if self.use64 else "two 32-bit passes (fallback)",
