@@ -33,8 +33,8 @@ import points_reference as R
 
 import epr
 from epr import structs
-from epr.tuning import DIRECT_ALL
-from knobs import batch_plan, points_path
+from epr.tuning import DIRECT_ALL, DIRECT_SMALL
+from knobs import batch_plan
 from epr.cubemap import decode
 from epr.lod import sampling_groups
 from epr.plan import POCL_DRIVER_GROUP
@@ -863,11 +863,12 @@ def test_fallback_recount_caps_from_zero(device, monkeypatch):
     the cube maps are the 64-bit path's."""
     monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
     scene = _scene("points_wall")
-    kw = dict(technique="epr", cube_res=32, size=SIZE, device=device, fused=False, **points_path())
+    # the recount runs where the count writes texels (direct_centers > 0): 64 leaves the wide pairs to points
+    kw = dict(technique="epr", cube_res=32, size=SIZE, device=device, fused=False, direct_centers=DIRECT_SMALL)
     fallback = epr.Renderer(scene, atomics="fallback", **kw)
     for frame in (0, 1, 1):
         f = fallback.render(frame)
-        assert f.stats["capped_triangles"] > 0
+        assert f.stats["capped_triangles"] > 0 and fallback.technique._recount is not None
         recounted = np.empty(4, np.uint32)
         cl.enqueue_copy(device.queue, recounted, fallback.technique._recount_buffers()[3])
         assert recounted[0] == f.stats["capped_triangles"], frame
