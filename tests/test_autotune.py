@@ -269,3 +269,11 @@ def test_a_real_measurement_chooses_valid_values_that_render_the_same_bits(devic
     assert np.array_equal(a.image.view(np.uint32), b.image.view(np.uint32))
     for x, y in zip(a.cubemaps, b.cubemaps):
         assert np.array_equal(x, y)
+
+
+def test_pocl_cpu_is_not_measured_at_the_driver_work_group():
+    """The plan replaces work_group=0 on PoCL's CPU driver (a device problem): a measurement there
+    does not time it (it would time the replacement twice); elsewhere the driver's choice is tried."""
+    pocl = fake_caps(platform="Portable Computing Language")
+    assert 0 not in autotune.candidates("work_group", pocl)
+    assert 0 in autotune.candidates("work_group", fake_caps())

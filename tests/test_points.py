@@ -33,10 +33,11 @@ import points_reference as R
 
 import epr
 from epr import structs
-from epr.tuning import DIRECT_ALL
+from epr.tuning import DIRECT_ALL, DIRECT_SMALL
 from knobs import batch_plan
 from epr.cubemap import decode
 from epr.lod import sampling_groups
+from epr.plan import POCL_DRIVER_GROUP
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
 
 MF = cl.mem_flags
@@ -793,11 +794,16 @@ def test_epr_never_more_points_than_vir(device, name, frame):
     _, se = re_.technique.read_counts()
     sampled = se > 0
     assert np.all(se[sampled] >= sv[sampled])  # per triangle: EPR's spacing is never finer
+    # a triangle over the cap at VIR's spacing VIR rasterizes (spacing 0), while EPR's coarser
+    # spacing may fit it under the cap: EPR samples it (a GPU's plan does so on room's walls)
+    vir_capped = np.zeros(len(sv), bool)
+    vir_capped[rv.technique.read_capped(fv.stats["capped_triangles"])] = True
+    assert not np.any(vir_capped & (sv > 0))
     if re_.plan.reach_cull or re_.plan.direct_centers:
         # EPR also skips the triangles no texel center of any map sees, or whose texels the count wrote
-        assert np.all(sv[sampled] > 0)
+        assert np.all((sv > 0)[sampled] | vir_capped[sampled])
     else:
-        assert np.array_equal(sampled, sv > 0)
+        assert np.array_equal(sampled & ~vir_capped, sv > 0)
 
 
 @pytest.mark.parametrize("technique", ["vir", "epr"])
@@ -847,6 +853,70 @@ def test_capped_triangles_counted_and_rasterized(device, monkeypatch):
     for a, b in zip(full.cubemaps, f1.cubemaps):
         lost = (a != epr.cubemap.EMPTY) & (b == epr.cubemap.EMPTY)
         assert lost.sum() == 0, lost.sum()
+
+
+def test_fallback_recount_caps_from_zero(device, monkeypatch):
+    """The two-pass fallback runs EPR's count again in its payload pass (for its direct texels); its
+    capped triangles go to a list indexed by a counter, which must start from zero there too (it
+    was never reset: uninitialized memory, growing frame by frame, it wrote past the list; PoCL
+    segfaulted in test_readmask's extreme_mirror_floor case). So each pass caps the same count and
+    the cube maps are the 64-bit path's."""
+    monkeypatch.setattr(epr.points, "MAX_POINTS_PER_TRIANGLE", 64)
+    scene = _scene("points_wall")
+    # the recount runs where the count writes texels (direct_centers > 0): 64 leaves the wide pairs to points
+    kw = dict(technique="epr", cube_res=32, size=SIZE, device=device, fused=False, direct_centers=DIRECT_SMALL)
+    fallback = epr.Renderer(scene, atomics="fallback", **kw)
+    for frame in (0, 1, 1):
+        f = fallback.render(frame)
+        assert f.stats["capped_triangles"] > 0 and fallback.technique._recount is not None
+        recounted = np.empty(4, np.uint32)
+        cl.enqueue_copy(device.queue, recounted, fallback.technique._recount_buffers()[3])
+        assert recounted[0] == f.stats["capped_triangles"], frame
+    if device.caps.int64_atomics:
+        one_pass = epr.Renderer(scene, atomics="64", **kw).render(1)
+        for a, b in zip(one_pass.cubemaps, f.cubemaps):
+            assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("platform,kind,runs", [("Portable Computing Language", "cpu", POCL_DRIVER_GROUP),
+                                                ("Intel(R) OpenCL", "cpu", 0), ("Portable Computing Language", "gpu", 0)])
+def test_pocl_cpu_never_chooses_the_work_group(platform, kind, runs):
+    """The plan's device-problem rule: on PoCL's CPU driver the driver's work group (work_group=0)
+    becomes POCL_DRIVER_GROUP, said in the plan; elsewhere, and for an explicit size, the value stays."""
+    from types import SimpleNamespace
+
+    from epr.config import RenderConfig
+    from epr.device import Capabilities, Features
+    from epr.plan import KernelPlan
+
+    caps = Capabilities(name="cpu", platform=platform, kind=kind, int64_atomics=True, global_mem_bytes=1 << 30,
+                        max_alloc_bytes=1 << 28, max_work_group_size=4096, compute_units=2)
+    dev = SimpleNamespace(caps=caps, features=Features(compiler="clang 15", opencl_c=120, clang_math=True,
+                                                       clang_vectors=True, clang_cas=True, ctz=True, optimized=True))
+    plan = KernelPlan.resolve(RenderConfig(technique="epr", work_group=0, fused=True), dev)
+    assert plan.work_group == runs
+    knob = plan.describe()["knobs"]["work_group"]
+    assert knob["source"] == ("device problem" if runs else "user")
+    assert ("work_group" in plan.describe()["device_problems"]) == bool(runs)
+    assert KernelPlan.resolve(RenderConfig(technique="epr", work_group=32), dev).work_group == 32
+
+
+@pytest.mark.parametrize("fused", [False, True], ids=["three-kernel", "fused"])
+def test_driver_work_group_renders_the_same_bits(device, fused):
+    """work_group=0 (the driver's choice) with EPR's float8 splats: on PoCL the driver chose groups of
+    2000-4000 items for epr_splat_points8 / epr_generate_splat8 (3.4 / 7 KB of private data an
+    item, all on one 8 MiB worker stack) and segfaulted; the plan's rule gives those launches
+    POCL_DRIVER_GROUP. Same bits as groups of 64 (work groups never change them)."""
+    kw = dict(technique="epr", cube_res=64, size=SIZE, device=device, fused=fused, splat_lanes=8, direct_centers=0)
+    driver = epr.Renderer(_scene("default"), work_group=0, **kw)
+    f = driver.render(0)
+    assert f.stats["points"] > 0
+    if driver.plan.problems:
+        assert driver.plan.work_group == POCL_DRIVER_GROUP
+    g = epr.Renderer(_scene("default"), work_group=64, **kw).render(0)
+    for a, b in zip(f.cubemaps, g.cubemaps):
+        assert np.array_equal(a, b)
+    assert np.array_equal(f.image.view(np.uint32), g.image.view(np.uint32))
 
 
 def test_reflector_inside_its_own_closed_box_sees_the_room(device):

@@ -132,7 +132,9 @@ def candidates(name: str, caps) -> tuple:
     if knob.choices is not None:
         pool = knob.choices
     else:
-        pool = tuple(w for w in WORK_GROUPS if w <= caps.max_work_group_size)
+        from .plan import device_problems  # a value the plan would replace on this device is not tried
+        pool = tuple(w for w in WORK_GROUPS if w <= caps.max_work_group_size
+                     and not device_problems({name: w}, caps))
     return (default, *(v for v in pool if v != default))
 
 
