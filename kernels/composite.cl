@@ -274,7 +274,7 @@ EPR_INLINE void diffuse8(const composite_params *p, int x0, int y, const uint4 *
 #endif
 
 /* Shade every pixel of the eye pass, eight of a row a work item (W/8 x H of them). */
-kernel void composite(composite_params p,
+kernel EPR_SCALAR_ITEMS void composite(composite_params p,
                       global const ulong *eye,            /* W*H words: depth | triangle id */
                       global const float4 *pos,           /* per vertex, relative to the eye */
                       global const float4 *color,         /* per vertex shaded color */

@@ -17,7 +17,7 @@ enum { POINTS_EPR = 1, POINTS_LANES = 8 };
 #include "points_fused.h"
 #include "points_groups.h"
 
-kernel void epr_count_points(COUNT_POINTS_PARAMS)
+kernel EPR_SCALAR_ITEMS void epr_count_points(COUNT_POINTS_PARAMS)
 {
     count_points(COUNT_POINTS_ARGS);
 }

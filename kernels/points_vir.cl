@@ -13,7 +13,7 @@ enum { POINTS_EPR = 0, POINTS_LANES = 1 };
 
 #include "points_fused.h"
 
-kernel void vir_count_points(COUNT_POINTS_PARAMS)
+kernel EPR_SCALAR_ITEMS void vir_count_points(COUNT_POINTS_PARAMS)
 {
     count_points(COUNT_POINTS_ARGS);
 }
