@@ -104,7 +104,7 @@ def _override_config_defaults(raw: str):
         else:
             raise pytest.UsageError(f"--epr-config: unknown knob or RenderConfig field {key!r}; knobs: "
                                     f"{', '.join(KNOBS)}; fields: {', '.join(intent)}")
-    init = RenderConfig.__init__
+    init = _UNFORCED_INIT[0] = RenderConfig.__init__
 
     def patched(self, *args, tuning=(), **kw):
         for k, v in fields_over.items():
@@ -113,6 +113,18 @@ def _override_config_defaults(raw: str):
         init(self, *args, tuning={**knobs, **given}, **kw)
 
     RenderConfig.__init__ = patched
+
+
+_UNFORCED_INIT = [None]  # RenderConfig.__init__ before --epr-config patched it (None: not patched)
+
+
+@pytest.fixture
+def unforced(monkeypatch):
+    """Configs as a user writes them, without --epr-config's forced knobs: for the tests of how the
+    plan resolves what the user leaves (under a forced run those knobs would be the user's)."""
+    if _UNFORCED_INIT[0] is not None:
+        from epr.config import RenderConfig
+        monkeypatch.setattr(RenderConfig, "__init__", _UNFORCED_INIT[0])
 
 
 def _device_specs(config) -> list[str]:

@@ -19,6 +19,7 @@ from epr.config import RenderConfig
 from epr.device import Capabilities, Features, kernel_dir
 from epr.errors import DeviceError, InputError, InputNotice
 from epr.plan import KernelPlan
+from epr.renderer import measured_tuning
 from epr.tuning import KNOBS, PER_DEVICE
 
 
@@ -36,8 +37,9 @@ def fake_device(caps=None):
 
 
 @pytest.fixture
-def tuning_on(tmp_path, monkeypatch):
-    """Measuring on (the suite turns it off), the cache under tmp_path, no measurement remembered."""
+def tuning_on(tmp_path, monkeypatch, unforced):
+    """Measuring on (the suite turns it off), the cache under tmp_path, no measurement remembered,
+    configs without --epr-config's forced knobs (which would be the user's, never measured)."""
     monkeypatch.setenv("EPR_TUNING", "measure")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.setattr(autotune, "_measured", {})
@@ -198,7 +200,7 @@ def test_off_remeasure_and_a_bad_mode(tuning_on, monkeypatch):
     dev = fake_device()
     monkeypatch.setenv("EPR_TUNING", "off")
     assert autotune.measured(dev) is None and not calls and not tuning_on.exists()
-    plan = KernelPlan.resolve(RenderConfig(technique="vir"), dev)
+    plan = KernelPlan.resolve(RenderConfig(technique="vir"), dev, measure=autotune.measured)
     assert {plan.sources[n] for n in autotune.MEASURED} == {"device"} and plan.describe()["measured"] is None
     monkeypatch.setenv("EPR_TUNING", "measure")
     autotune.measured(dev)
@@ -231,17 +233,18 @@ def test_the_plan_reports_measured_values_and_the_user_wins(tuning_on, monkeypat
     dev = fake_device(fake_caps("cpu", 256))
     values = {"work_group": 128, "raster_lanes": 1, "splat_lanes": 1}
     calls = stub_measure(monkeypatch, values)
-    plan = KernelPlan.resolve(RenderConfig(technique="vir"), dev)
+    plan = KernelPlan.resolve(RenderConfig(technique="vir"), dev, measure=autotune.measured)
     for name, v in values.items():
         assert plan.values[name] == v and plan.sources[name] == "measured"
     d = plan.describe()
     assert d["knobs"]["work_group"] == {"value": 128, "source": "measured"} and d["measured"]["cache"]
     assert plan.sources["direct_centers"] == "device"  # not same bits: never measured
-    mine = KernelPlan.resolve(RenderConfig(technique="vir", work_group=32), dev)
+    mine = KernelPlan.resolve(RenderConfig(technique="vir", work_group=32), dev, measure=autotune.measured)
     assert mine.sources["work_group"] == "user" and mine.values["work_group"] == 32
     assert mine.sources["raster_lanes"] == "measured"
     monkeypatch.setattr(autotune, "_measured", {})
-    all_mine = KernelPlan.resolve(RenderConfig(technique="vir", work_group=32, raster_lanes=8, splat_lanes=8), dev)
+    all_mine = KernelPlan.resolve(RenderConfig(technique="vir", work_group=32, raster_lanes=8, splat_lanes=8), dev,
+                                  measure=autotune.measured)
     assert len(calls) == 1 and all_mine.describe()["measured"] is None  # nothing left to measure: not looked up
 
 
@@ -252,7 +255,7 @@ def test_a_real_measurement_chooses_valid_values_that_render_the_same_bits(devic
         pytest.skip("simulators are not measured")
     monkeypatch.setattr(autotune, "ROUNDS", 1)  # the mechanism, not a good choice: keep it short
     monkeypatch.setattr(autotune, "WORK_GROUPS", (0, 32))
-    m = autotune.measured(device)
+    m = measured_tuning(device)
     assert m is not None and m.record["seconds"] > 0
     for name, v in m.values.items():
         assert v in autotune.candidates(name, device.caps), (name, v)

@@ -148,7 +148,7 @@ def test_atomics_resolve_per_device():
     assert "no 64-bit atomics" in str(e.value)
 
 
-def test_epr_path_and_kernels_by_name():
+def test_epr_path_and_kernels_by_name(unforced):
     dev = fake_device("gpu")
     path = {dc: KernelPlan.resolve(RenderConfig(technique="epr", direct_centers=dc), dev).epr_path
             for dc in (0, DIRECT_SMALL, DIRECT_ALL)}

@@ -31,16 +31,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import DeviceError, EprError, InputError, InputNotice
-from .tuning import KNOBS
-from .tuning import measured as is_measured
+from .tuning import KNOBS, MEASURED
 
 log = logging.getLogger(__name__)
 
 ENV = "EPR_TUNING"
 MODES = ("measure", "remeasure", "off")
 FORMAT = 1  # the cache file's layout; a file of another format is measured over
-# the knobs a measurement may choose: per device, and only ever speed
-MEASURED = tuple(n for n, k in KNOBS.items() if is_measured(k))
 # work-group sizes tried besides the registry's per-device default (0: the driver's choice)
 WORK_GROUPS = (0, 32, 64, 128, 256)
 ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the kernels)
@@ -199,9 +196,11 @@ def save(key: dict, m: Measurement) -> None:
 _measured: dict = {}
 
 
-def measured(device) -> Measurement | None:
+def measured(device, frame_ms=None) -> Measurement | None:
     """The measured values of `device` (an epr Device), once per process per cache key; None where
-    measuring is off, for simulators, or where the measurement itself failed."""
+    measuring is off, for simulators, or where the measurement itself failed. `frame_ms` is what
+    `measure` times (`epr.renderer.TuningFrames`, given by the caller: this module renders nothing
+    itself, so the plan and the renderer can ask it without an import cycle)."""
     m = mode()
     if m == "off" or device.caps.simulator:
         return None
@@ -212,7 +211,7 @@ def measured(device) -> Measurement | None:
     found = load(key, device.caps) if m == "measure" else None
     if found is None:
         try:
-            found = measure(device)
+            found = measure(device, frame_ms)
         except EprError as e:  # a device that cannot render the scene gets its defaults, said once
             warnings.warn(InputNotice(ENV, f"measuring the tuning of {device.caps.name} failed ({e}); "
                                            "using its defaults"), stacklevel=2)
@@ -232,13 +231,14 @@ def choose(best_ms: dict, default):
 def measure(device, frame_ms=None) -> Measurement:
     """Measure MEASURED on `device`, one knob after another (lanes first, then the work group
     with the lanes chosen), every candidate's frames interleaved. `frame_ms(technique, knobs)` is
-    the device ms of one frame under `knobs` (all of MEASURED); the default renders the built-in
-    scene on `device`. A candidate whose kernels fail on the device (a work group it cannot take)
+    the device ms of one frame under `knobs` (all of MEASURED): `epr.renderer.TuningFrames(device)`
+    renders the built-in scene (SCENE, CUBE_RES) on `device`. A candidate whose kernels fail on the device (a work group it cannot take)
     is dropped; the default failing fails the measurement."""
     from . import progress
     t0 = time.perf_counter()
     caps = device.caps
-    frame_ms = frame_ms or _Frames(device)
+    if frame_ms is None:
+        raise ValueError("a measurement needs frame_ms, the device ms of a frame (epr.renderer.TuningFrames)")
     chosen = {n: KNOBS[n].default_on(caps) for n in MEASURED}
     found = {}
     order = [n for n in ("raster_lanes", "splat_lanes") if n in MEASURED] + \
@@ -271,24 +271,3 @@ def measure(device, frame_ms=None) -> Measurement:
               "scene": SCENE, "cube_res": CUBE_RES}
     return Measurement(chosen, record)
 
-
-class _Frames:
-    """Device ms of a frame of the built-in scene on one device, a Renderer per (technique, knobs)."""
-
-    def __init__(self, device):
-        self.device = device
-        self.renderers = {}
-        self.scene = None
-
-    def __call__(self, technique: str, knobs: dict) -> float:
-        from .renderer import Renderer
-        from .scene import load_scene
-        if self.scene is None:
-            self.scene = load_scene("breakfast", **SCENE)
-        key = (technique, tuple(sorted(knobs.items())))
-        r = self.renderers.get(key)
-        if r is None:
-            # every measured knob set: this Renderer's plan does not ask for a measurement itself
-            r = self.renderers[key] = Renderer(self.scene, technique, cube_res=CUBE_RES[technique], device=self.device,
-                                               lod=False, **knobs)
-        return r.render(0, read_cubemaps=False, whole_cubemaps=True).stats["total_ms"]

@@ -763,24 +763,28 @@ def _plan_text(spec: str) -> str:
     technique's path and cube-map kernels."""
     from .config import RenderConfig
     from .device import open_device
-    from .plan import KernelPlan
+    from .plan import SOURCES, KernelPlan
+    from .renderer import measured_tuning
     from .tuning import KNOBS
     try:
         device = open_device(spec)
-        plans = {t: KernelPlan.resolve(RenderConfig(technique=t), device) for t in PLAN_TECHNIQUES}
+        plans = {t: KernelPlan.resolve(RenderConfig(technique=t), device, measure=measured_tuning) for t in PLAN_TECHNIQUES}
     except EprError as e:
         return f"         no plan: {' '.join(str(e).split())}"
     first = plans[PLAN_TECHNIQUES[0]]
     width = max(len(n) for n in KNOBS)
+    source_width = max(len(s) for s in SOURCES)
     lines = ["         plan (knob, value, where it comes from, the techniques that read it):"]
     for name, knob in KNOBS.items():
-        lines.append(f"           {name:<{width}} {str(first.values[name]):<10} {first.sources[name]:<8} "
+        lines.append(f"           {name:<{width}} {str(first.values[name]):<10} {first.sources[name]:<{source_width}} "
                      f"{', '.join(knob.techniques)}")
     for t, plan in plans.items():
         path = f"path {plan.epr_path}; " if plan.epr_path else ""
         lines.append(f"           {t}: {path}cube maps by {', '.join(plan.cube_map_kernels())}")
     d = first.describe()
     lines.append(f"           texels: {d['texel_passes']}; capability options: {d['capabilities'] or 'none'}")
+    for name, why in d["device_problems"].items():
+        lines.append(f"           device problem, {name}: {why}")
     m = d["measured"]
     lines.append(f"           measured tuning: {'read from' if m['from_cache'] else 'measured now in'} "
                  f"{m['cache'] if m['from_cache'] else str(m['seconds']) + ' s, cached in ' + str(m['cache'])} "

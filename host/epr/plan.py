@@ -11,8 +11,7 @@ lacks) and of the choices between kernels (EPR's path, the fused kernel, the fal
 
 from __future__ import annotations
 
-from . import autotune
-from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
+from .tuning import DIRECT_ALL, KNOBS, MEASURED, PER_DEVICE, atomics64
 
 # kernel families a plan builds; every family gets every knob's macro (the kernels keep no defaults
 # of their own for them). The point family is a program file per (technique, splat path):
@@ -70,12 +69,13 @@ class KernelPlan:
         self._describe = None
 
     @classmethod
-    def resolve(cls, config, device) -> "KernelPlan":
-        """The plan of `config` (a validated RenderConfig) on `device` (an epr Device)."""
+    def resolve(cls, config, device, measure=None) -> "KernelPlan":
+        """The plan of `config` (a validated RenderConfig) on `device` (an epr Device); `measure(device)`
+        gives the device's measured tuning (an epr.autotune.Measurement or None; the Renderer passes
+        epr.renderer.measured_tuning), asked only for knobs the user leaves (its own renderers set them all)."""
         values, sources = {}, {}
-        # the measurement is looked up only for knobs the user leaves (its own renderers set them all)
-        left = [n for n in autotune.MEASURED if n not in config.tuning]
-        measurement = autotune.measured(device) if left else None
+        left = [n for n in MEASURED if n not in config.tuning]
+        measurement = measure(device) if left and measure is not None else None
         for name, knob in KNOBS.items():
             if name in config.tuning:
                 values[name], sources[name] = config.tuning[name], "user"

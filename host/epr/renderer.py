@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import progress
+from . import autotune, progress
 from .config import RenderConfig
 from .device import Device, check_struct_layouts, default_device, event_ms, open_device
 from .errors import InputError
@@ -86,7 +86,7 @@ class Renderer:
             raise InputError("size", f"expected positive integers (width, height), got {size!r}")
         self.width, self.height = int(width), int(height)
         dev = self.device
-        self.plan = plan = KernelPlan.resolve(self.config, dev)
+        self.plan = plan = KernelPlan.resolve(self.config, dev, measure=measured_tuning)
         use_lod = self.config.lod and self.config.technique in ("vir", "epr")
         if use_lod:
             _build_levels(scene, dev)
@@ -289,3 +289,30 @@ def _check_layouts_once(dev, plan):
     if key not in _checked:
         check_struct_layouts(dev, key[1])
         _checked.add(key)
+
+
+def measured_tuning(device):
+    """The device's measured tuning (`epr.autotune.measured`), timed on renderers of the built-in scene."""
+    return autotune.measured(device, TuningFrames(device))
+
+
+class TuningFrames:
+    """Device ms of a frame of the measurement's built-in scene (autotune.SCENE) on one device, a
+    Renderer per (technique, knobs)."""
+
+    def __init__(self, device):
+        self.device = device
+        self.renderers = {}
+        self.scene = None
+
+    def __call__(self, technique: str, knobs: dict) -> float:
+        from .scene import load_scene
+        if self.scene is None:
+            self.scene = load_scene("breakfast", **autotune.SCENE)
+        key = (technique, tuple(sorted(knobs.items())))
+        r = self.renderers.get(key)
+        if r is None:
+            # every measured knob set: this Renderer's plan does not ask for a measurement itself
+            r = self.renderers[key] = Renderer(self.scene, technique, cube_res=autotune.CUBE_RES[technique],
+                                               device=self.device, lod=False, **knobs)
+        return r.render(0, read_cubemaps=False, whole_cubemaps=True).stats["total_ms"]

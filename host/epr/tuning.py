@@ -220,6 +220,10 @@ def measured(knob: Knob) -> bool:
     return knob.default is PER_DEVICE and knob.same_bits
 
 
+# the knobs a measurement may choose (epr.autotune): per device, and only ever speed
+MEASURED = tuple(n for n, k in KNOBS.items() if measured(k))
+
+
 def default_text(knob: Knob) -> str:
     """The default in words, as the CLI help and the docs say it."""
     if knob.default is PER_DEVICE:
