@@ -18,6 +18,7 @@ import pytest
 import trimesh
 
 import epr
+from poison import check_unmarked_texels_are_unread
 from reference import gl_texel_directions
 
 RES = 64
@@ -104,7 +105,6 @@ def test_distance_lookup_matches_closed_form(device, kind):
 def test_read_mask_covers_the_search(device, load_test_scene, technique):
     """EPR with the read mask draws only marked texels; poisoning every unmarked texel of the finished
     maps (a near red surface) and searching again gives the same image bits. MVR: the mask alone."""
-    import pyopencl as cl
     scene = load_test_scene("room")
     r = epr.Renderer(scene, technique, 32, device=device, size=(64, 48), lookup="distance", read_mask=True)
     cam = epr.Camera(*scene.eye(1), fov=scene.camera.fov)
@@ -114,22 +114,4 @@ def test_read_mask_covers_the_search(device, load_test_scene, technique):
         np.testing.assert_array_equal(frame.image.view(np.uint32), whole.image.view(np.uint32))
     else:  # MVR draws no mask: make one the way the renderer does
         frame = r.render(1, camera=cam, whole_cubemaps=False)
-    e, layout = r.eye, r.eye.layout
-    buf, _ = r.read_mask.begin(layout.n_texels)
-    e.lookups(layout, buf)
-    marks = np.empty(layout.n_texels, np.uint32)
-    cl.enqueue_copy(device.queue, marks, buf)
-    words = r.atlas.read(0, layout.n_texels)
-    poison = epr.encode(np.float32(1e-4), np.uint32(0xFF0000FF))
-    unread = marks == 0
-    assert unread.sum() > 0.2 * layout.n_texels and (~unread).sum() > 0
-    bad = np.where(unread, poison, words)
-    cl.enqueue_copy(device.queue, r.atlas.words, bad)
-    e.lookups(layout)
-    e.composite(r.atlas, scene.background)
-    np.testing.assert_array_equal(e.read_image().view(np.uint32), frame.image.view(np.uint32))
-    # the poison shows where it is read: poisoning the marked texels too changes the image
-    cl.enqueue_copy(device.queue, r.atlas.words, np.where(unread, words, poison))
-    e.lookups(layout)
-    e.composite(r.atlas, scene.background)
-    assert not np.array_equal(e.read_image(), frame.image)
+    check_unmarked_texels_are_unread(device, r, frame, scene.background, min_unread=0.2)

@@ -19,6 +19,7 @@ import trimesh
 
 import epr
 import epr.raytrace
+from poison import check_unmarked_texels_are_unread
 from reference import gl_face_point, gl_select
 
 RES = 4
@@ -114,7 +115,6 @@ def test_bilinear_matches_seamless_port(device, monkeypatch):
 def test_read_mask_marks_the_footprints(device, load_test_scene, lookup):
     """EPR with the read mask and the bilinear filter draws only marked texels, yet gives the image
     bits of whole cube maps; poisoning the unmarked texels changes nothing, poisoning all does."""
-    import pyopencl as cl
     scene = load_test_scene("room")
     kw = dict(device=device, size=(64, 48), lookup=lookup, lookup_filter="bilinear")
     r = epr.Renderer(scene, "epr", 8, read_mask=True, **kw)
@@ -122,23 +122,7 @@ def test_read_mask_marks_the_footprints(device, load_test_scene, lookup):
     frame = r.render(1, camera=cam, whole_cubemaps=False)
     whole = epr.Renderer(scene, "epr", 8, **kw).render(1)
     np.testing.assert_array_equal(frame.image.view(np.uint32), whole.image.view(np.uint32))
-    e, layout = r.eye, r.eye.layout
-    buf, _ = r.read_mask.begin(layout.n_texels)
-    e.lookups(layout, buf)
-    marks = np.empty(layout.n_texels, np.uint32)
-    cl.enqueue_copy(device.queue, marks, buf)
-    words = r.atlas.read(0, layout.n_texels)
-    poison = epr.encode(np.float32(1e-4), np.uint32(0xFF0000FF))
-    unread = marks == 0
-    assert unread.sum() > 0.1 * layout.n_texels and (~unread).sum() > 0
-    cl.enqueue_copy(device.queue, r.atlas.words, np.where(unread, poison, words))
-    e.lookups(layout)
-    e.composite(r.atlas, scene.background)
-    np.testing.assert_array_equal(e.read_image().view(np.uint32), frame.image.view(np.uint32))
-    cl.enqueue_copy(device.queue, r.atlas.words, np.where(unread, words, poison))
-    e.lookups(layout)
-    e.composite(r.atlas, scene.background)
-    assert not np.array_equal(e.read_image(), frame.image)
+    check_unmarked_texels_are_unread(device, r, frame, scene.background, min_unread=0.1)
 
 
 def test_unknown_filter_is_an_input_error():
