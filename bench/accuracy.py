@@ -54,6 +54,16 @@ def lookup_name(lk, steps, filt):
     return lk + (f":{steps}" if lk == "distance" else "") + ("+bilinear" if filt == "bilinear" else "")
 
 
+def view_setup(view, reflectors, size_knob):
+    """View `view` of VIEWS on the breakfast room: (scene, its frame-0 camera, the renderers' common
+    keywords: adaptive maps up to 512², the view's eye size)."""
+    cam_over, size = VIEWS[view]
+    scene = epr.load_scene("breakfast", generator={"reflectors": reflectors, "size": size_knob},
+                           **({"camera": cam_over} if cam_over else {}))
+    camera = epr.Camera(*scene.eye(0), fov=scene.camera.fov)
+    return scene, camera, dict(adaptive=True, max_cube_res=512, size=size)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=3)
@@ -66,11 +76,7 @@ def main(argv=None):
     lookups = [parse_lookup(s) for s in a.lookups.split(",")]
     rows, dev_name = [], None
     for view in a.views.split(","):
-        cam_over, size = VIEWS[view]
-        scene = epr.load_scene("breakfast", generator={"reflectors": a.reflectors, "size": a.size_knob},
-                               **({"camera": cam_over} if cam_over else {}))
-        camera = epr.Camera(*scene.eye(0), fov=scene.camera.fov)
-        kw = dict(adaptive=True, max_cube_res=512, size=size)
+        scene, camera, kw = view_setup(view, a.reflectors, a.size_knob)
         exact = epr.Renderer(scene, "raytrace", **kw)
         t0 = time.perf_counter()
         ref = exact.render(camera=camera)

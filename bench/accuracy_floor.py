@@ -41,7 +41,7 @@ from epr.inputs import resolve
 from epr.raytrace import WorldGeometry, _Caster, eye_directions, mirror_reflections, trace_image
 from epr_bench import common as bc
 
-from accuracy import VIEWS, flip_map, lookup_name, parse_lookup
+from accuracy import flip_map, lookup_name, parse_lookup, view_setup
 
 CLASSES = ("edge", "self", "miss", "other mirror", "hidden", "parallax", "same")
 # what no cube map centered at c can show (self, hidden; miss is the background either way), and that with the
@@ -122,17 +122,13 @@ def main(argv=None):
     lookups = [parse_lookup(s) for s in a.lookups.split(",")]
     rows, env = [], None
     for view in a.views.split(","):
-        cam_over, size = VIEWS[view]
-        scene = epr.load_scene("breakfast", generator={"reflectors": a.reflectors, "size": a.size_knob},
-                               **({"camera": cam_over} if cam_over else {}))
-        camera = epr.Camera(*scene.eye(0), fov=scene.camera.fov)
-        kw = dict(adaptive=True, max_cube_res=512, size=size)
+        scene, camera, kw = view_setup(view, a.reflectors, a.size_knob)
         exact = epr.Renderer(scene, "raytrace", **kw).render(camera=camera).image
         base = epr.Renderer(scene, "ideal", **kw)
         base_frame = base.render(camera=camera)
         env = env or bc.environment(base.device)
         mirror = base.eye.read_lookups() != NO_LOOKUP
-        inp = resolve(scene, scene.frame_input(0), camera, None, None, scene.camera.fov, size)
+        inp = resolve(scene, scene.frame_input(0), camera, None, None, scene.camera.fov, kw["size"])
         cls = pixel_classes(scene, inp, np.asarray(camera.eye, np.float64), exact, mirror, base_frame.cube_centers)
         res = [r for r in base_frame.stats["cube_res"] if r]
         print(f"{view}: {int(mirror.sum())} mirror px, adaptive cube res {sorted(res)}", flush=True)
