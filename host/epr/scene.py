@@ -258,12 +258,11 @@ class Scene:
             if key is not None:
                 self.__dict__["_unspun"] = (key, out.copy())
             return out
-        # no pose changed since: the unspun objects' matrices as they were, the reflectors spun
-        # anew from their kept R_xyz (model_matrix's operations, the same bits)
+        # no pose changed since: the unspun objects' matrices as they were, only the reflectors anew
         out = kept[1].copy()
         for i, o in enumerate(objs):
             if o.reflective:
-                out[i, :3, :3] = spin_rot @ o.__dict__["_pose_cache"][1] * o.scale
+                out[i] = o.model_matrix(spin, spin_rot)
         return out
 
     def posed(self, frame) -> list:
