@@ -286,7 +286,7 @@ kernel EPR_SCALAR_ITEMS void composite(composite_params p,
                       global const uint2 *cube,           /* per reflector slot: atlas offset, res */
                       uint bilinear,                      /* filter the mirror lookups (else the nearest texel) */
                       global const ulong *atlas,          /* every cube map's texels */
-                      global float4 *image,               /* W*H linear rgb */
+                      global float *image,                /* W*H linear rgb, packed (3 floats a pixel) */
                       global uint *counters)              /* [0] reflective pixels, [1] of them reading an empty texel */
 {
     int x0 = 8 * (int)get_global_id(0), y = get_global_id(1);
@@ -324,16 +324,16 @@ kernel EPR_SCALAR_ITEMS void composite(composite_params p,
         diffuse8(&p, x0, y, tri, one, pos, color, &r, &g, &b);
         for (int l = 0; l < n; ++l)
             if (diffuse & (1 << l))
-                image[row + (uint)(x0 + l)] = (float4)(r.a[l], g.a[l], b.a[l], 1.0f);
+                vstore3((float3)(r.a[l], g.a[l], b.a[l]), row + (uint)(x0 + l), image);
     }
 #endif
     for (int l = 0; l < n; ++l) {
         if (diffuse & (1 << l))
             continue;
         uint pix = row + (uint)(x0 + l);
-        image[pix] = (float4)(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris,
-                                              object_reflector, tint, atlas, cube, lookup_dir, pix, bilinear,
-                                              &mirror, &empty), 1.0f);
+        vstore3(composite_pixel(&p, x0 + l, y, eye[pix], lookup[pix], pos, color, tris, object_reflector, tint,
+                                atlas, cube, lookup_dir, pix, bilinear, &mirror, &empty),
+                pix, image);
     }
     /* one atomic per counter and work item, not per pixel */
     if (mirror)

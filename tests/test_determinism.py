@@ -133,15 +133,15 @@ def test_composite_lanes_match_the_scalar_code(device, load_test_scene, name):
     assert mirror.sum() > 0 and (~mirror & ~background).sum() > 0
     assert name != "outside" or background.sum() > 0
     scalar = device.kernel("composite.cl", "composite", (*r.plan.options("composite"), "-DEPR_VECTOR_EXACT=0"))
-    image = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 16 * width * height)
-    cl.enqueue_fill_buffer(q, image, np.uint32(0x7FC0DEAD), 0, 16 * width * height)  # poison: a NaN
+    image = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 12 * width * height)  # packed rgb
+    cl.enqueue_fill_buffer(q, image, np.uint32(0x7FC0DEAD), 0, 12 * width * height)  # poison: a NaN
     counters = cl.Buffer(device.ctx, cl.mem_flags.READ_WRITE, 8)
     cl.enqueue_fill_buffer(q, counters, np.uint32(0), 0, 8)
     object_reflector, tint, cube = e._frame_tables
     device.launch(scalar, ((width + 7) // 8, height), e._params(r.scene.background), e.target.words, g.pos, g.color,
                   g.tris, object_reflector, tint, e.lookup, device.placeholder(), cube, np.uint32(0), r.atlas.words,
                   image, counters, local_size=r.plan.work_group)
-    lanes, ours = np.empty((height, width, 4), np.float32), np.empty((height, width, 4), np.float32)
+    lanes, ours = np.empty((height, width, 3), np.float32), np.empty((height, width, 3), np.float32)
     cl.enqueue_copy(q, lanes, e.image)
     cl.enqueue_copy(q, ours, image)
     np.testing.assert_array_equal(lanes.view(np.uint32), ours.view(np.uint32))

@@ -15,7 +15,7 @@ import numpy as np
 import pyopencl as cl
 
 from . import structs
-from .device import Uploads, event_ms
+from .device import Uploads
 from .texels import TexelTarget
 from .views import eye_rows
 
@@ -34,7 +34,7 @@ class EyeStage:
         self.target.ensure(self.width * self.height)
         ctx = device.ctx
         self._upload = Uploads(device)
-        self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 16 * self.width * self.height)
+        self.image = cl.Buffer(ctx, MF.WRITE_ONLY, 12 * self.width * self.height)  # packed rgb: read as is
         self.counters = cl.Buffer(ctx, MF.READ_WRITE, 8)
         self.lookup = cl.Buffer(ctx, MF.READ_WRITE, 4 * self.width * self.height)
         self._bilinear = np.uint32(self.config.lookup_filter == "bilinear")
@@ -65,9 +65,9 @@ class EyeStage:
         self._centers = self._upload("center", center) if self._distance else None
         return self._upload("object_reflector", obj_ref), self._upload("tint", tint), self._upload("cube", cube)
 
-    def eye_pass(self, camera, basis, near) -> float:
-        """Rasterize the eye's view (depth along the view axis | triangle id); returns device ms. It needs no
-        cube map, so it runs first and tells which reflectors the eye sees."""
+    def eye_pass(self, camera, basis, near) -> list:
+        """Rasterize the eye's view (depth along the view axis | triangle id); returns the events (not
+        waited for). It needs no cube map, so it runs first and tells which reflectors the eye sees."""
         g = self.geometry
         right, up, forward = basis
         rx, ry, rw, self._tan = eye_rows(right, up, forward, camera.fov, self.width, self.height)
@@ -83,11 +83,11 @@ class EyeStage:
                 ev.append(self.device.launch(kern, self.plan.raster_items(g.n_triangles), v=v, pos=g.pos, tris=g.tris,
                                              out=t.draw_buffer, items=g.items, local_size=ls))
         ev += t.finish()
-        return event_ms(ev)
+        return ev
 
-    def seen_objects(self, objects) -> tuple[np.ndarray, float]:
+    def seen_objects(self, objects) -> tuple[np.ndarray, list]:
         """Whether the last eye pass shows each of `objects` (reflector object indices; nonzero:
-        some pixel does); ms."""
+        some pixel does); the events (the read waits for them)."""
         n_obj = max(len(self.geometry.scene.objects), 1)
         if self._seen is None:
             self._seen = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n_obj)
@@ -99,7 +99,7 @@ class EyeStage:
                                      local_size=self.plan.work_group))
         seen = np.empty(n_obj, np.uint32)
         cl.enqueue_copy(q, seen, self._seen)
-        return seen[np.asarray(objects, np.int64)], event_ms(ev)
+        return seen[np.asarray(objects, np.int64)], ev
 
     def _params(self, background=(0.0, 0.0, 0.0)):
         right, up, forward = self._basis
@@ -108,9 +108,10 @@ class EyeStage:
                             background=background, width=self.width, height=self.height,
                             n_reflectors=self._n_reflectors)
 
-    def lookups(self, layout, read=None) -> float:
+    def lookups(self, layout, read=None) -> list:
         """Choose the cube-map texel of every mirror pixel of the last eye pass under this frame's
-        `layout`; with `read` (a zeroed uint per atlas texel), also mark the texels chosen. ms."""
+        `layout`; with `read` (a zeroed uint per atlas texel), also mark the texels chosen. The
+        events (not waited for)."""
         g = self.geometry
         self._n_reflectors = len(layout.objects)
         self.layout = layout  # the frame's cube-map layout, as these lookups had it
@@ -129,7 +130,7 @@ class EyeStage:
                                          object_reflector=object_reflector, cube=cube, center=self._centers,
                                          lookup=self.lookup, read=read, bilinear=self._bilinear,
                                          local_size=self.plan.work_group))
-        return event_ms(ev)
+        return ev
 
     def _lookup_dir(self):
         return self.lookup_dir if self.lookup_dir is not None else self.device.placeholder()
@@ -146,32 +147,37 @@ class EyeStage:
         """The last lookups' per-slot (atlas offset, res) table on the device."""
         return self._frame_tables[2]
 
-    def composite(self, atlas, background) -> dict:
+    def composite(self, atlas, background) -> list:
         """Shade every pixel of the last eye pass from the texels `lookups` chose; `atlas` holds
-        the frame's finished cube maps."""
+        the frame's finished cube maps. Returns the events (not waited for); its counters are read
+        without blocking, for `composite_counts` once the image is read."""
         g = self.geometry
         q = self.device.queue
         object_reflector, tint, cube = self._frame_tables
         cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8)
         atlas_words = atlas.words if atlas.words is not None else self.device.placeholder()
-        search_ms = 0.0
+        ev = []
         if self._distance and self._n_reflectors and atlas.words is not None:
             # the distance search rewrites each mirror pixel's texel (lookup) from the drawn maps
-            search_ms = event_ms([self.device.launch(
+            ev.append(self.device.launch(
                 self._search, (self.width, self.height), p=self._params(), eye=self.target.words, pos=g.pos, nrm=g.nrm,
                 tris=g.tris, object_reflector=object_reflector, cube=cube, center=self._centers, atlas=atlas_words,
                 lookup=self.lookup, lookup_dir=self._lookup_dir(), steps=np.uint32(self.config.lookup_steps),
-                bilinear=self._bilinear, local_size=self.plan.work_group)])
+                bilinear=self._bilinear, local_size=self.plan.work_group))
         # eight pixels of a row a work item
-        cev = self.device.launch(self._composite, ((self.width + 7) // 8, self.height), p=self._params(background),
+        ev.append(self.device.launch(self._composite, ((self.width + 7) // 8, self.height), p=self._params(background),
                                  eye=self.target.words, pos=g.pos, color=g.color, tris=g.tris,
                                  object_reflector=object_reflector, tint=tint, lookup=self.lookup,
                                  lookup_dir=self._lookup_dir(), cube=cube, bilinear=self._bilinear, atlas=atlas_words,
-                                 image=self.image, counters=self.counters, local_size=self.plan.work_group)
-        counters = np.empty(2, np.uint32)
-        cl.enqueue_copy(q, counters, self.counters)
-        return {"composite_ms": event_ms([cev]) + search_ms, "reflective_pixels": int(counters[0]),
-                "empty_lookups": int(counters[1])}
+                                 image=self.image, counters=self.counters, local_size=self.plan.work_group))
+        self._counted = np.empty(2, np.uint32)
+        self._counted_read = cl.enqueue_copy(q, self._counted, self.counters, is_blocking=False)
+        return ev
+
+    def composite_counts(self) -> dict:
+        """The last composite's counters: mirror pixels, and those of them reading an empty texel."""
+        self._counted_read.wait()
+        return {"reflective_pixels": int(self._counted[0]), "empty_lookups": int(self._counted[1])}
 
     def read_lookups(self) -> np.ndarray:
         """The last lookups' atlas texel per pixel (H, W), 0xFFFFFFFF where none."""
@@ -180,9 +186,9 @@ class EyeStage:
         return out
 
     def read_image(self) -> np.ndarray:
-        out = np.empty((self.height, self.width, 4), np.float32)
+        out = np.empty((self.height, self.width, 3), np.float32)
         cl.enqueue_copy(self.device.queue, out, self.image)
-        return out[:, :, :3].copy()
+        return out
 
     def read_words(self) -> np.ndarray:
         return self.target.read(0, self.width * self.height).reshape(self.height, self.width)

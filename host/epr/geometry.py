@@ -154,15 +154,15 @@ class SceneGeometry:
             radius = float((np.linalg.norm(centers - mid, axis=1) + radii).max())
         self.scene_radius = max(radius, 1e-30)
 
-    def transform(self, frame: int, origin, models=None) -> float:
+    def transform(self, frame: int, origin, models=None) -> list:
         """Transform and shade the full meshes' vertices for `frame` relative to `origin`;
-        returns ms. `models`: this frame's (N, 4, 4) model matrices of the objects' centered
+        returns the kernels' events (not waited for: the frame reads its times at its end). `models`: this frame's (N, 4, 4) model matrices of the objects' centered
         local frames (None: the scene's animation at `frame`). Levels of detail wait for
         shade_levels, once the frame knows which it uses."""
         scene = self.scene
         n_obj = len(scene.objects)
         if n_obj == 0:
-            return 0.0
+            return []
         if models is None:
             models = scene.model_matrices(frame)
         models = np.array(models, np.float64).reshape(n_obj, 4, 4)
@@ -171,7 +171,7 @@ class SceneGeometry:
         self.lod.frame_scales = (models, self.scales)  # choose's scales for these very matrices
         self._wind(mirrored)
         if self.n_vertices == 0:
-            return 0.0
+            return []
         rel = models.copy()
         rel[:, :3, 3] -= np.asarray(origin, np.float64)
         x = np.zeros((n_obj, 3, 4), np.float32)
@@ -186,7 +186,7 @@ class SceneGeometry:
                                    light_pos=np.asarray(light.position, np.float64) - np.asarray(origin, np.float64),
                                    light_color=light.color, ambient=light.ambient, n_vertices=self.n_full_vertices)
         if self.n_full_vertices == 0:
-            return 0.0
+            return []
         # eight vertices a work item (shade.cl)
         ev = [self.device.launch(self._kernel, (self.n_full_vertices + 7) // 8, p=self._shade, **self._shade_args(),
                                  local_size=self.local_size)]
@@ -195,7 +195,7 @@ class SceneGeometry:
             ev.append(self.device.launch(self._item_kernel, self.n_items, n_items=np.uint32(self.n_items),
                                          in_object=self._item_local, item_object=self._item_object, xform=self.xform,
                                          scale=self._scale, out=self.items, local_size=self.local_size))
-        return event_ms(ev)
+        return ev
 
     def _linear_parts(self, lin):
         """Per object: whether its 3x3 part mirrors (det < 0), its largest singular value and its

@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
-from .device import event_ms
 
 MF = cl.mem_flags
 SAT_COLS = 16  # columns a work item of read_sat_cols takes (cubemap.cl)
@@ -30,26 +29,27 @@ class ReadMask:
         self.capacity = 0
         self.buffer = None
 
-    def begin(self, n_texels: int) -> tuple[cl.Buffer, float]:
-        """A zeroed mask of n_texels (uint32 each) for cube_lookups to mark; device ms."""
+    def begin(self, n_texels: int) -> tuple[cl.Buffer, list]:
+        """A zeroed mask of n_texels (uint32 each) for cube_lookups to mark; the fill's events
+        (not waited for)."""
         n = max(int(n_texels), 1)
         if n > self.capacity:  # half the atlas's bytes, whose size TexelTarget.ensure has checked
             self.buffer = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * n)
             self.capacity = n
         ev = cl.enqueue_fill_buffer(self.device.queue, self.buffer, np.uint32(0), 0, 4 * n)
-        return self.buffer, event_ms([ev])
+        return self.buffer, [ev]
 
-    def build(self, layout, cube_table) -> float:
-        """Turn the marked mask into per-face summed-area tables; device ms. cube_table: per
+    def build(self, layout, cube_table) -> list:
+        """Turn the marked mask into per-face summed-area tables; the events (not waited for). cube_table: per
         reflector slot its (atlas offset, res), as the lookups had it (slots without a map: res 0,
         which the kernels skip)."""
         res = int(layout.res.max()) if len(layout.res) else 0
         if res == 0:
-            return 0.0
+            return []
         opts = self.plan.options("cubemap")
         ev = []
         for name, lines in (("read_sat_rows", 6 * res), ("read_sat_cols", 6 * -(-res // SAT_COLS))):
             k = self.device.kernel("cubemap.cl", name, opts)
             ev.append(self.device.launch(k, (lines, len(layout.res)), read=self.buffer, cube=cube_table,
                                          local_size=self.plan.work_group))
-        return event_ms(ev)
+        return ev

@@ -203,36 +203,40 @@ class Renderer:
         g = self.geometry
         if inp.vertices or g._deformed:
             g.deform(inp.vertices)
-        shade_ms = g.transform(frame, eye_pos, inp.models)
+        # each stage's events, their times read once the image is: the host enqueues ahead and waits
+        # only where it reads a result (which reflectors the eye sees; the point counts; the image)
+        timed = {"shade_ms": g.transform(frame, eye_pos, inp.models)}
         refl = list(scene.reflectors)
         # this frame's model matrices and scales, as transform made them
         centers = g.models[refl, :3, 3] if refl else np.zeros((0, 3))
         radii = np.array([g.lod.local_radius[i] * g.scales[i] for i in refl])
         # the eye pass needs no cube map: run it first, so reflectors the eye does not see
         # (off screen or hidden behind others) get no cube map in adaptive mode
-        eye_ms = eye.eye_pass(_Fov(fov), basis, self.near)
+        timed["eye_ms"] = eye.eye_pass(_Fov(fov), basis, self.near)
         res = self.cube_resolutions(centers - eye_pos, radii, basis, fov, size)
-        visibility_ms = 0.0
         if self.config.adaptive and self.plan.occlusion_cull and refl:
-            seen, visibility_ms = eye.seen_objects(refl)
+            seen, seen_events = eye.seen_objects(refl)
+            timed["eye_ms"] += seen_events
             res = np.where(seen > 0, res, 0)
         layout = CubeLayout.build(refl, centers, eye_pos, radii, res)
         self.atlas.ensure(layout.n_texels)
-        clear_ms = event_ms(self.atlas.clear())
+        timed["clear_ms"] = self.atlas.clear()
         # the texels the eye reads are known before any cube map is drawn; EPR draws only those
         # (a frame whose cube maps are wanted whole gets them whole)
         use_mask = self.plan.read_mask and self.config.technique == "epr" and not whole_cubemaps \
             and layout.n_texels > 0
-        read, mask_ms = self.read_mask.begin(layout.n_texels) if use_mask else (None, 0.0)
-        lookup_ms = eye.lookups(layout, read)
+        read, timed["read_mask_ms"] = self.read_mask.begin(layout.n_texels) if use_mask else (None, [])
+        timed["lookup_ms"] = eye.lookups(layout, read)
         if use_mask:
-            mask_ms += self.read_mask.build(layout, eye.cube_table)
+            timed["read_mask_ms"] += self.read_mask.build(layout, eye.cube_table)
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
                            eye_pixel_angle=eye_pixel_angle, near=self.near, read_sat=read)
         tstats = self.technique.render(state, self.atlas)
-        resolve_ms = event_ms(self.atlas.finish())
-        estats = eye.composite(self.atlas, scene.background)
+        timed["clear_ms"] += self.atlas.finish()
+        timed["composite_ms"] = eye.composite(self.atlas, scene.background)
         image = eye.read_image()
+        estats = eye.composite_counts()
+        ms = {k: event_ms(v) for k, v in timed.items()}
         slots = [CubeSlot(k, int(i), scene.objects[i].name, int(layout.offsets[k]), int(layout.res[k]),
                           tuple(float(x) for x in centers[k])) for k, i in enumerate(refl)]
         handed = DeviceCubemaps(self, self._generation, self.atlas.words, layout.n_texels, slots)
@@ -241,13 +245,12 @@ class Renderer:
             for k in range(len(refl)):
                 r = int(layout.res[k])
                 cubes.append(self.atlas.read(int(layout.offsets[k]), 6 * r * r).reshape(6, r, r) if r else EMPTY_CUBE)
-        stage_ms = {"shade_ms": shade_ms, "clear_ms": clear_ms + resolve_ms}
+        stage_ms = {"shade_ms": ms["shade_ms"], "clear_ms": ms["clear_ms"]}
         if use_mask:
-            stage_ms["read_mask_ms"] = mask_ms
+            stage_ms["read_mask_ms"] = ms["read_mask_ms"]
         stage_ms.update({k: v for k, v in tstats.items() if k.endswith("_ms")})
-        stage_ms.update({"eye_ms": eye_ms + visibility_ms, "lookup_ms": lookup_ms,
-                         "composite_ms": estats["composite_ms"]})
-        cube_ms = stage_ms["clear_ms"] + mask_ms + sum(v for k, v in tstats.items() if k.endswith("_ms"))
+        stage_ms.update({"eye_ms": ms["eye_ms"], "lookup_ms": ms["lookup_ms"], "composite_ms": ms["composite_ms"]})
+        cube_ms = stage_ms["clear_ms"] + ms["read_mask_ms"] + sum(v for k, v in tstats.items() if k.endswith("_ms"))
         stats = {
             "frame": int(frame), "technique": self.config.technique, "device": self.device.caps.name,
             "triangles": g.n_triangles, "reflectors": len(refl),
