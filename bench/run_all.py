@@ -216,21 +216,22 @@ def _other_targets(out):
     k = _load(out, "kernels", "json")
     if k:
         for ln in k["lines"]:
-            if ln["kernel"] == "emit_points" and ln.get("frac_copy") and ln["case"] == "breakfast":
+            stage = ln.get("stage", ln["kernel"])  # (runs before the entry points were named per technique)
+            if stage == "emit_points" and ln.get("frac_copy") and ln["case"] == "breakfast":
                 lines.append(f"- point generation ≥ half its bandwidth floor ({ln['technique'].upper()}, breakfast case: "
                              f"emit_points' bytes written and read per second over the streaming-copy ceiling): "
                              f"{100 * ln['frac_copy']:.0f}% of {k['ceilings']['copy_GBps']:.1f} GB/s"
                              f" — {mark(ln['frac_copy'] >= 0.5)}{_gap(0.5, ln['frac_copy'])}")
-            if ln["kernel"] == "splat_points" and ln["frac_atomic"] and ln["case"] == "breakfast":
+            if stage == "splat_points" and ln["frac_atomic"] and ln["case"] == "breakfast":
                 lines.append(f"- splat kernel ≥ half the atomic ceiling ({ln['technique'].upper()}, breakfast case): "
                              f"{100 * ln['frac_atomic']:.0f}% of {k['ceilings']['atomics_per_s'] / 1e9:.3f} G atomics/s"
                              f" — {mark(ln['frac_atomic'] >= 0.5)}{_gap(0.5, ln['frac_atomic'])}")
         # EPR's count writes pairs' texels itself (on CPUs by default every pair it can, so its splat
         # has nothing to do): the same target read over every texel write, the count's and the splat's
         for c in k["lines"]:
-            if c["kernel"] != "count_points" or c["case"] != "breakfast" or not c.get("atomics_per_s"):
+            if c.get("stage", c["kernel"]) != "count_points" or c["case"] != "breakfast" or not c.get("atomics_per_s"):
                 continue
-            splat = [x for x in k["lines"] if x["kernel"] == "splat_points" and x["case"] == "breakfast"
+            splat = [x for x in k["lines"] if x.get("stage", x["kernel"]) == "splat_points" and x["case"] == "breakfast"
                      and x["technique"] == c["technique"] and x.get("atomics_per_s")]
             # writes per second over both kernels' time: (rate x ms) summed, over the ms summed
             parts = [c, *splat]

@@ -68,3 +68,25 @@ def test_soak_smoke(tmp_path, capsys):
     assert rc == 0, capsys.readouterr().err
     doc = json.loads(out.read_text())
     assert doc["frames"] == 12 and doc["pass"] and doc["rss_start_mib"] > 0
+
+
+def test_kernels_regime_case_and_stages(tmp_path, capsys):
+    """The paper's-regime case runs when named, as the renderer renders it (adaptive maps, the read
+    mask), and every point kernel's line is read as its stage whatever its entry point's name (the
+    throughput and the "Where the targets stand" lines depend on it)."""
+    assert bench_cli.main(["kernels", "--smoke", "--cases", "closeup", "--out-dir", str(tmp_path)]) == 0
+    lines = json.loads((tmp_path / "kernels.json").read_text())["lines"]
+    assert {ln["case"] for ln in lines} == {"closeup"}
+    assert "read mask" in lines[0]["what"]
+    count = [ln for ln in lines if ln["stage"] == "count_points"]
+    assert {ln["technique"] for ln in count} == {"vir", "epr", "epr-points"}
+    assert all(ln["kernel"].endswith("count_points") and ln["items"] for ln in count)
+    splat = [ln for ln in lines if ln["stage"] == "splat_points" and ln["technique"] == "vir"]
+    assert splat and splat[0]["kernel"].startswith("vir_splat_points")
+
+
+def test_kernels_unknown_case_names_it(capsys):
+    """Before any device work: the error names the option and the case."""
+    assert bench_cli.main(["kernels", "--smoke", "--cases", "closeup,nope"]) == 2
+    err = capsys.readouterr().err
+    assert "--cases" in err and "nope" in err and "kernels:" not in err

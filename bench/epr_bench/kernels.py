@@ -3,7 +3,10 @@
 Each kernel launch is timed by its OpenCL profiling event: the bench wraps the device's kernel
 lookup so every launch the renderer makes is recorded by name (and pyopencl's scan by the events
 it leaves on its array); the clear (enqueue_fill_buffer) comes from the renderer's clear_ms.
-Median over --iters frames after --warmup. Named cases, including skewed ones; each line gives
+Median over --iters frames after --warmup. Named cases, including skewed ones (whole fixed cube maps:
+the kernels' rates on the full job), and, asked for by name, the paper's regime as it renders
+(adaptive maps up to 512², the read mask): `closeup` (the eye close to the table, 1024×576) and
+`full` (the full-size room, 2.4M triangles, 512×288); each line gives
 the kernel's throughput and its fraction of the device's own ceilings measured in the same run
 (kernels/bench.cl: a streaming copy for bandwidth, a random-address 64-bit atom_min for atomics).
 """
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import tempfile
 from collections import defaultdict
 
@@ -166,8 +170,31 @@ def _plane(name, extents, segments, y=0.0, at=(0.0, 0.0)):
             f'translate = [{at[0]}, {y}, {at[1]}]\ncolor = [0.7, 0.6, 0.5]\n')
 
 
+# The paper's regime, as a user renders it: each case's own eye size and knobs (not --resolution's
+# whole fixed maps). Slow (the full-size room alone takes minutes), so only run when named.
+REGIME_CASES = ("closeup", "full")
+
+
+def regime_case(name: str, frames: int, smoke: bool = False):
+    """(scene, knobs, eye size, what) of a REGIME_CASES row: 20 reflectors, adaptive maps up to 512²,
+    the read mask on (the renderer's defaults)."""
+    from epr_bench.table import CLOSEUP_CAMERA, scene_of
+
+    n_refl = 2 if smoke else 20
+    if name == "closeup":
+        eye, size, cam = ((64, 36) if smoke else (1024, 576)), (0.01 if smoke else 0.1), CLOSEUP_CAMERA
+        what = f"the close-up view, breakfast size {size}, {n_refl} reflectors, eye {eye[0]}x{eye[1]}, adaptive <= 512, read mask"
+    else:
+        eye, size, cam = ((64, 36) if smoke else (512, 288)), (0.01 if smoke else 1.0), {}
+        what = f"the full-size room (size {size}), {n_refl} reflectors, eye {eye[0]}x{eye[1]}, adaptive <= 512, read mask"
+    return scene_of(n_refl, size, eye, frames, cam), {**bc.paper_knobs()}, eye, what
+
+
+WHOLE_MAP_CASES = ("breakfast", "one_huge_triangle", "million_tiny", "all_on_one_texel")
+
+
 def cases(scale: float, size: float, tmp: str, frames: int) -> dict:
-    """name -> (scene, cube_res, what it stresses)."""
+    """name -> (scene, cube_res, what it stresses): whole fixed maps at --resolution (WHOLE_MAP_CASES)."""
     out = {}
     out["breakfast"] = (bc.breakfast(5, size, (320, 180), frames), 256,
                         f"the breakfast room at size {size}, 5 reflectors")
@@ -205,7 +232,9 @@ def parser():
                    help="size of the synthetic cases and the ceiling kernels, 1 = a million tiny triangles")
     p.add_argument("--size", type=float, default=0.05, help="breakfast-room size knob (default 0.05)")
     p.add_argument("--resolution", default="320x180", help="eye image WxH (default 320x180)")
-    p.add_argument("--cases", default=None, help="comma-separated case names (default: all)")
+    p.add_argument("--cases", default=None,
+                   help="comma-separated case names (default: every whole-map case; closeup and full, the paper's "
+                        "regime as it renders, only when named)")
     p.add_argument("--out-dir", default=None, help="default bench/out; with --smoke bench/out-smoke")
     p.add_argument("--device", default=None)
     p.add_argument("--smoke", action="store_true", help="tiny cases, two iterations")
@@ -222,6 +251,7 @@ def run(argv) -> int:
     if args.iters < 1 or args.warmup < 0 or not 0 < args.scale <= 4:
         raise InputError("--iters/--warmup/--scale", "need --iters >= 1, --warmup >= 0, 0 < --scale <= 4")
     res = bc.resolution(args.resolution)
+    wanted = None if args.cases is None else case_names(args.cases, WHOLE_MAP_CASES)  # before any work
     dev = open_device(args.device)  # its own device: the recorder wraps this one only
     rec = Recorder(dev)
     env = bc.environment(dev)
@@ -230,17 +260,22 @@ def run(argv) -> int:
     ceil = ceilings(dev, ceil_scale, args.iters, args.warmup)
     lines = []
     with tempfile.TemporaryDirectory() as tmp:
-        all_cases = cases(args.scale, args.size, tmp, args.warmup + args.iters + 1)
-        names = list(all_cases) if args.cases is None else case_names(args.cases, all_cases)
+        frames = args.warmup + args.iters + 1
+        all_cases = cases(args.scale, args.size, tmp, frames)
+        names = list(all_cases) if wanted is None else wanted
         for cname in names:
-            scene, cube_res, what = all_cases[cname]
-            if not args.no_verify:
-                bc.verify(scene, dev, res, against_reference=cname == "breakfast", log=bc.stderr)
-            for label, tech, knobs in RUNS:
+            if cname in REGIME_CASES:
+                scene, case_knobs, eye, what = regime_case(cname, max(frames, 2), args.smoke)
+            else:
                 # whole cube maps (no read mask): the kernels' rates are read on the full job, the
                 # mask's savings are the ablation's and the tables' business
-                r = bc.renderer(scene, tech, dev, res, cube_res=64 if args.smoke else cube_res, adaptive=False,
-                                read_mask=False, **knobs)
+                scene, cube_res, what = all_cases[cname]
+                case_knobs = {"cube_res": 64 if args.smoke else cube_res, "adaptive": False, "read_mask": False}
+                eye = res
+            if not args.no_verify:
+                bc.verify(scene, dev, eye, against_reference=cname == "breakfast", log=bc.stderr)
+            for label, tech, knobs in RUNS:
+                r = bc.renderer(scene, tech, dev, eye, **case_knobs, **knobs)
                 if hasattr(r.technique, "scan"):
                     rec.wrap_scan(r.technique)
                 per = defaultdict(list)
@@ -288,10 +323,17 @@ def run(argv) -> int:
 
 def case_names(text, all_cases):
     names = [n.strip() for n in text.split(",") if n.strip()]
-    bad = [n for n in names if n not in all_cases]
+    known = [*all_cases, *REGIME_CASES]
+    bad = [n for n in names if n not in known]
     if bad:
-        raise InputError("--cases", f"unknown case(s) {', '.join(bad)}; known: {', '.join(all_cases)}")
+        raise InputError("--cases", f"unknown case(s) {', '.join(bad)}; known: {', '.join(known)}")
     return names
+
+
+def kernel_stage(name: str) -> str:
+    """The pipeline stage of a kernel entry point: the point programs name theirs per technique and
+    lane width (`epr_count_points`, `vir_splat_points8`), the stage is what they share."""
+    return re.sub(r"^(?:vir|epr)_(.*?)(?:8)?$", r"\1", name)
 
 
 def kernel_lines(cname, what, tech, r, per, stats) -> list[dict]:
@@ -304,26 +346,27 @@ def kernel_lines(cname, what, tech, r, per, stats) -> list[dict]:
     n_px = r.width * r.height
     out = []
     for kname, ms in sorted(med.items()):
+        stage = kernel_stage(kname)
         items, unit, nbytes, atomics = None, "", None, None
-        if kname == "transform_shade":
+        if stage == "transform_shade":
             items, unit, nbytes = g.n_full_vertices, "vertices/s", g.n_full_vertices * 84
-        elif kname == "transform_shade_list":
+        elif stage == "transform_shade_list":
             items, unit, nbytes = st["level_vertices"], "vertices/s", st["level_vertices"] * 88
-        elif kname == "raster_color":
+        elif stage == "raster_color":
             items, unit = g.n_triangles * st["views"], "triangle-views/s"
-        elif kname == "raster_id":
+        elif stage == "raster_id":
             items, unit = g.n_triangles, "triangles/s"
-        elif kname == "count_points":  # EPR: also the texels of the pairs it writes itself
+        elif stage == "count_points":  # EPR: also the texels of the pairs it writes itself
             items, unit, atomics = st["triangles_sampled"], "triangles/s", st["texels_direct"]
-        elif kname == "scan":
+        elif stage == "scan":
             items, unit, nbytes = st["triangles_sampled"] + 1, "elements/s", (st["triangles_sampled"] + 1) * 8
-        elif kname == "emit_points":
+        elif stage == "emit_points":
             items, unit, nbytes = st["points"], "points/s", st["points"] * 64
-        elif kname == "splat_points":
+        elif stage == "splat_points":
             items, unit, atomics = st["points"], "points/s", st["texels_written"] - st["texels_direct"]
-        elif kname == "composite":
+        elif stage == "composite":
             items, unit = n_px, "pixels/s"
-        elif kname == "clear (fill_buffer)":
+        elif stage == "clear (fill_buffer)":
             items, unit, nbytes = st["texels"], "texels/s", st["texels"] * 8
         rate = items / ms * 1e3 if items and ms > 0 else None
         gbps = nbytes / ms * 1e-6 if nbytes and ms > 0 else None
@@ -331,7 +374,7 @@ def kernel_lines(cname, what, tech, r, per, stats) -> list[dict]:
         tp = f"{rate / 1e6:.2f} M {unit}" if rate else ""
         if aps:
             tp += f"; {aps / 1e6:.1f} M texel atomics/s"
-        out.append({"case": cname, "what": what, "technique": tech, "kernel": kname, "ms": ms,
+        out.append({"case": cname, "what": what, "technique": tech, "kernel": kname, "stage": stage, "ms": ms,
                     "items": items, "items_text": f"{int(items):,}" if items else "", "unit": unit,
                     "per_s": rate, "throughput_text": tp, "GBps": gbps,
                     "frac_copy": None, "atomics_per_s": aps, "frac_atomic": None,

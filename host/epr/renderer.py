@@ -213,6 +213,9 @@ class Renderer:
         # the eye pass needs no cube map: run it first, so reflectors the eye does not see
         # (off screen or hidden behind others) get no cube map in adaptive mode
         timed["eye_ms"] = eye.eye_pass(_Fov(fov), basis, self.near)
+        # an OpenCL implementation may hold enqueued commands until a flush or a wait (PoCL starts
+        # them on an idle device only then): flush where host work follows
+        self.device.queue.flush()
         res = self.cube_resolutions(centers - eye_pos, radii, basis, fov, size)
         if self.config.adaptive and self.plan.occlusion_cull and refl:
             seen, seen_events = eye.seen_objects(refl)
@@ -229,6 +232,7 @@ class Renderer:
         timed["lookup_ms"] = eye.lookups(layout, read)
         if use_mask:
             timed["read_mask_ms"] += self.read_mask.build(layout, eye.cube_table)
+        self.device.queue.flush()  # the lookups run while the technique prepares its work
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
                            eye_pixel_angle=eye_pixel_angle, near=self.near, read_sat=read)
         tstats = self.technique.render(state, self.atlas)
