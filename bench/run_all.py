@@ -28,6 +28,11 @@ BENCHES = {
               ["table", "--size", "0.1", "--resolution", "512x288", "--frames", "6", "--warmup", "1"]),
     "table_hires": ("Table 1 at a 1024×576 eye (the shipped breakfast camera's resolution)",
                     ["table", "--size", "0.1", "--resolution", "1024x576", "--frames", "4", "--warmup", "1"]),
+    # the paper's regime (issue #20): the close-up view at 1024x576 and the full-size room, Table 1's
+    # frame beside them; the full-size row alone takes minutes
+    "table_regime": ("Table 1 in the paper's regime: the close-up view and the full-size room",
+                     ["table", "--size", "0.1", "--reflectors", "20", "--rows", "closeup,full", "--frames", "5",
+                      "--warmup", "1"]),
     "ablation": ("What each optimization buys (options on and off in one run)",
                  ["ablation", "--size", "0.1", "--resolution", "512x288", "--frames", "8", "--warmup", "1"]),
     "kernels": ("Kernel microbenchmarks",
@@ -37,12 +42,21 @@ BENCHES = {
                   "--warmup", "1"]),
     "scaling": ("Scaling", ["scaling", "--size", "0.05", "--resolution", "320x180", "--frames", "6", "--warmup", "1"]),
     "peer": ("OpenGL peer", ["peer", "--size", "0.1", "--reflectors", "20", "--res", "256", "--frames", "4"]),
+    "raypeer": ("Ray-tracer peer (Embree on the CPU)",
+                ["peer", "--raytrace", "--size", "0.1", "--reflectors", "20", "--res", "256", "--frames", "4",
+                 "--warmup", "1"]),
+    "raypeer_closeup": ("Ray-tracer peer at the close-up view (1024×576)",
+                        ["peer", "--raytrace", "--view", "closeup", "--resolution", "1024x576", "--size", "0.1",
+                         "--reflectors", "20", "--res", "256", "--frames", "4", "--warmup", "1"]),
     "tradeoff_cluster": ("The speed–accuracy sweep on a Dask cluster",
                          ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180",
                           "--frames", "3", "--warmup", "1", "--cluster", "local:2"]),
 }
 # benches that rerun another bench's code at other settings write into their own folder
-SUBDIR = {"tradeoff_cluster": "cluster", "table_hires": "hires"}
+SUBDIR = {"tradeoff_cluster": "cluster", "table_hires": "hires", "table_regime": "regime", "raypeer": "raypeer",
+          "raypeer_closeup": "raypeer-closeup"}
+# what a smoke run keeps of a bench's arguments: the ones that choose what it measures (with values)
+SMOKE_KEEPS = {"--raytrace": 0, "--view": 1, "--rows": 1, "--cluster": 1}
 SOAK = ["--frames", "1000", "--size", "160x120", "--cube-res", "64"]
 BACKEND = ["--scene", "default", "--size", "320x240", "--cube-res", "128", "--techniques", "mvr,epr",
            "--frames", "30", "--warmup", "3"]
@@ -62,10 +76,14 @@ def record(out, name, command, rc, seconds, stdout, stderr):
         json.dump({"command": command, "rc": rc, "seconds": seconds, "date": now()}, f)
 
 
+def smoke_args(args):
+    """A bench's arguments for a smoke run: its command, --smoke, and what chooses what it measures."""
+    kept = [a for i, a in enumerate(args) if a in SMOKE_KEEPS or (i and SMOKE_KEEPS.get(args[i - 1]) == 1)]
+    return [args[0], "--smoke", *kept]
+
+
 def run_bench(out, name, smoke):
-    args = BENCHES[name][1]
-    if smoke:
-        args = [args[0], "--smoke"] + (["--cluster", "local:2"] if "--cluster" in args else [])
+    args = smoke_args(BENCHES[name][1]) if smoke else BENCHES[name][1]
     bench_out = os.path.join(out, SUBDIR[name]) if name in SUBDIR else out
     os.makedirs(bench_out, exist_ok=True)
     cmd = [sys.executable, "-m", "epr_bench", *args, "--out-dir", bench_out]
@@ -183,7 +201,57 @@ def targets(out):
     lines = []
     for folder, eye in ((out, "512×288 eye"), (os.path.join(out, "hires"), "1024×576 eye")):
         lines += _table_targets(_load(folder, "table", "json"), eye)
+    lines += _regime_targets(_load(os.path.join(out, "regime"), "table", "json"))
+    lines += _raypeer_targets(out)
     return "\n".join(lines + _other_targets(out))
+
+
+WALL_MAX = 1.25  # EPR render()'s wall clock over its device time (issue #20)
+
+
+def _row_label(r):
+    view = r.get("view", "table1")
+    return ("Table 1's frame" if view == "table1" else f"the {view} view") + \
+        f", size {r.get('size', 0.1):g}, {r.get('resolution', '')} eye"
+
+
+def _wall_target(r, label):
+    x = r.get("epr_wall_x_device")
+    if x is None:
+        return []
+    return [f"- ({label}) EPR `render()` wall ≤ {WALL_MAX}× its device time (median of per-frame ratios): {x:.2f}× — "
+            f"{mark(x <= WALL_MAX)}" + ("" if x <= WALL_MAX else f" (gap {x / WALL_MAX:.2f}×)")]
+
+
+def _regime_targets(t):
+    """The paper's regime rows (issue #20): EPR >= 3x MVR and >= 2x VIR at the close-up view and at
+    full size, and every row's wall over device time."""
+    lines = []
+    for r in (t or {}).get("rows", []):
+        label = _row_label(r)
+        if r.get("view", "table1") != "table1" or r.get("size", 0.1) != 0.1:
+            for want, other in ((3, "mvr"), (2, "vir")):
+                x = r[f"epr_x_{other}"]
+                lines.append(f"- ({label}) EPR ≥ {want}× faster than {other.upper()}: {x:.2f}× — {mark(x >= want)}"
+                             f"{_gap(want, x)}")
+        lines += _wall_target(r, label)
+    return lines
+
+
+def _raypeer_targets(out):
+    """Issue #20's ray-tracer targets: EPR's frame <= 1/2 of Embree's ray-traced one of the same
+    pixels, EPR's whole cube maps >= 5x faster than Embree casting them (wall clock, same run)."""
+    lines = []
+    for name in ("raypeer", "raypeer_closeup"):
+        d = _load(os.path.join(out, SUBDIR[name]), "peer_raytrace", "json")
+        for row in (d or {}).get("rows", []):
+            label = f"{row['view']} view, {row['resolution']} eye, {row['reflectors']} reflectors"
+            x, w = row["embree_rt_x_epr_wall"], row["embree_cubes_x_eprw_wall"]
+            lines.append(f"- ({label}) EPR's frame ≤ ½ of Embree's ray-traced frame (wall; embreex casts ray by ray, "
+                         f"an upper bound on EPR's lead): {x:.2f}× — {mark(x >= 2)}{_gap(2, x)}")
+            lines.append(f"- ({label}) EPR's whole cube maps ≥ 5× faster than Embree casting them (wall): {w:.2f}× — "
+                         f"{mark(w >= 5)}{_gap(5, w)}")
+    return lines
 
 
 def _table_targets(t, eye):
@@ -203,6 +271,7 @@ def _table_targets(t, eye):
         ratio = r["epr_points"] / max(r["vir_points"], 1)
         lines.append(f"- ({eye}) EPR points ≤ 1/3 of VIR's at {n} reflectors: {r['epr_points']:,.0f} vs {r['vir_points']:,.0f} "
                      f"= {ratio:.2f} — {mark(ratio <= 1 / 3)}")
+        lines += _wall_target(r, eye)
     return lines
 
 
@@ -284,6 +353,19 @@ def section(out, name, title, path):
     return parts + _note(name)
 
 
+def floor_section(out):
+    """`bench/accuracy_floor.py`'s table (run by hand: about 45 minutes), under the accuracy section."""
+    c, md = _load(out, "accuracy_floor", "cmd"), _load(out, "accuracy_floor", "md")
+    parts = ["### Why the error floor: the ideal cube map decomposed", ""]
+    if not c or not md:
+        return parts + ["(not run: `python bench/accuracy_floor.py --scales 1,2,4,8 --json bench/out/accuracy_floor.json`)",
+                        ""] + _note("accuracy_floor")
+    table = [ln for ln in md.splitlines() if ln.startswith("|")]  # its progress lines come first
+    parts += [f"Command: `{c['command']}` — {c['date']}, {c['seconds']:.0f} s wall, exit {c['rc']}.", "",
+              *_note("accuracy_floor_method"), *table, ""]
+    return parts + _note("accuracy_floor")
+
+
 def write_report(out, path):
     parts = ["# epr benchmark results", "",
              "Regenerate with `python bench/run_all.py` (every bench at the settings below; `--only NAME,...` "
@@ -311,6 +393,7 @@ def write_report(out, path):
     parts += section(out, "backend", "Backend use: the caller's inputs, cube maps handed over", path)
     parts += section(out, "corpus", "Real meshes: levels of detail and per-object coverage against Embree", path)
     parts += section(out, "accuracy", "Accuracy against exact reflections: technique x lookup x view", path)
+    parts += floor_section(out)
     parts += ["## Portability: PoCL, Intel's CPU runtime, Oclgrind", ""] + _note("portability")
     with open(path, "w") as f:
         f.write("\n".join(parts))
