@@ -40,11 +40,20 @@ BENCHES = {
     "tradeoff": ("Speed–accuracy trade",
                  ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180", "--frames", "3",
                   "--warmup", "1"]),
+    # mirrors hundreds of pixels across: one cube-map setting (the close-up's adaptive maps are
+    # 32²–64² whatever the maximum above 64)
+    "tradeoff_closeup": ("Speed–accuracy trade at the close-up view",
+                         ["tradeoff", "--view", "closeup", "--resolution", "1024x576", "--reflectors", "20", "--size",
+                          "0.1", "--cube-res", "64", "--density-scale", "1", "--lod-tolerance", "0.1", "--ref-res",
+                          "256", "--frames", "2", "--warmup", "1"]),
     "scaling": ("Scaling", ["scaling", "--size", "0.05", "--resolution", "320x180", "--frames", "6", "--warmup", "1"]),
     "peer": ("OpenGL peer", ["peer", "--size", "0.1", "--reflectors", "20", "--res", "256", "--frames", "4"]),
     "raypeer": ("Ray-tracer peer (Embree on the CPU)",
                 ["peer", "--raytrace", "--size", "0.1", "--reflectors", "20", "--res", "256", "--frames", "4",
                  "--warmup", "1"]),
+    "raypeer_hires": ("Ray-tracer peer on Table 1's frames at a 1024×576 eye",
+                      ["peer", "--raytrace", "--resolution", "1024x576", "--size", "0.1", "--reflectors", "20", "--res",
+                       "256", "--frames", "3", "--warmup", "1"]),
     "raypeer_closeup": ("Ray-tracer peer at the close-up view (1024×576)",
                         ["peer", "--raytrace", "--view", "closeup", "--resolution", "1024x576", "--size", "0.1",
                          "--reflectors", "20", "--res", "256", "--frames", "4", "--warmup", "1"]),
@@ -54,7 +63,7 @@ BENCHES = {
 }
 # benches that rerun another bench's code at other settings write into their own folder
 SUBDIR = {"tradeoff_cluster": "cluster", "table_hires": "hires", "table_regime": "regime", "raypeer": "raypeer",
-          "raypeer_closeup": "raypeer-closeup"}
+          "raypeer_closeup": "raypeer-closeup", "raypeer_hires": "raypeer-hires", "tradeoff_closeup": "tradeoff-closeup"}
 # what a smoke run keeps of a bench's arguments: the ones that choose what it measures (with values)
 SMOKE_KEEPS = {"--raytrace": 0, "--view": 1, "--rows": 1, "--cluster": 1}
 SOAK = ["--frames", "1000", "--size", "160x120", "--cube-res", "64"]
@@ -242,7 +251,7 @@ def _raypeer_targets(out):
     """Issue #20's ray-tracer targets: EPR's frame <= 1/2 of Embree's ray-traced one of the same
     pixels, EPR's whole cube maps >= 5x faster than Embree casting them (wall clock, same run)."""
     lines = []
-    for name in ("raypeer", "raypeer_closeup"):
+    for name in ("raypeer", "raypeer_hires", "raypeer_closeup"):
         d = _load(os.path.join(out, SUBDIR[name]), "peer_raytrace", "json")
         for row in (d or {}).get("rows", []):
             label = f"{row['view']} view, {row['resolution']} eye, {row['reflectors']} reflectors"

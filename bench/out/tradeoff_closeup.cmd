@@ -1,0 +1,1 @@
+{"command": "epr bench tradeoff --view closeup --resolution 1024x576 --reflectors 20 --size 0.1 --cube-res 64 --density-scale 1 --lod-tolerance 0.1 --ref-res 256 --frames 2 --warmup 1 --out-dir bench/out/tradeoff-closeup", "rc": 0, "seconds": 284.25, "date": "2026-12-18T20:00:41+00:00"}
