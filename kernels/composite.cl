@@ -105,7 +105,7 @@ EPR_INLINE float3 pixel_hit(const composite_params *p, int x, int y, global cons
  * pixel). It needs only the frame's cube-map layout, so it runs before the cube maps are drawn;
  * with `mark`, it also sets read[texel] = 1 (the read mask; every writer stores the same 1), for
  * the whole footprint with `bilinear`, which also keeps the direction for the composite. */
-kernel void cube_lookups(composite_params p,
+kernel EPR_SCALAR_ITEMS void cube_lookups(composite_params p,
                          global const ulong *eye,            /* W*H words: depth | triangle id */
                          global const float4 *pos,           /* per vertex, relative to the eye */
                          global const float4 *nrm,           /* per vertex unit normal */
@@ -453,7 +453,7 @@ EPR_INLINE int pixel_arc(const composite_params *p, global const ulong *eye, glo
 
 /* After the cube maps are drawn: each mirror pixel's texel from the distance search (lookup[pix]
  * keeps cube_lookups' plain texel where the search finds nothing or a hole). */
-kernel void distance_lookups(composite_params p,
+kernel EPR_SCALAR_ITEMS void distance_lookups(composite_params p,
                              global const ulong *eye,            /* W*H words: depth | triangle id */
                              global const float4 *pos,           /* per vertex, relative to the eye */
                              global const float4 *nrm,           /* per vertex unit normal */
@@ -513,7 +513,7 @@ kernel void distance_lookups(composite_params p,
  * marks the 3x3 texels about each point on its face, so every point of the arc between two
  * marches (and a read a rounding error off it) lies in a marked texel. With `bilinear` it marks
  * 5x5 (seamless across the face's edges), which hold the footprint of every such point. */
-kernel void mark_arcs(composite_params p, global const ulong *eye, global const float4 *pos,
+kernel EPR_SCALAR_ITEMS void mark_arcs(composite_params p, global const ulong *eye, global const float4 *pos,
                       global const float4 *nrm, global const uint4 *tris, global const int *object_reflector,
                       global const uint2 *cube, global const float4 *center, global const uint *lookup,
                       global uint *read, uint bilinear)
