@@ -1,0 +1,1 @@
+{"command": "epr bench peer --raytrace --size 0.1 --reflectors 20 --res 256 --frames 4 --warmup 1 --out-dir bench/out/raypeer", "rc": 0, "seconds": 121.22644305229187, "date": "2026-12-22T09:51:20+00:00"}

@@ -1,0 +1,1 @@
+{"command": "epr bench peer --raytrace --view closeup --resolution 1024x576 --size 0.1 --reflectors 20 --res 256 --frames 4 --warmup 1 --out-dir bench/out/raypeer-closeup", "rc": 0, "seconds": 181.28874111175537, "date": "2026-12-22T09:54:21+00:00"}

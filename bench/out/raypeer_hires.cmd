@@ -1,0 +1,1 @@
+{"command": "epr bench peer --raytrace --resolution 1024x576 --size 0.1 --reflectors 20 --res 256 --frames 3 --warmup 1 --out-dir bench/out/raypeer-hires", "rc": 0, "seconds": 181.49986147880554, "date": "2026-12-22T09:59:53+00:00"}
