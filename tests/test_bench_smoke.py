@@ -30,8 +30,12 @@ def test_table_columns(tmp_path, capsys):
     assert bench_cli.main(["table", "--smoke", "--reflectors", "1", "--out-dir", str(tmp_path)]) == 0
     row = json.loads((tmp_path / "table.json").read_text())["rows"][0]
     for key in ("triangles", "epr_points", "epr_pointgen_ms", "epr_total_ms", "epr_x_mvr", "vir_points",
-                "vir_total_ms", "mvr_total_ms", "epr_flip", "vir_psnr", "epr_holes", "verification"):
+                "vir_total_ms", "mvr_total_ms", "epr_flip", "vir_psnr", "epr_holes", "verification",
+                "epr_wall_x_device", "epr_host_cpu_ms"):
         assert key in row
+    # the host thread's CPU is part of the wall clock, never more than it
+    for rec in row["frames"]["epr"]:
+        assert 0 < rec["host_cpu_ms"] <= rec["wall_ms"] * 1.05 + 1
 
 
 def test_unknown_bench_and_bad_option(capsys):

@@ -17,6 +17,7 @@ hundreds of pixels and the adaptive maps reach 128²-512² — and `full`, the f
 from __future__ import annotations
 
 import argparse
+import time
 
 from epr import load_scene
 from epr.device import default_device
@@ -108,7 +109,12 @@ def measure_row(n_refl, args, res, dev, knobs, view="table1", size=None, camera=
         # EPR is timed as it renders when nobody reads its cube maps back (with the read mask: only
         # the texels the eye reads; the same image); the holes column needs them whole, from an
         # untimed render of the same frame
-        got = {t: rs[t].render(fi, read_cubemaps=t != "epr") for t in order}
+        got, host_cpu = {}, {}
+        for t in order:
+            # the host thread's own CPU time: what of the wall clock is the host's work, not waiting
+            c0 = time.thread_time()
+            got[t] = rs[t].render(fi, read_cubemaps=t != "epr")
+            host_cpu[t] = (time.thread_time() - c0) * 1e3
         if i < args.warmup:
             continue
         whole = {**got, "epr": rs["epr"].render(fi, read_cubemaps=True)}
@@ -116,6 +122,7 @@ def measure_row(n_refl, args, res, dev, knobs, view="table1", size=None, camera=
         for t in bc.TECHS:
             f = got[t]
             rec = {"frame": fi, **{k: f.stats[k] for k in ("total_ms", "cubemap_ms", "wall_ms", "points")},
+                   "host_cpu_ms": host_cpu[t],
                    "pointgen_ms": f.stats.get("pointgen_ms", 0.0), "splat_ms": f.stats.get("splat_ms", 0.0),
                    "raster_ms": f.stats.get("raster_ms", 0.0), "empty_lookups": f.stats["empty_lookups"],
                    "reflective_pixels": f.stats["reflective_pixels"], "cube_res": f.stats["cube_res"]}
@@ -155,7 +162,8 @@ def measure_row(n_refl, args, res, dev, knobs, view="table1", size=None, camera=
 
 def format_rows(rows):
     header = ["view", "reflectors", "triangles", "EPR points (pointgen ms)", "EPR total ms (× vs MVR)",
-              "VIR points (pointgen ms)", "VIR total ms", "MVR total ms", "EPR ×VIR", "EPR wall ms (÷ device)",
+              "VIR points (pointgen ms)", "VIR total ms", "MVR total ms", "EPR ×VIR",
+              "EPR wall ms (÷ device; the host thread's CPU ms)",
               "FLIP EPR / VIR", "PSNR dB EPR / VIR", "cube holes EPR / VIR", "eye empty lookups EPR / VIR"]
     out = []
     for r in rows:
@@ -167,7 +175,8 @@ def format_rows(rows):
             f"{r['epr_total_ms']:.1f} ({r['epr_x_mvr']:.2f}×)",
             f"{r['vir_points'] / 1e6:.3f}M ({r['vir_pointgen_ms']:.1f})",
             f"{r['vir_total_ms']:.1f}", f"{r['mvr_total_ms']:.1f}", f"{r['epr_x_vir']:.2f}×",
-            f"{r['epr_wall_ms']:.1f} ({r['epr_wall_x_device']:.2f}×)",
+            f"{r['epr_wall_ms']:.1f} ({r['epr_wall_x_device']:.2f}×; host CPU {r['epr_host_cpu_ms']:.1f})"
+            if "epr_host_cpu_ms" in r else f"{r['epr_wall_ms']:.1f} ({r['epr_wall_x_device']:.2f}×)",
             f"{r['epr_flip']:.4f} / {r['vir_flip']:.4f}", f"{r['epr_psnr']:.1f} / {r['vir_psnr']:.1f}",
             f"{r['epr_holes']:.0f} / {r['vir_holes']:.0f}",
             f"{r['epr_empty_lookups_total']} / {r['vir_empty_lookups_total']}"])
