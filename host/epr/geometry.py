@@ -156,8 +156,9 @@ class SceneGeometry:
 
     def transform(self, frame: int, origin, models=None) -> list:
         """Transform and shade the full meshes' vertices for `frame` relative to `origin`;
-        returns the kernels' events (not waited for: the frame reads its times at its end). `models`: this frame's (N, 4, 4) model matrices of the objects' centered
-        local frames (None: the scene's animation at `frame`). Levels of detail wait for
+        returns the kernels' events (not waited for: the frame reads its times at its end).
+        `models`: this frame's (N, 4, 4) model matrices of the objects' centered local frames
+        (None: the scene's animation at `frame`). Levels of detail wait for
         shade_levels, once the frame knows which it uses."""
         scene = self.scene
         n_obj = len(scene.objects)

@@ -40,9 +40,9 @@ class ReadMask:
         return self.buffer, [ev]
 
     def build(self, layout, cube_table) -> list:
-        """Turn the marked mask into per-face summed-area tables; the events (not waited for). cube_table: per
-        reflector slot its (atlas offset, res), as the lookups had it (slots without a map: res 0,
-        which the kernels skip)."""
+        """Turn the marked mask into per-face summed-area tables; the events (not waited for).
+        cube_table: per reflector slot its (atlas offset, res), as the lookups had it (slots without
+        a map: res 0, which the kernels skip)."""
         res = int(layout.res.max()) if len(layout.res) else 0
         if res == 0:
             return []
