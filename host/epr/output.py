@@ -30,6 +30,15 @@ _FORMATS = {".png": "srgb8", ".jpg": "srgb8", ".jpeg": "srgb8", ".tif": "srgb8",
             ".exr": "linear_float"}
 IMAGE_EXTENSIONS = tuple(_FORMATS)
 
+# How PNGs are compressed (OpenImageIO's png: attributes; the pixels are the same in any setting).
+# Measured on epr's rendered frames (bench/notes/s12_b.md, bench/notes/host_profile/png_levels.py):
+# libpng's default adaptive row filter chooses per row among sub/up/average/paeth, which on these
+# frames (large smooth areas, edges) costs 2.6x the time of no filter and gives 12-16% larger files;
+# no filter at zlib's level 6 is both the faster and the smaller. Lower levels save ~12 ms a
+# 1024x576 frame more for 15-40% more bytes, which a sequence does not need: its frames are written
+# on a thread while the next one renders.
+PNG_ATTRIBUTES = {"png:compressionLevel": 6, "png:filter": 0x08}  # 0x08: PNG_FILTER_NONE (png.h)
+
 EMPTY_TEXEL_COLOR = (1.0, 0.0, 1.0)  # magenta (linear) marks cube-map texels nothing wrote
 CROSS_BACKGROUND = (0.0, 0.0, 0.0)   # the unused cells of the cross
 
@@ -51,9 +60,74 @@ def srgb_to_linear(x) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
-def to_srgb8(image) -> np.ndarray:
-    """uint8 sRGB-encoded pixels of a linear float image (rounded to nearest)."""
+def srgb8_formula(image) -> np.ndarray:
+    """uint8 sRGB-encoded pixels of linear values, by the float64 formula (rounded to nearest):
+    the definition `to_srgb8` follows byte for byte."""
     return np.floor(linear_to_srgb(image) * 255.0 + 0.5).astype(np.uint8)
+
+
+class _Srgb8Table:
+    """srgb8_formula of every float32, as a table on the float32's bit pattern.
+
+    The byte the formula gives is a non-decreasing function of a non-negative float32's bits (as
+    the float grows, so do its bits), stepping at 255 thresholds in [0, 1]. Bucket the 2^32 bit
+    patterns by their top 16 bits: each bucket holds at most one step (the buckets are 1/128 of an
+    octave wide, the steps at least 1/113 of their value apart: the power segment's steepest),
+    so a float's byte is `low` below its bucket's threshold and `high` from it on. The thresholds
+    are found by bisection on the bit patterns with the formula itself, so every byte is the
+    formula's: NaN 0, +inf 255, negatives (and -0, -NaN) 0, denormals 0. A bucket with no step
+    has threshold 2^32-1 and low == high. The one bucket that is not non-decreasing holds +inf
+    (255) and the positive NaNs above it (0): the same bisection finds its step (the first NaN).
+    Built once, ~0.1 s; 448 kB."""
+
+    def __init__(self):
+        hi = np.arange(1 << 16, dtype=np.uint32)
+        first, last = hi << 16, (hi << 16) | 0xFFFF
+        self.low, self.high = self._bytes(first), self._bytes(last)
+        self.threshold = np.full(1 << 16, 0xFFFFFFFF, np.uint32)
+        step = np.nonzero(self.low != self.high)[0]
+        finite = step[step < 0x7F80]
+        # more than one step in a bucket would make high - low > 1 (the formula being monotone)
+        if np.any(self.high[finite].astype(int) - self.low[finite] != 1):  # pragma: no cover
+            raise AssertionError("sRGB8 table: a bucket holds more than one step")
+        # the first bit pattern of each bucket with a step whose byte is the bucket's high one
+        lo, up = first[step].astype(np.int64), last[step].astype(np.int64)  # byte(lo) low, byte(up) high
+        want = self.high[step]
+        while np.any(up - lo > 1):
+            mid = (lo + up) // 2
+            is_high = self._bytes(mid.astype(np.uint32)) == want
+            up, lo = np.where(is_high, mid, up), np.where(is_high, lo, mid)
+        self.threshold[step] = up
+
+    @staticmethod
+    def _bytes(bits) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return srgb8_formula(np.asarray(bits, np.uint32).view(np.float32))
+
+    def __call__(self, image: np.ndarray) -> np.ndarray:
+        bits = np.ascontiguousarray(image).view(np.uint32)
+        hi = bits >> 16
+        return np.where(bits >= self.threshold.take(hi), self.high.take(hi), self.low.take(hi))
+
+
+_srgb8_table = None
+_srgb8_lock = threading.Lock()
+
+
+def to_srgb8(image) -> np.ndarray:
+    """uint8 sRGB-encoded pixels of a linear float image (rounded to nearest): srgb8_formula's
+    bytes, for float32 images through a table on the float bits (~5x faster than the float64
+    power; bytes proven equal: tests/test_srgb8.py, and every float32 in [0, 1] once,
+    bench/notes/s12_b.md). Other dtypes take the formula."""
+    global _srgb8_table
+    image = np.asarray(image)
+    if image.dtype != np.float32:  # float64 (or a non-native byte order) has no table
+        return srgb8_formula(image)
+    if _srgb8_table is None:
+        with _srgb8_lock:  # the writer thread and the main one may both ask first
+            if _srgb8_table is None:
+                _srgb8_table = _Srgb8Table()
+    return _srgb8_table(image)
 
 
 # --------------------------------------------------------------------------------------------
@@ -304,6 +378,9 @@ def write_image(path, image) -> None:
             pixels[..., 3] = np.floor(np.clip(np.nan_to_num(img[..., 3].astype(np.float64)), 0, 1) * 255 + 0.5)
         spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
         spec.attribute("oiio:ColorSpace", "sRGB")
+        if path.lower().endswith(".png"):
+            for name, value in PNG_ATTRIBUTES.items():
+                spec.attribute(name, value)
     else:
         pixels = np.ascontiguousarray(img, np.float32)
         spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
