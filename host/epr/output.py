@@ -72,13 +72,13 @@ class _Srgb8Table:
     The byte the formula gives is a non-decreasing function of a non-negative float32's bits (as
     the float grows, so do its bits), stepping at 255 thresholds in [0, 1]. Bucket the 2^32 bit
     patterns by their top 16 bits: each bucket holds at most one step (the buckets are 1/128 of an
-    octave wide, the steps at least 1/113 of their value apart: the power segment's steepest),
+    octave wide, consecutive steps at least 1/111 of their value apart, near 1.0),
     so a float's byte is `low` below its bucket's threshold and `high` from it on. The thresholds
     are found by bisection on the bit patterns with the formula itself, so every byte is the
     formula's: NaN 0, +inf 255, negatives (and -0, -NaN) 0, denormals 0. A bucket with no step
     has threshold 2^32-1 and low == high. The one bucket that is not non-decreasing holds +inf
     (255) and the positive NaNs above it (0): the same bisection finds its step (the first NaN).
-    Built once, ~0.1 s; 448 kB."""
+    Built once (~10 ms); 384 kB."""
 
     def __init__(self):
         hi = np.arange(1 << 16, dtype=np.uint32)
@@ -104,10 +104,19 @@ class _Srgb8Table:
         with np.errstate(invalid="ignore"):
             return srgb8_formula(np.asarray(bits, np.uint32).view(np.float32))
 
+    # values a pass: the pass's temporaries (~1 MB) stay in the cache; whole 1024x576 frames
+    # at once measured 1.6-2x slower (24-34 vs 13-19 ms, bench/notes/s12_b.md)
+    CHUNK = 1 << 15
+
     def __call__(self, image: np.ndarray) -> np.ndarray:
-        bits = np.ascontiguousarray(image).view(np.uint32)
-        hi = bits >> 16
-        return np.where(bits >= self.threshold.take(hi), self.high.take(hi), self.low.take(hi))
+        flat = np.ascontiguousarray(image).view(np.uint32).reshape(-1)
+        out = np.empty(flat.shape, np.uint8)
+        for start in range(0, flat.size, self.CHUNK):
+            bits = flat[start:start + self.CHUNK]
+            hi = bits >> 16
+            out[start:start + self.CHUNK] = np.where(bits >= self.threshold.take(hi), self.high.take(hi),
+                                                     self.low.take(hi))
+        return out.reshape(np.shape(image))
 
 
 _srgb8_table = None
