@@ -280,3 +280,74 @@ def test_pocl_cpu_is_not_measured_at_the_driver_work_group():
     pocl = fake_caps(platform="Portable Computing Language")
     assert 0 not in autotune.candidates("work_group", pocl)
     assert 0 in autotune.candidates("work_group", fake_caps())
+
+
+# ---- the work group's walk (autotune._climb) ----
+
+def groups_timed(caps, ms_of_group):
+    """The measurement's values and the work-group sizes it ran frames of (lanes at their defaults)."""
+    seen = []
+
+    def frame_ms(technique, knobs):
+        seen.append(knobs["work_group"])
+        return ms_of_group(knobs["work_group"])
+    m = autotune.measure(fake_device(caps), frame_ms=frame_ms)
+    return m, set(seen)
+
+
+POCL = dict(platform="Portable Computing Language")  # no work group 0 (a device problem there)
+
+
+def test_the_walk_skips_sizes_beyond_a_slower_neighbour():
+    caps = fake_caps("cpu", 256, **POCL)
+    assert autotune.candidates("work_group", caps) == (64, 32, 128, 256)
+    m, seen = groups_timed(caps, lambda wg: {32: 12.0, 64: 10.0, 128: 11.0, 256: 5.0}[wg])
+    # 256 would have been the fastest: the walk trades finding a second minimum for not compiling it
+    assert seen == {32, 64, 128} and m.values["work_group"] == 64
+    assert set(m.record["best_ms"]["work_group"]) == {"32", "64", "128"}
+
+
+@pytest.mark.parametrize("best", [32, 128, 256])
+def test_the_walk_goes_outwards_while_the_edge_is_fastest(best):
+    caps = fake_caps("cpu", 256, **POCL)
+    ladder = [32, 64, 128, 256]
+    m, seen = groups_timed(caps, lambda wg: 10.0 * (1 + abs(ladder.index(wg) - ladder.index(best))))
+    assert m.values["work_group"] == best
+    want = {32, 64, 128} | ({256} if best >= 128 else set())
+    assert seen == want
+
+
+def test_the_walk_finds_what_timing_every_size_finds_on_one_valley():
+    """On costs with one minimum along the ladder (any shape either side), the walk's choice is the
+    one of timing every candidate, by choose's own rule; with 0 off the ladder timed as well."""
+    rng = random.Random(11)
+    for kind, max_wg, extra in (("cpu", 256, POCL), ("cpu", 256, {}), ("gpu", 1024, {}), ("gpu", 128, {})):
+        caps = fake_caps(kind, max_wg, **extra)
+        cands = autotune.candidates("work_group", caps)
+        ladder = sorted(v for v in cands if v > 0)
+        for _ in range(40):
+            low = rng.randrange(len(ladder))
+            ms = {ladder[low]: 10.0}
+            for step in (-1, 1):  # strictly rising away from the valley's floor, each side its own slope
+                k, level = low + step, 10.0
+                while 0 <= k < len(ladder):
+                    level += rng.uniform(0.5, 5.0)
+                    ms[ladder[k]] = level
+                    k += step
+            ms[0] = rng.uniform(5.0, 30.0)
+            m, seen = groups_timed(caps, ms.__getitem__)
+            default = KNOBS["work_group"].default_on(caps)
+            assert m.values["work_group"] == autotune.choose({v: ms[v] for v in cands}, default), (caps.kind, ms)
+            assert default in seen and (0 in seen) == (0 in cands)
+
+
+def test_the_walk_stops_at_a_size_the_device_cannot_run():
+    caps = fake_caps("cpu", 256, **POCL)
+
+    def frame_ms(wg):
+        if wg == 256:
+            raise DeviceError("CL_OUT_OF_RESOURCES")
+        return {32: 12.0, 64: 10.0, 128: 4.0}[wg]
+    m, seen = groups_timed(caps, frame_ms)
+    assert m.values["work_group"] == 128 and seen == {32, 64, 128, 256}
+    assert "256" not in m.record["best_ms"]["work_group"]

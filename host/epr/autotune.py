@@ -5,7 +5,9 @@ At a device's first use `KernelPlan.resolve` asks `measured(device)` for the val
 lane paths). Those come from a cache file, else from a short measurement: the real kernels on a
 small built-in scene (the breakfast room at a small size), each candidate value rendered in
 turn, frame by frame interleaved, the fastest of a few frames' device time deciding (another
-process's load only ever adds time). Only same-bits
+process's load only ever adds time). The work group's sizes are walked outwards from the
+default, a size beyond a slower neighbour not timed: a size's first frame compiles the kernels
+for it (on PoCL every kernel, every size), which is most of a first measurement. Only same-bits
 values are ever candidates, so a measured plan renders the same bits as the registry's default.
 
 The cache: one JSON file per (device name, vendor, driver version, platform, hash of epr's kernel
@@ -40,6 +42,7 @@ MODES = ("measure", "remeasure", "off")
 FORMAT = 1  # the cache file's layout; a file of another format is measured over
 # work-group sizes tried besides the registry's per-device default (0: the driver's choice)
 WORK_GROUPS = (0, 32, 64, 128, 256)
+SEARCH = "outwards from the default"  # how the work-group sizes are walked (_climb): part of the method
 ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the kernels)
 # another value wins only if its best frame is this much faster than the default's: on Intel's CPU
 # runtime the work group of 0 was 13% faster here and 1.27x slower on VIR's Table 1 frame
@@ -105,7 +108,7 @@ def method() -> str:
     """What a measurement is (scene, candidates, rounds, margin), in a few words: a cache file of
     another method is measured over."""
     return json.dumps({"scene": SCENE, "cube_res": CUBE_RES, "work_groups": WORK_GROUPS, "rounds": ROUNDS,
-                       "margin": MARGIN, "timed_on": TIMED_ON}, sort_keys=True)
+                       "margin": MARGIN, "timed_on": TIMED_ON, "work_group_search": SEARCH}, sort_keys=True)
 
 
 def cache_key(caps) -> dict:
@@ -228,9 +231,62 @@ def choose(best_ms: dict, default):
     return best if best_ms[best] < best_ms[default] * (1.0 - MARGIN) else default
 
 
+def _rounds(frame, values, times: dict, default) -> None:
+    """Time `values` interleaved, frame by frame: one untimed frame of each value not yet run (it
+    builds the kernels), then ROUNDS timed ones of every value, appended to `times[value]`. A value
+    whose frame fails is dropped (its entry removed); the default failing is raised."""
+    fresh = [v for v in values if v not in times]
+    for v in fresh:
+        times[v] = []
+    for round_ in range(ROUNDS + 1):
+        for v in values:
+            if v not in times or (round_ == 0 and v not in fresh):
+                continue
+            try:
+                ms = frame(v)
+            except DeviceError as e:
+                if v == default:
+                    raise
+                log.info("measured tuning: %s dropped: %s", v, e)
+                del times[v]
+                continue
+            if round_:
+                times[v].append(ms)
+
+
+def _climb(frame, cands: tuple, default, times: dict) -> list:
+    """Time the work-group sizes `cands` (the default first; 0, the driver's choice, is off the
+    ladder and timed as it is) by a walk on the ladder of sizes: the default (or the ladder's middle)
+    and its neighbours first, then outwards one size at a time only while the fastest size so far
+    is at the edge of what was timed. A size beyond a slower neighbour is not timed: on PoCL each
+    size compiles every kernel again (4-6 s cold for MVR's, bench/notes/s12_b.md), which is what a
+    first measurement spends its time on. The sizes timed, in order."""
+    ladder = sorted(v for v in cands if v > 0)
+    start = default if default in ladder else ladder[(len(ladder) - 1) // 2]
+    i = ladder.index(start)
+    first = list(dict.fromkeys(v for v in (default, 0, start, *ladder[max(i - 1, 0):i + 2]) if v in cands))
+    _rounds(frame, first, times, default)
+    tried = set(first)
+    while True:
+        live = [v for v in ladder if v in times]
+        if not live:
+            break
+        best = min(live, key=lambda v: min(times[v]))
+        j = ladder.index(best)
+        further = [ladder[k] for k in (j - 1, j + 1) if 0 <= k < len(ladder) and ladder[k] not in tried]
+        if not further:
+            break
+        # the best so far again beside the new sizes: interleaved, as the first ones were
+        _rounds(frame, [best, *further], times, default)
+        tried.update(further)
+        first += further
+    return first
+
+
 def measure(device, frame_ms=None) -> Measurement:
     """Measure MEASURED on `device`, one knob after another (lanes first, then the work group
-    with the lanes chosen), every candidate's frames interleaved. `frame_ms(technique, knobs)` is
+    with the lanes chosen), every candidate's frames interleaved; the work group's sizes by a walk
+    outwards from the default (`_climb`), the lanes' two values both. `frame_ms(technique, knobs)` is
     the device ms of one frame under `knobs` (all of MEASURED): `epr.renderer.TuningFrames(device)`
     renders the built-in scene (SCENE, CUBE_RES) on `device`. A candidate whose kernels fail on the device (a work group it cannot take)
     is dropped; the default failing fails the measurement."""
@@ -247,21 +303,18 @@ def measure(device, frame_ms=None) -> Measurement:
         for name in order:
             techs = TIMED_ON.get(name, ("mvr",))
             techs = (techs,) if isinstance(techs, str) else techs
-            times = {v: [] for v in candidates(name, caps)}
-            for round_ in range(ROUNDS + 1):
-                for v in list(times):
-                    try:
-                        ms = sum(frame_ms(t, {**chosen, name: v}) for t in techs)
-                    except DeviceError as e:
-                        if v == chosen[name]:
-                            raise
-                        log.info("measured tuning: %s=%s dropped on %s: %s", name, v, caps.name, e)
-                        del times[v]
-                        continue
-                    if round_:  # the first round builds kernels: untimed
-                        times[v].append(ms)
+            default = KNOBS[name].default_on(caps)
+
+            def frame(v, name=name, techs=techs):
+                return sum(frame_ms(t, {**chosen, name: v}) for t in techs)
+            cands = candidates(name, caps)
+            times = {}
+            if name == "work_group" and any(v > 0 for v in cands):
+                _climb(frame, cands, default, times)
+            else:
+                _rounds(frame, list(cands), times, default)
             best = {v: min(t) for v, t in times.items()}
-            chosen[name] = choose(best, KNOBS[name].default_on(caps))
+            chosen[name] = choose(best, default)
             found[name] = {str(v): round(ms, 3) for v, ms in best.items()}
             ph.advance(detail=f"{name}={chosen[name]}")
     seconds = time.perf_counter() - t0
@@ -270,4 +323,3 @@ def measure(device, frame_ms=None) -> Measurement:
               "seconds": round(seconds, 2), "rounds": ROUNDS, "best_ms": found,
               "scene": SCENE, "cube_res": CUBE_RES}
     return Measurement(chosen, record)
-
