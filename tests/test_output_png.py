@@ -1,4 +1,4 @@
-"""PNGs are written with no row filter at zlib level 6 (output.PNG_ATTRIBUTES): the setting reaches
+"""PNGs are written with no row filter at zlib level 3 (output.PNG_ATTRIBUTES): the setting reaches
 the file (every row's filter byte is 0, read from the decompressed IDAT stream here with zlib, not
 through OpenImageIO), and the decoded pixels are the ones OpenImageIO's default settings store and
 this file's own float64 sRGB formula gives, for gray and RGB images with special values."""
@@ -56,7 +56,7 @@ def png_rows(path):
         elif kind == b"IDAT":
             idat += body
         pos += 12 + n
-    return ihdr, zlib.decompress(idat)
+    return ihdr, zlib.decompress(idat), idat[:2]
 
 
 @pytest.mark.parametrize("c", [1, 3])
@@ -65,7 +65,9 @@ def test_png_rows_are_unfiltered_and_pixels_exact(tmp_path, c):
     img = image(c=3)[:, :, :c]
     path = tmp_path / "f.png"
     output.write_image(path, img)
-    (w, h, depth, color, _, _, interlace), raw = png_rows(path)
+    (w, h, depth, color, _, _, interlace), raw, zheader = png_rows(path)
+    # the zlib header's FLEVEL (RFC 1950): 1 for the fast levels 2-5 (2 is level 6, 0 levels 0-1)
+    assert zheader[1] >> 6 == 1 and output.PNG_ATTRIBUTES["png:compressionLevel"] == 3
     assert (w, h, depth, interlace) == (img.shape[1], img.shape[0], 8, 0)
     rows = np.frombuffer(raw, np.uint8).reshape(h, 1 + w * c)
     assert np.all(rows[:, 0] == 0), "a row was filtered"  # filter type 0: the row's bytes as they are
@@ -87,7 +89,8 @@ def test_same_pixels_as_openimageios_default_settings(tmp_path):
     output._write_image_file(oiio, str(theirs), spec, px)
     assert ours.read_bytes() != theirs.read_bytes()  # another encoding ...
     np.testing.assert_array_equal(decode(ours), decode(theirs))  # ... of the same pixels
-    _, raw = png_rows(theirs)
+    _, raw, zheader = png_rows(theirs)
+    assert zheader[1] >> 6 == 2  # OpenImageIO's default: zlib's level 6
     assert np.any(np.frombuffer(raw, np.uint8).reshape(96, -1)[:, 0] != 0)  # the default filters rows
 
 

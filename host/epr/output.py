@@ -32,12 +32,13 @@ IMAGE_EXTENSIONS = tuple(_FORMATS)
 
 # How PNGs are compressed (OpenImageIO's png: attributes; the pixels are the same in any setting).
 # Measured on epr's rendered frames (bench/notes/s12_b.md, bench/notes/host_profile/png_levels.py):
-# libpng's default adaptive row filter chooses per row among sub/up/average/paeth, which on these
-# frames (large smooth areas, edges) costs 2.6x the time of no filter and gives 12-16% larger files;
-# no filter at zlib's level 6 is both the faster and the smaller. Lower levels save ~12 ms a
-# 1024x576 frame more for 15-40% more bytes, which a sequence does not need: its frames are written
-# on a thread while the next one renders.
-PNG_ATTRIBUTES = {"png:compressionLevel": 6, "png:filter": 0x08}  # 0x08: PNG_FILTER_NONE (png.h)
+# libpng's default adaptive row filter (it tries sub/up/average/paeth on every row) costs 2.6x the
+# time of no filter on these frames and gives 12-16% larger files. Unfiltered, zlib's level 3 (the
+# last of its fast levels) encodes a 1024x576 frame in ~12 ms against ~25 at level 6, for files
+# 1.3x level 6's (1.08-1.15x what OpenImageIO's defaults wrote, at 1/5 of their time). On a CPU
+# device the encode takes cores from the next frame's kernels: in a 24-frame sequence level 3 gave
+# 13% more frames a second than level 6 (same run, 1024x576), so sequences get the faster one.
+PNG_ATTRIBUTES = {"png:compressionLevel": 3, "png:filter": 0x08}  # 0x08: PNG_FILTER_NONE (png.h)
 
 EMPTY_TEXEL_COLOR = (1.0, 0.0, 1.0)  # magenta (linear) marks cube-map texels nothing wrote
 CROSS_BACKGROUND = (0.0, 0.0, 0.0)   # the unused cells of the cross

@@ -6,8 +6,9 @@ code is the same in both). The frame rate against the one the device time allows
 sum of the frames' stats total_ms); each frame's decoded PNG pixels checked identical between the two.
 Run from the repository root:
   .venv/bin/python bench/notes/host_profile/seq_ab2.py BLOCKS VIEW OLD_CHECKOUT [MODES]
-MODES: comma-separated, of old, new and none (rendering only, nothing written: the host's own
-overhead without the writer); default old,new.
+MODES: comma-separated, of old, new, new:LEVEL (this tree's writer at another zlib level, rows
+unfiltered) and none (rendering only, nothing written: the host's own overhead without the writer);
+default old,new.
 VIEW: full (breakfast as shipped, 1024x576), s03 (generator size 0.3, 1024x576), table (Table 1's
 frame: 20 reflectors, size 0.1, 512x288)."""
 import importlib.util, os, statistics, sys, tempfile, time
@@ -25,6 +26,7 @@ spec = importlib.util.spec_from_file_location("epr._old_output", os.path.join(ol
 old_output = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(old_output)  # its relative imports resolve in the package epr
 new_output = frames_mod.output
+png_default = dict(new_output.PNG_ATTRIBUTES)
 gen = {"full": {}, "s03": {"size": 0.3}, "table": {"reflectors": 20, "size": 0.1, "seed": 1}}[view]
 size = (512, 288) if view == "table" else (1024, 576)
 dev = default_device(None)
@@ -40,6 +42,8 @@ files = {}
 for b in range(blocks):
     for mode in (modes if b % 2 == 0 else modes[::-1]):
         frames_mod.output = old_output if mode == "old" else new_output
+        new_output.PNG_ATTRIBUTES = {**png_default, **({"png:compressionLevel": int(mode[4:])}
+                                                       if mode.startswith("new:") else {})}
         d = tempfile.mkdtemp()
         job = FrameJob(scene="breakfast", config=RenderConfig(), size=size, device=None,
                        out_pattern=os.path.join(d, "f_%04d.png"))
@@ -61,6 +65,7 @@ for b in range(blocks):
         print(f"block {b} {mode}: {N / wall:.2f} frames/s, device allows {N / runs[mode][-1][1]:.2f}, "
               f"load {os.getloadavg()[0]:.2f}", flush=True)
 frames_mod.output = new_output
+new_output.PNG_ATTRIBUTES = png_default
 
 
 def pixels(path):
