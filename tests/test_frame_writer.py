@@ -77,3 +77,26 @@ def test_compact_sidecar_json_holds_the_same_values():
             "e": {"x": np.float32(0.1)}, "f": None, 7: "int key", "g": np.float32("inf"), "h": [float("nan")]}
     assert json.loads(output._dumps(data, None)) == json.loads(output._dumps(data, 2))
     assert json.loads(output._dumps({"x": np.float32(0.1)}, None)) == {"x": float(np.float32(0.1))}
+
+
+def test_stats_are_streamed_on_the_writer_thread_in_frame_order(capsys, tmp_path, scene, monkeypatch):  # noqa: F811
+    import json
+    import threading
+    added = []
+    real = output.JsonFramesWriter.add
+
+    def add(self, st):
+        added.append((st["frame"], threading.current_thread() is threading.main_thread()))
+        real(self, st)
+
+    monkeypatch.setattr(output.JsonFramesWriter, "add", add)
+    rc, _, se = run(capsys, "render", scene, *FAST, "--frames", "0:3", "--stats", "s.json", "--quiet")
+    assert rc == 0, se
+    assert added == [(0, False), (1, False), (2, False)]
+    # resumed: the finished frames' stats (read back, not rendered) keep their place in the order
+    added.clear()
+    rc, _, se = run(capsys, "render", scene, *FAST, "--frames", "0:5", "--stats", "s.json", "--resume", "--quiet")
+    assert rc == 0, se
+    assert [f for f, _ in added] == [0, 1, 2, 3, 4] and not any(main for _, main in added)
+    frames = json.loads((tmp_path / "s.json").read_text())["frames"]
+    assert [st["frame"] for st in frames] == [0, 1, 2, 3, 4]

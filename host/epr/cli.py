@@ -634,9 +634,14 @@ def run_in_process(opts: RenderOptions, args) -> tuple:
             def account(results):
                 for st, skipped in results:
                     summary.add(st, skipped)
-                    if stats is not None:
-                        stats.add(st)
                     ph.advance()
+
+            def streamed(st, skipped):
+                # --stats' indented JSON (~15 ms a full-size frame, pure Python) is written on the
+                # writer's thread too, in frame order, while the next frame renders
+                if stats is not None:
+                    stats.add(st)
+                return st, skipped
 
             # frame N's files are written on a thread while frame N+1 renders (frames.BackgroundWriter)
             with progress.phase("rendering", total=len(opts.frames), unit="frame", kind="frames") as ph, \
@@ -644,10 +649,11 @@ def run_in_process(opts: RenderOptions, args) -> tuple:
                 for f in opts.frames:
                     st = frame_done(probe, f) if args.resume else None
                     if st is not None:
-                        writer.submit(lambda done: (done, True), st)  # in order with the written ones
+                        writer.submit(streamed, st, True)  # in order with the written ones
                     else:
                         frame = plan.renderer.render(f, read_cubemaps=plan.job.cube_dir is not None)
-                        writer.submit(lambda *a: (write_frame(*a), False), plan.renderer.scene, plan.job, f, frame, video)
+                        writer.submit(lambda *a: streamed(write_frame(*a), False), plan.renderer.scene, plan.job, f,
+                                      frame, video)
                     account(writer.completed())
                 account(writer.finish())
             if stats is not None:
