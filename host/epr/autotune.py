@@ -231,7 +231,7 @@ def choose(best_ms: dict, default):
     return best if best_ms[best] < best_ms[default] * (1.0 - MARGIN) else default
 
 
-def _rounds(frame, values, times: dict, default) -> None:
+def _rounds(frame, values, times: dict, default, name: str = "") -> None:
     """Time `values` interleaved, frame by frame: one untimed frame of each value not yet run (it
     builds the kernels), then ROUNDS timed ones of every value, appended to `times[value]`. A value
     whose frame fails is dropped (its entry removed); the default failing is raised."""
@@ -247,14 +247,14 @@ def _rounds(frame, values, times: dict, default) -> None:
             except DeviceError as e:
                 if v == default:
                     raise
-                log.info("measured tuning: %s dropped: %s", v, e)
+                log.info("measured tuning: %s=%s dropped: %s", name, v, e)
                 del times[v]
                 continue
             if round_:
                 times[v].append(ms)
 
 
-def _climb(frame, cands: tuple, default, times: dict) -> list:
+def _climb(frame, cands: tuple, default, times: dict, name: str = "work_group") -> list:
     """Time the work-group sizes `cands` (the default first; 0, the driver's choice, is off the
     ladder and timed as it is) by a walk on the ladder of sizes: the default (or the ladder's middle)
     and its neighbours first, then outwards one size at a time only while the fastest size so far
@@ -265,7 +265,7 @@ def _climb(frame, cands: tuple, default, times: dict) -> list:
     start = default if default in ladder else ladder[(len(ladder) - 1) // 2]
     i = ladder.index(start)
     first = list(dict.fromkeys(v for v in (default, 0, start, *ladder[max(i - 1, 0):i + 2]) if v in cands))
-    _rounds(frame, first, times, default)
+    _rounds(frame, first, times, default, name)
     tried = set(first)
     while True:
         live = [v for v in ladder if v in times]
@@ -277,7 +277,7 @@ def _climb(frame, cands: tuple, default, times: dict) -> list:
         if not further:
             break
         # the best so far again beside the new sizes: interleaved, as the first ones were
-        _rounds(frame, [best, *further], times, default)
+        _rounds(frame, [best, *further], times, default, name)
         tried.update(further)
         first += further
     return first
@@ -312,7 +312,7 @@ def measure(device, frame_ms=None) -> Measurement:
             if name == "work_group" and any(v > 0 for v in cands):
                 _climb(frame, cands, default, times)
             else:
-                _rounds(frame, list(cands), times, default)
+                _rounds(frame, list(cands), times, default, name)
             best = {v: min(t) for v, t in times.items()}
             chosen[name] = choose(best, default)
             found[name] = {str(v): round(ms, 3) for v, ms in best.items()}

@@ -37,7 +37,7 @@ IMAGE_EXTENSIONS = tuple(_FORMATS)
 # last of its fast levels) encodes a 1024x576 frame in ~12 ms against ~25 at level 6, for files
 # 1.3x level 6's (1.08-1.15x what OpenImageIO's defaults wrote, at 1/5 of their time). On a CPU
 # device the encode takes cores from the next frame's kernels: in a 24-frame sequence level 3 gave
-# 13% more frames a second than level 6 (same run, 1024x576), so sequences get the faster one.
+# 13% more frames a second than level 6 (same run, 1024x576): PNGs are written at level 3.
 PNG_ATTRIBUTES = {"png:compressionLevel": 3, "png:filter": 0x08}  # 0x08: PNG_FILTER_NONE (png.h)
 
 EMPTY_TEXEL_COLOR = (1.0, 0.0, 1.0)  # magenta (linear) marks cube-map texels nothing wrote
@@ -126,9 +126,9 @@ _srgb8_lock = threading.Lock()
 
 def to_srgb8(image) -> np.ndarray:
     """uint8 sRGB-encoded pixels of a linear float image (rounded to nearest): srgb8_formula's
-    bytes, for float32 images through a table on the float bits (~5x faster than the float64
-    power; bytes proven equal: tests/test_srgb8.py, and every float32 in [0, 1] once,
-    bench/notes/s12_b.md). Other dtypes take the formula."""
+    bytes, for float32 images through a table on the float bits (5-7x faster than the float64
+    power; the same bytes: tests/test_srgb8.py, and every float32 bit pattern once,
+    bench/notes/host_profile/srgb8_sweep.py). Other dtypes take the formula."""
     global _srgb8_table
     image = np.asarray(image)
     if image.dtype != np.float32:  # float64 (or a non-native byte order) has no table
