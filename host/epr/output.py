@@ -30,6 +30,16 @@ _FORMATS = {".png": "srgb8", ".jpg": "srgb8", ".jpeg": "srgb8", ".tif": "srgb8",
             ".exr": "linear_float"}
 IMAGE_EXTENSIONS = tuple(_FORMATS)
 
+# How PNGs are compressed (OpenImageIO's png: attributes; the pixels are the same in any setting).
+# Measured on epr's rendered frames (bench/notes/s12_b.md, bench/notes/host_profile/png_levels.py):
+# libpng's default adaptive row filter (it tries sub/up/average/paeth on every row) costs 2.6x the
+# time of no filter on these frames and gives 12-16% larger files. Unfiltered, zlib's level 3 (the
+# last of its fast levels) encodes a 1024x576 frame in ~12 ms against ~25 at level 6, for files
+# 1.3x level 6's (1.08-1.15x what OpenImageIO's defaults wrote, at 1/5 of their time). On a CPU
+# device the encode takes cores from the next frame's kernels: in a 24-frame sequence level 3 gave
+# 13% more frames a second than level 6 (same run, 1024x576): PNGs are written at level 3.
+PNG_ATTRIBUTES = {"png:compressionLevel": 3, "png:filter": 0x08}  # 0x08: PNG_FILTER_NONE (png.h)
+
 EMPTY_TEXEL_COLOR = (1.0, 0.0, 1.0)  # magenta (linear) marks cube-map texels nothing wrote
 CROSS_BACKGROUND = (0.0, 0.0, 0.0)   # the unused cells of the cross
 
@@ -51,9 +61,83 @@ def srgb_to_linear(x) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
-def to_srgb8(image) -> np.ndarray:
-    """uint8 sRGB-encoded pixels of a linear float image (rounded to nearest)."""
+def srgb8_formula(image) -> np.ndarray:
+    """uint8 sRGB-encoded pixels of linear values, by the float64 formula (rounded to nearest):
+    the definition `to_srgb8` follows byte for byte."""
     return np.floor(linear_to_srgb(image) * 255.0 + 0.5).astype(np.uint8)
+
+
+class _Srgb8Table:
+    """srgb8_formula of every float32, as a table on the float32's bit pattern.
+
+    The byte the formula gives is a non-decreasing function of a non-negative float32's bits (as
+    the float grows, so do its bits), stepping at 255 thresholds in [0, 1]. Bucket the 2^32 bit
+    patterns by their top 16 bits: each bucket holds at most one step (the buckets are 1/128 of an
+    octave wide, consecutive steps at least 1/111 of their value apart, near 1.0),
+    so a float's byte is `low` below its bucket's threshold and `high` from it on. The thresholds
+    are found by bisection on the bit patterns with the formula itself, so every byte is the
+    formula's: NaN 0, +inf 255, negatives (and -0, -NaN) 0, denormals 0. A bucket with no step
+    has threshold 2^32-1 and low == high. The one bucket that is not non-decreasing holds +inf
+    (255) and the positive NaNs above it (0): the same bisection finds its step (the first NaN).
+    Built once (~10 ms); 384 kB."""
+
+    def __init__(self):
+        hi = np.arange(1 << 16, dtype=np.uint32)
+        first, last = hi << 16, (hi << 16) | 0xFFFF
+        self.low, self.high = self._bytes(first), self._bytes(last)
+        self.threshold = np.full(1 << 16, 0xFFFFFFFF, np.uint32)
+        step = np.nonzero(self.low != self.high)[0]
+        finite = step[step < 0x7F80]
+        # more than one step in a bucket would make high - low > 1 (the formula being monotone)
+        if np.any(self.high[finite].astype(int) - self.low[finite] != 1):  # pragma: no cover
+            raise AssertionError("sRGB8 table: a bucket holds more than one step")
+        # the first bit pattern of each bucket with a step whose byte is the bucket's high one
+        lo, up = first[step].astype(np.int64), last[step].astype(np.int64)  # byte(lo) low, byte(up) high
+        want = self.high[step]
+        while np.any(up - lo > 1):
+            mid = (lo + up) // 2
+            is_high = self._bytes(mid.astype(np.uint32)) == want
+            up, lo = np.where(is_high, mid, up), np.where(is_high, lo, mid)
+        self.threshold[step] = up
+
+    @staticmethod
+    def _bytes(bits) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return srgb8_formula(np.asarray(bits, np.uint32).view(np.float32))
+
+    # values a pass: the pass's temporaries (~1 MB) stay in the cache; whole 1024x576 frames
+    # at once measured 1.6-2x slower (24-34 vs 13-19 ms, bench/notes/s12_b.md)
+    CHUNK = 1 << 15
+
+    def __call__(self, image: np.ndarray) -> np.ndarray:
+        flat = np.ascontiguousarray(image).view(np.uint32).reshape(-1)
+        out = np.empty(flat.shape, np.uint8)
+        for start in range(0, flat.size, self.CHUNK):
+            bits = flat[start:start + self.CHUNK]
+            hi = bits >> 16
+            out[start:start + self.CHUNK] = np.where(bits >= self.threshold.take(hi), self.high.take(hi),
+                                                     self.low.take(hi))
+        return out.reshape(np.shape(image))
+
+
+_srgb8_table = None
+_srgb8_lock = threading.Lock()
+
+
+def to_srgb8(image) -> np.ndarray:
+    """uint8 sRGB-encoded pixels of a linear float image (rounded to nearest): srgb8_formula's
+    bytes, for float32 images through a table on the float bits (5-7x faster than the float64
+    power; the same bytes: tests/test_srgb8.py, and every float32 bit pattern once,
+    bench/notes/host_profile/srgb8_sweep.py). Other dtypes take the formula."""
+    global _srgb8_table
+    image = np.asarray(image)
+    if image.dtype != np.float32:  # float64 (or a non-native byte order) has no table
+        return srgb8_formula(image)
+    if _srgb8_table is None:
+        with _srgb8_lock:  # the writer thread and the main one may both ask first
+            if _srgb8_table is None:
+                _srgb8_table = _Srgb8Table()
+    return _srgb8_table(image)
 
 
 # --------------------------------------------------------------------------------------------
@@ -304,6 +388,9 @@ def write_image(path, image) -> None:
             pixels[..., 3] = np.floor(np.clip(np.nan_to_num(img[..., 3].astype(np.float64)), 0, 1) * 255 + 0.5)
         spec = oiio.ImageSpec(w, h, c, oiio.UINT8)
         spec.attribute("oiio:ColorSpace", "sRGB")
+        if path.lower().endswith(".png"):
+            for name, value in PNG_ATTRIBUTES.items():
+                spec.attribute(name, value)
     else:
         pixels = np.ascontiguousarray(img, np.float32)
         spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
