@@ -1,6 +1,8 @@
 """Shared fixtures: the OpenCL device(s) under test, the test scenes, cached reference cube maps.
 
-Device selection: every test that takes the `device` fixture runs once per device spec.
+Device selection: every test that takes the `device` fixture runs once per device spec; every
+other test that opens a device gets the first spec through PYOPENCL_CTX
+(`_default_to_the_device_under_test`).
 Intel's CPU runtime, where installed in this environment, is registered (`_register_intel_runtime`).
 The specs come from `--epr-device SPEC[,SPEC...]`, else from PYOPENCL_CTX (comma-separated specs
 allowed, e.g. PYOPENCL_CTX="0:0,1:0"), else PoCL (the CPU device every machine here has).
@@ -60,6 +62,17 @@ def pytest_configure(config):
     raw = config.getoption("--epr-config")
     if raw:
         _override_config_defaults(raw)
+    _default_to_the_device_under_test(config)
+
+
+def _default_to_the_device_under_test(config):
+    """Tests without the `device` fixture still open a device: `epr.Renderer(scene)` with no device,
+    the command line in process or in a subprocess, the bench. They take epr's automatic choice,
+    which honours PYOPENCL_CTX; set it to the (first) device under test, so `--epr-device` moves them
+    too instead of leaving them on PoCL (or on a GPU, where automatic choice prefers one). With
+    several specs these tests run once, on the first. Tests of the automatic choice itself unset it
+    (monkeypatch.delenv), so they still see what a user without PYOPENCL_CTX gets."""
+    os.environ["PYOPENCL_CTX"] = _device_specs(config)[0]
 
 
 def _parse_value(key: str, kind: str, text: str):
@@ -127,8 +140,11 @@ def unforced(monkeypatch):
         monkeypatch.setattr(RenderConfig, "__init__", _UNFORCED_INIT[0])
 
 
+_PYOPENCL_CTX = os.environ.get("PYOPENCL_CTX")  # as the run was started (configure replaces it)
+
+
 def _device_specs(config) -> list[str]:
-    raw = config.getoption("--epr-device") or os.environ.get("PYOPENCL_CTX") or POCL
+    raw = config.getoption("--epr-device") or _PYOPENCL_CTX or POCL
     return [s.strip() for s in raw.split(",") if s.strip()] or [POCL]
 
 
@@ -140,7 +156,8 @@ def pytest_generate_tests(metafunc):
 
 def pytest_collection_modifyitems(items):
     for item in items:
-        if "device" in getattr(item, "fixturenames", ()):
+        # `device_spec` alone too: a test that opens its own fresh Device on the spec is a device test
+        if {"device", "device_spec"} & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.opencl)
 
 

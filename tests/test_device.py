@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import epr
+import epr.device
 from epr.device import capabilities, list_devices, open_device
 
 
@@ -34,8 +35,10 @@ def test_pyopencl_ctx_is_honoured(monkeypatch):
     assert "PYOPENCL_CTX" in str(e.value)
 
 
-def test_build_error_names_the_file_and_device_and_keeps_the_log():
-    d = open_device()
+# the device under test (--epr-device), not the automatic choice: these run on every implementation
+
+def test_build_error_names_the_file_and_device_and_keeps_the_log(device):
+    d = device
     with pytest.raises(epr.DeviceError) as e:
         d.program("shade.cl", ("-DEPR_ATOMICS64=1+",))  # `#if 1+` is a preprocessor error
     msg = str(e.value)
@@ -43,8 +46,8 @@ def test_build_error_names_the_file_and_device_and_keeps_the_log():
     assert "error" in msg.lower()  # the compiler's own log is part of the message
 
 
-def test_second_build_is_a_cache_hit():
-    d = open_device()
+def test_second_build_is_a_cache_hit(device_spec):
+    d = open_device(device_spec)  # a fresh Device: its counter starts at the first build
     d.program("shade.cl")
     n = d.builds
     d.program("shade.cl")
@@ -52,9 +55,9 @@ def test_second_build_is_a_cache_hit():
     assert d.builds == n
 
 
-def test_launch_failure_names_the_kernel_device_and_status():
+def test_launch_failure_names_the_kernel_device_and_status(device):
     import pyopencl as cl
-    d = open_device()
+    d = device
     k = d.kernel("cubemap.cl", "resolve_planes")
     buf = cl.Buffer(d.ctx, cl.mem_flags.READ_WRITE, 64)
     too_big = d.caps.max_work_group_size * 2  # more work items per group than the device allows
@@ -62,3 +65,21 @@ def test_launch_failure_names_the_kernel_device_and_status():
         d.launch(k, too_big, buf, buf, np.uint32(1), local_size=too_big)
     msg = str(e.value)
     assert "resolve_planes" in msg and d.caps.name in msg and "WORK_GROUP_SIZE" in msg
+
+
+# ---- the suite's own device selection (tests/conftest.py) ---------------------------------------
+
+
+def test_a_test_without_the_device_fixture_gets_the_device_under_test(pytestconfig):
+    """`epr.Renderer(scene)`, the command line and the bench open epr's automatic choice: under
+    `--epr-device` that is the device under test, not PoCL (before, a run on Intel's runtime left
+    every such test on PoCL)."""
+    from conftest import _device_specs
+    want = open_device(_device_specs(pytestconfig)[0]).caps
+    assert epr.device.default_device().caps == want
+
+
+def test_a_test_on_device_spec_alone_is_a_device_test(device_spec, request):
+    """A test that opens its own fresh Device on the spec (no `device` fixture) is selected by
+    `-m opencl` too (before, CI's device runs skipped it)."""
+    assert request.node.get_closest_marker("opencl") is not None
