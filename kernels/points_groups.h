@@ -94,8 +94,12 @@ EPR_INLINE void cluster_reads(CLUSTER_READS_PARAMS)
         return;
     }
     float3 lo = (float3)(INFINITY), hi = (float3)(-INFINITY);
+    uint g0 = UINT_MAX, g1 = 0; /* its groups lie in [g0, g1] (consecutive in a frame's list; any order is safe) */
     for (uint t = t0; t < t1; ++t) {
-        uint4 tri = tris[tri_list[t].x];
+        uint2 e = tri_list[t];
+        g0 = min(g0, e.y);
+        g1 = max(g1, e.y);
+        uint4 tri = tris[e.x];
         float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, d = pos[tri.z].xyz;
         lo = vmin3(lo, vmin3(a, vmin3(b, d)));
         hi = vmax3(hi, vmax3(a, vmax3(b, d)));
@@ -115,7 +119,6 @@ EPR_INLINE void cluster_reads(CLUSTER_READS_PARAMS)
     r = r * (1.0f + 1e-4f) + 1e-5f * (len3(mid) + r);
     float4 sp = (float4)(mid, r);
     spheres[c] = sp;
-    uint g0 = tri_list[t0].y, g1 = tri_list[t1 - 1].y; /* groups are consecutive in the list */
     for (uint k = 0; k < p.n_reflectors; ++k) {
         int want = 0;
         for (uint g = g0; g <= g1 && !want; ++g)
