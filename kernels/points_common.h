@@ -14,14 +14,10 @@
 
 /* A helper kept out of line: the rare, long paths of count_points' pair test (direct_box,
  * pair_across_faces). Inlined (EPR_INLINE forces it) they bloat the loop over a triangle's maps that
- * runs for every pair: measured with PoCL at the close-up view (bench/notes/s12_a.md), about 2% of
- * the pairs take them, and count_points ran 0.85-0.9x as long with them out of line (the same
- * arithmetic, so the same bits). */
-#ifdef MEAS_INLINE_TMP
-#define EPR_OUTLINE EPR_INLINE
-#else
+ * every pair runs, though about 5% of the pairs take them at the close-up view: out of line,
+ * count_points took 0.88-0.92x as long with PoCL and 0.94x with Intel's runtime (bench/notes/s12_a.md).
+ * The same arithmetic, so the same bits. */
 #define EPR_OUTLINE __attribute__((noinline))
-#endif
 
 /* Whether a group's mask holds reflector slot k. */
 EPR_INLINE int serves(global const uint *mask, uint k)

@@ -19,13 +19,10 @@
         global const uint *read_sat,        /* EPR with p.read_mask: the read mask's face tables */              \
         global const uint *group_reads,     /* with it: per group, group_reads' slots */                         \
         global const float4 *group_spheres, /* with it: per group, its bounding sphere */                        \
-        global const uint *cluster_reads,   /* with it: per cluster, cluster_reads' slots */                     \
-        global const float4 *cluster_spheres, /* with it: per cluster, its bounding sphere */                    \
-        uint cluster_shift,                 /* entry t is in cluster t >> cluster_shift */                      \
         global uint *capped_list            /* the entries over the cap (counters[0] of them) */
 #define COUNT_POINTS_ARGS                                                                                          \
     p, tri_list, pos, color, tris, refl, meta, group_masks, counts, spacing, reach, atlas, counters, read_sat,   \
-        group_reads, group_spheres, cluster_reads, cluster_spheres, cluster_shift, capped_list
+        group_reads, group_spheres, capped_list
 
 EPR_INLINE void count_points(COUNT_POINTS_PARAMS)
 {
@@ -35,11 +32,10 @@ EPR_INLINE void count_points(COUNT_POINTS_PARAMS)
     uint2 entry = tri_list[t];
     uint4 tri = tris[entry.x];
     lattice_t f;
-    uint cl = p.read_mask ? t >> cluster_shift : 0u; /* (no read mask: placeholders, never read) */
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
                               counters + 1, &f, reach + t * p.mask_words, atlas, read_sat,
                               group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0],
-                              cluster_reads + cl * p.mask_words, cluster_spheres[cl], capped_list, t);
+                              capped_list, t);
     uint n = 0;
     if (s > 0.0f) {
         uint rows = lattice_rows(&f, s);

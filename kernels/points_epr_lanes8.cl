@@ -10,7 +10,6 @@
  *   epr_splat_points8     per point, atom_min into the texels of each map it reaches (points_splat8.h)
  *   epr_generate_splat8   the three in one (the fused option), no cloud stored (points_fused.h)
  *   epr_group_reads       per sampling group, the maps whose read masks it can touch (points_groups.h)
- *   epr_cluster_reads     per cluster of listed triangles, its sphere and those maps (points_groups.h)
  * Each entry point is a shared body of the points_*.h stages; the technique and lanes are this
  * file's constants (points_common.h). The host picks the file and the entry points by name. */
 enum { POINTS_EPR = 1, POINTS_LANES = 8 };
@@ -41,9 +40,4 @@ kernel void epr_generate_splat8(GENERATE_SPLAT_PARAMS)
 kernel void epr_group_reads(GROUP_READS_PARAMS)
 {
     group_reads(GROUP_READS_ARGS);
-}
-
-kernel void epr_cluster_reads(CLUSTER_READS_PARAMS)
-{
-    cluster_reads(CLUSTER_READS_ARGS);
 }

@@ -14,11 +14,10 @@
         global const uint4 *tris, global const float4 *refl, global const uint4 *meta,                    \
         global const uint *group_masks, global uint *reach, TEXEL_BUF atlas, global uint *counters,       \
         global const uint *read_sat, global const uint *group_reads, global const float4 *group_spheres,  \
-        global const uint *cluster_reads, global const float4 *cluster_spheres, uint cluster_shift,       \
         global uint *capped_list /* the entries over the cap (counters[0] of them) */
 #define GENERATE_SPLAT_ARGS                                                                                 \
     p, tri_list, pos, color, tris, refl, meta, group_masks, reach, atlas, counters, read_sat, group_reads, \
-        group_spheres, cluster_reads, cluster_spheres, cluster_shift, capped_list
+        group_spheres, capped_list
 
 /* The points of list entry e's lattice (triangle t, frame f, spacing s), made and splatted one at a
  * time; their count added to *made. Returns the texels written. */
@@ -85,11 +84,10 @@ EPR_INLINE void generate_splat(GENERATE_SPLAT_PARAMS)
     uint t = entry.x;
     uint4 tri = tris[t];
     lattice_t f;
-    uint cl = p.read_mask ? j0 >> cluster_shift : 0u; /* (as count_points) */
     float s = lattice_spacing(&p, pos, color, tri, group_masks + entry.y * p.mask_words, refl, meta, counters,
                               counters + 3, &f, reach + j0 * p.mask_words, atlas, read_sat,
                               group_reads + entry.y * p.mask_words, group_spheres[p.read_mask ? entry.y : 0],
-                              cluster_reads + cl * p.mask_words, cluster_spheres[cl], capped_list, j0);
+                              capped_list, j0);
     if (!(s > 0.0f))
         return;
     color_ramp_t ramp = color_ramp(&f, color);

@@ -32,17 +32,15 @@ EPR_INLINE void map_spacing(const points_params *p, float d, float3 ck, float rk
  * none (it faces away from all their centers). Writes the triangle's reach mask: the group's
  * slots, less (EPR) those whose texel centers provably cannot see it and those whose texels it
  * wrote itself (pair_for_points; their count added to *direct). With a read mask, the maps whose
- * read masks the group's or its cluster's bounding sphere does not touch (not in group_read, or
- * not in cluster_read) come last: each of their pairs is PAIR_DONE or PAIR_UNREAD (the triangle
- * lies inside both spheres, so its texel boxes inside theirs), so they matter only for a triangle
- * some other map leaves to its points, and only where they could lower its spacing, which each
- * sphere bounds from below (the same spacing as testing them all; the larger bound skips more). */
+ * read masks the group's bounding sphere does not touch (not in group_read) come last: each of
+ * their pairs is PAIR_DONE or PAIR_UNREAD, so they matter only for a triangle some other map leaves
+ * to its points, and only where they could lower its spacing, which the sphere bounds from below
+ * (the same spacing as testing them all). */
 EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, uint4 tri,
                                   global const float4 *pos, global const float4 *color, global const uint *mask,
                                   global const float4 *refl, global const uint4 *meta, global uint *reach,
                                   TEXEL_BUF atlas, global uint *direct, global const uint *read_sat,
-                                  global const uint *group_read, float4 sphere, global const uint *cluster_read,
-                                  float4 cluster)
+                                  global const uint *group_read, float4 sphere)
 {
     float3 a = pos[tri.x].xyz, b = pos[tri.y].xyz, c = pos[tri.z].xyz;
     float s_vir = INFINITY, s_epr = INFINITY;
@@ -63,7 +61,7 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
         for (uint k = 0; k < p->n_reflectors; ++k) {
             if (!serves(mask, k))
                 continue;
-            if (POINTS_EPR && (sat && !(serves(group_read, k) && serves(cluster_read, k))) != later)
+            if (POINTS_EPR && (sat && !serves(group_read, k)) != later)
                 continue;
             uint4 m = meta[k]; /* res, atlas offset, object, 0 */
             float3 ck = refl[k].xyz;
@@ -74,10 +72,8 @@ EPR_INLINE float triangle_spacing(const points_params *p, const lattice_t *f, ui
                 continue;
             float sv, se;
             if (POINTS_EPR) {
-                if (later) { /* below the group's sphere and its cluster's no spacing of it can be */
-                    float d = epr_fmax(epr_fmax(0.0f, len3(sphere.xyz - ck) - sphere.w),
-                                       len3(cluster.xyz - ck) - cluster.w);
-                    map_spacing(p, d, ck, rk, m.x, &sv, &se);
+                if (later) { /* below the group's sphere no spacing of it can be */
+                    map_spacing(p, epr_fmax(0.0f, len3(sphere.xyz - ck) - sphere.w), ck, rk, m.x, &sv, &se);
                     if (sv >= s_vir && se >= s_epr) {
                         reach[k >> 5] &= ~(1u << (k & 31u));
                         continue;
@@ -123,13 +119,12 @@ EPR_INLINE float lattice_spacing(const points_params *p, global const float4 *po
                                  global const float4 *color, uint4 tri, global const uint *mask, global const float4 *refl, global const uint4 *meta,
                                  global uint *capped, global uint *direct, lattice_t *f, global uint *reach,
                                  TEXEL_BUF atlas, global const uint *read_sat, global const uint *group_read,
-                                 float4 sphere, global const uint *cluster_read, float4 cluster,
-                                 global uint *capped_list, uint entry)
+                                 float4 sphere, global uint *capped_list, uint entry)
 {
     if (!lattice_frame(pos, tri, f))
         return 0.0f;
     float s = triangle_spacing(p, f, tri, pos, color, mask, refl, meta, reach, atlas, direct, read_sat, group_read,
-                               sphere, cluster_read, cluster);
+                               sphere);
     if (s > 0.0f && over_cap(f->L, f->h, p->max_points, s)) {
         capped_list[atomic_inc(capped)] = entry; /* at most one slot per entry: the list never overflows */
         return 0.0f;

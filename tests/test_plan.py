@@ -161,7 +161,7 @@ def test_epr_path_and_kernels_by_name(unforced):
     assert cpu_fused.point_program() == "points_vir_lanes8.cl"
     assert KernelPlan.resolve(RenderConfig(technique="mvr"), dev).cube_map_kernels() == ["raster_color"]
     epr_kernels = KernelPlan.resolve(RenderConfig(technique="epr", fused=False, read_mask=True), dev).cube_map_kernels()
-    assert epr_kernels == ["epr_group_reads", "epr_cluster_reads", "epr_count_points", "scan", "epr_emit_points", "epr_splat_points"]
+    assert epr_kernels == ["epr_group_reads", "epr_count_points", "scan", "epr_emit_points", "epr_splat_points"]
 
 
 # ---- the macros the kernels read ----

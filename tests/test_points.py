@@ -38,7 +38,6 @@ from knobs import batch_plan
 from epr.cubemap import decode
 from epr.lod import sampling_groups
 from epr.plan import POCL_DRIVER_GROUP
-from epr import points as P
 from epr.points import MAX_POINTS_PER_TRIANGLE, POINT, POINTS_PARAMS
 
 MF = cl.mem_flags
@@ -74,10 +73,9 @@ class Batch:
         self.offsets = np.concatenate([[0], np.cumsum(sizes)])[:-1]
         self.n_texels = int(sizes.sum())
 
-    def run(self, device, is_epr, emit=True, extra=(), read=None, clusters=True):
+    def run(self, device, is_epr, emit=True, extra=(), read=None):
         """count (+ emit) over the batch; `read` (0/1 per atlas texel, EPR): with that read mask
-        (its face tables made here, each group's bounding sphere from its triangles, and with
-        `clusters` each cluster's from cluster_reads; without, one cluster that culls nothing)."""
+        (its face tables made here, each group's bounding sphere from its triangles)."""
         ctx, q = device.ctx, device.queue
         self.int64_atomics = device.caps.int64_atomics
         self.plan = batch_plan(device, is_epr)
@@ -123,9 +121,6 @@ class Batch:
         breach = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1) * masks.shape[1])
         # without a read mask (params.read_mask 0) its three table arguments are placeholders
         bsat, breads, bspheres = buf(np.zeros(4, np.uint32)), buf(np.zeros(4, np.uint32)), buf(np.zeros(4, F32))
-        # no clusters: entry t in cluster t >> 31 == 0, which reads every slot and whose sphere is infinite
-        bcreads = buf(np.full(masks.shape[1], 0xFFFFFFFF, np.uint32))
-        bcspheres, cshift = buf(np.array([0, 0, 0, np.inf], F32)), np.uint32(31)
         if read is not None:
             sat = np.zeros(self.n_texels, np.uint32)
             for o, m in zip(self.offsets, self.meta[:, 0].astype(np.int64)):
@@ -143,28 +138,10 @@ class Batch:
             gk = device.kernel(program, "epr_group_reads", opts)
             device.launch(gk, (len(masks), len(self.meta)), p=params, spheres=bspheres, refl=brefl, meta=bmeta,
                           read_sat=bsat, reads=breads, n_groups=np.uint32(len(masks)))
-            if clusters:  # ("poisoned": the buffers as poisoned, cluster_reads not run, to show a test can fail)
-                cshift = np.uint32(P.CLUSTER_SHIFT)
-                ncl = max((n + (1 << int(cshift)) - 1) >> int(cshift), 1)
-                # poisoned: reads of none and spheres far from everything would cull every map
-                bcreads = buf(np.zeros(ncl * masks.shape[1], np.uint32), MF.READ_WRITE)
-                bcspheres = buf(np.tile(np.array([1e30, 1e30, 1e30, 0], F32), (ncl, 1)), MF.READ_WRITE)
-                ck = device.kernel(program, "epr_cluster_reads", opts)
-                if clusters != "poisoned":
-                    device.launch(ck, ncl, p=params, tri_list=blist, pos=bpos, tris=btri, group_masks=bmasks,
-                                  group_reads=breads, refl=brefl, meta=bmeta, read_sat=bsat, spheres=bcspheres,
-                                  reads=bcreads, cluster_shift=cshift, n_clusters=np.uint32(ncl))
-                self.clusters = dict(reads=np.empty((ncl, masks.shape[1]), np.uint32),
-                                     spheres=np.empty((ncl, 4), F32), masks=masks,
-                                     group_reads=np.empty((len(masks), masks.shape[1]), np.uint32),
-                                     groups=entries[:n, 1].copy(), sat=sat)
-                for key, dev in (("reads", bcreads), ("spheres", bcspheres), ("group_reads", breads)):
-                    cl.enqueue_copy(q, self.clusters[key], dev)
         bcapped = cl.Buffer(ctx, MF.READ_WRITE, 4 * max(n, 1))  # the entries over the cap
         device.launch(k, n, p=params, tri_list=blist, pos=bpos, color=bcol, tris=btri, refl=brefl, meta=bmeta,
                       group_masks=bmasks, counts=bcount, spacing=bsp, reach=breach, atlas=batlas, counters=bcap,
-                      read_sat=bsat, group_reads=breads, group_spheres=bspheres, cluster_reads=bcreads,
-                      cluster_spheres=bcspheres, cluster_shift=cshift, capped_list=bcapped)
+                      read_sat=bsat, group_reads=breads, group_spheres=bspheres, capped_list=bcapped)
         reach = np.zeros((max(n, 1), masks.shape[1]), np.uint32)
         for host, dev in ((counts, bcount), (spacing, bsp), (capped, bcap), (reach, breach), (atlas, batlas)):
             cl.enqueue_copy(q, host, dev)

@@ -117,13 +117,12 @@ class KernelPlan:
             return ["raster_color"]
         if t not in ("vir", "epr"):
             return []  # the Embree references draw on the host
-        reads = ([self.point_kernel("group_reads"), self.point_kernel("cluster_reads")]
-                 if t == "epr" and self.values["read_mask"] else [])
+        reads = [self.point_kernel("group_reads")] if t == "epr" and self.values["read_mask"] else []
         if self.values["fused"]:
             return [*reads, self.point_kernel("generate_splat")]
         return [*reads, *(self.point_kernel(s) for s in ("count_points", "scan", "emit_points", "splat_points"))]
 
-    POINT_STAGES = ("count_points", "emit_points", "splat_points", "generate_splat", "group_reads", "cluster_reads")
+    POINT_STAGES = ("count_points", "emit_points", "splat_points", "generate_splat", "group_reads")
 
     def point_program(self) -> str:
         """The point techniques' kernel file for this plan: kernels/points_<technique>.cl (one point a
@@ -137,7 +136,7 @@ class KernelPlan:
         point_program(): <technique>_<stage>, the splats with the lanes' suffix 8."""
         if stage == "scan":
             return "scan"
-        if stage not in self.POINT_STAGES or (stage in ("group_reads", "cluster_reads") and self.technique != "epr"):
+        if stage not in self.POINT_STAGES or (stage == "group_reads" and self.technique != "epr"):
             raise ValueError(f"no point stage {stage!r} for {self.technique}")
         lanes8 = stage in ("splat_points", "generate_splat") and self.values["splat_lanes"] == 8
         return f"{self.technique}_{stage}{'8' if lanes8 else ''}"

@@ -36,12 +36,6 @@ structs.register("point_t", POINT)
 # its points would have served (counted in the stats as capped_triangles), never sampled coarser.
 MAX_POINTS_PER_TRIANGLE = 1 << 20
 
-# EPR's read-mask clusters: 2**CLUSTER_SHIFT consecutive tri_list entries share a bounding sphere
-# (cluster_reads), a level below the sampling group's. 64 neighboring triangles of a mesh level make
-# a small sphere, and 64 of them per sphere keep cluster_reads a few percent of count_points' work
-# (measured: bench/notes/s12_a.md).
-CLUSTER_SHIFT = 6
-
 _scans: dict = {}
 
 
@@ -80,11 +74,6 @@ class PointTechnique(Technique):
         self.reach = None           # per listed triangle (count_points): the slots its points splat into
         self.reach_words = 0        # mask words the reach buffer holds
         self._reads_buf, self._reads_words = None, 0  # group_reads' output, and the words it holds
-        self._clusters_buf, self._cluster_spheres_buf, self._clusters_cap = None, None, 0  # cluster_reads' outputs
-        # the cluster cull: off gives count_points one cluster of every entry that culls nothing (all
-        # slots read, an infinite sphere), so the group rule alone decides (the same bits; for tests
-        # and A/B timing)
-        self.cluster_cull = True
         self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
 
@@ -164,11 +153,9 @@ class PointTechnique(Technique):
         none = dev.placeholder()
         self._read_sat = state.read_sat if state.read_sat is not None else none
         self._group_reads, self._group_spheres, self._group_ms = none, none, 0.0
-        self._cluster_reads, self._cluster_spheres, self._cluster_shift = none, none, np.uint32(CLUSTER_SHIFT)
         base = self.plan.options("points")
         if params["read_mask"] and len(self.group_objects):
             self._mark_group_reads(params, state, base)
-            self._mark_cluster_reads(params, base)
         if self.plan.fused:
             return self._render_fused(params, state, target, stats)
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
@@ -244,9 +231,7 @@ class PointTechnique(Technique):
         g = self.geometry
         return dict(p=params, tri_list=self.tri_list, pos=g.pos, color=g.color, tris=g.tris, refl=self.refl,
                     meta=self.meta, group_masks=self.group_masks, atlas=target.draw_buffer, read_sat=self._read_sat,
-                    group_reads=self._group_reads, group_spheres=self._group_spheres,
-                    cluster_reads=self._cluster_reads, cluster_spheres=self._cluster_spheres,
-                    cluster_shift=self._cluster_shift)
+                    group_reads=self._group_reads, group_spheres=self._group_spheres)
 
     def _recount_buffers(self):
         """Scratch outputs for count_points' runs in the fallback's later passes (only its texel
@@ -306,33 +291,6 @@ class PointTechnique(Technique):
                                      local_size=self.plan.work_group))
         self._group_reads = self._reads_buf
         self._group_ms = event_ms(ev)
-
-    def _mark_cluster_reads(self, params, options):
-        """Per cluster of 2**CLUSTER_SHIFT consecutive listed triangles, its bounding sphere and the
-        cube maps (of those its groups read) whose read masks that sphere touches (`cluster_reads`),
-        for count_points to take the others last too. With the cull off: one cluster for every entry,
-        reading every slot, its sphere infinite (so count_points' group rule alone decides)."""
-        words = self.mask_words
-        if not self.cluster_cull:
-            self._cluster_shift = np.uint32(31)  # t >> 31 == 0 for every entry
-            self._cluster_reads = self._upload("cluster_reads_off", np.full(words, 0xFFFFFFFF, np.uint32))
-            self._cluster_spheres = self._upload("cluster_spheres_off", np.array([[0, 0, 0, np.inf]], np.float32))
-            return
-        n_clusters = max((self.n_sampled + (1 << CLUSTER_SHIFT) - 1) >> CLUSTER_SHIFT, 1)
-        if self._clusters_cap < n_clusters * words:
-            ctx = self.device.ctx
-            self._clusters_buf = cl.Buffer(ctx, MF.READ_WRITE, 4 * n_clusters * words)
-            self._cluster_spheres_buf = cl.Buffer(ctx, MF.READ_WRITE, 16 * n_clusters)
-            self._clusters_cap = n_clusters * words
-        g = self.geometry
-        k = self._kernel("cluster_reads", options)
-        ev = self.device.launch(k, n_clusters, p=params, tri_list=self.tri_list, pos=g.pos, tris=g.tris,
-                                group_masks=self.group_masks, group_reads=self._group_reads, refl=self.refl,
-                                meta=self.meta, read_sat=self._read_sat, spheres=self._cluster_spheres_buf,
-                                reads=self._clusters_buf, cluster_shift=np.uint32(CLUSTER_SHIFT),
-                                n_clusters=np.uint32(n_clusters), local_size=self.plan.work_group)
-        self._cluster_reads, self._cluster_spheres = self._clusters_buf, self._cluster_spheres_buf
-        self._group_ms += event_ms([ev])
 
     def _capped(self, n_capped, state):
         """This frame's triangles over the cap: (their triangles as uint4 rows, each with the
