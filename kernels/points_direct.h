@@ -64,7 +64,7 @@ EPR_INLINE int2 row_span(int f, float ty, const float3 *e, int res, int2 rx)
  * the vertex colors at the hit (direct_texel); with a read mask (sat), only those the eye reads
  * (a box the eye reads a texel of mostly holds texels it does not). Returns how many. */
 EPR_OUTLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, float3 n, float nq, const float3 *e,
-                           float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, global const uint *sat)
+                            float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, global const uint *sat)
 {
     float inv = 2.0f / (float)res;
     uint base = map_offset + (uint)f * (uint)(res * res), w = 0;
@@ -125,8 +125,8 @@ EPR_OUTLINE uint direct_box(int f, int2 rx, int2 ry, int res, uint map_offset, f
  * the points', unless (read mask) the eye reads none of the boxes. A triangle through the cube
  * center is the points'. */
 EPR_OUTLINE int pair_across_faces(float3 a, float3 b, float3 c, float3 n, float nq, int res, uint map_offset,
-                                 float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, uint *written,
-                                 global const uint *sat, int big)
+                                  float3 ca, float3 cb, float3 cc, TEXEL_BUF atlas, uint n_texels, uint *written,
+                                  global const uint *sat, int big)
 {
     float dist = len3(closest_on_triangle((float3)(0.0f), a, b, c));
     if (!(dist > 0.0f))
