@@ -15,7 +15,7 @@
 /* A helper kept out of line: the rare, long paths of count_points' pair test (direct_box,
  * pair_across_faces). Inlined (EPR_INLINE forces it) they bloat the loop over a triangle's maps that
  * every pair runs, though about 5% of the pairs take them at the close-up view: out of line,
- * count_points took 0.88-0.92x as long with PoCL and 0.94x with Intel's runtime (bench/notes/s12_a.md).
+ * count_points took 0.88-0.92x as long with PoCL and 0.91-0.97x with Intel's runtime (bench/notes/s12_a.md).
  * The same arithmetic, so the same bits. */
 #define EPR_OUTLINE __attribute__((noinline))
 
