@@ -220,8 +220,8 @@ WALL_MAX = 1.25  # EPR render()'s wall clock over its device time (issue #20)
 
 def _row_label(r):
     view = r.get("view", "table1")
-    return ("Table 1's frame" if view == "table1" else f"the {view} view") + \
-        f", size {r.get('size', 0.1):g}, {r.get('resolution', '')} eye"
+    name = {"table1": "Table 1's frame", "full": "the full-size room"}.get(view, f"the {view} view")
+    return f"{name}, size {r.get('size', 0.1):g}, {r.get('resolution', '')} eye"
 
 
 def _wall_target(r, label):

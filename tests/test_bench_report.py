@@ -25,7 +25,7 @@ def test_regime_and_raypeer_targets(tmp_path):
              "epr_wall_x_device": 1.20},
             {"view": "closeup", "size": 0.1, "resolution": "1024x576", "epr_x_mvr": 2.0, "epr_x_vir": 6.0,
              "epr_wall_x_device": 1.30},
-            {"view": "table1", "size": 1.0, "resolution": "512x288", "epr_x_mvr": 12.0, "epr_x_vir": 1.9,
+            {"view": "full", "size": 1.0, "resolution": "512x288", "epr_x_mvr": 12.0, "epr_x_vir": 1.9,
              "epr_wall_x_device": 1.10}]
     _write(os.path.join(out, "regime", "table.json"), {"rows": rows})
     _write(os.path.join(out, "raypeer", "peer_raytrace.json"),
@@ -36,7 +36,7 @@ def test_regime_and_raypeer_targets(tmp_path):
     assert any("3× faster than MVR: 2.00× — **not met** (gap 1.50×)" in ln for ln in closeup)
     assert any("2× faster than VIR: 6.00× — **met**" in ln for ln in closeup)
     assert any("wall ≤ 1.25× its device time" in ln and "1.30× — **not met** (gap 1.04×)" in ln for ln in closeup)
-    full = [ln for ln in lines if "size 1," in ln]
+    full = [ln for ln in lines if "the full-size room, size 1," in ln]
     assert any("2× faster than VIR: 1.90× — **not met** (gap 1.05×)" in ln for ln in full)
     assert any("1.10× — **met**" in ln for ln in full)
     # Table 1's own row carries only the wall target here (its speed targets are the table's)
