@@ -37,6 +37,8 @@ BENCHES = {
                  ["ablation", "--size", "0.1", "--resolution", "512x288", "--frames", "8", "--warmup", "1"]),
     "kernels": ("Kernel microbenchmarks",
                 ["kernels", "--scale", "1", "--size", "0.05", "--iters", "5", "--warmup", "1"]),
+    "kernels_regime": ("Kernel microbenchmarks in the paper's regime (as it renders)",
+                       ["kernels", "--cases", "closeup,full", "--iters", "3", "--warmup", "1"]),
     "tradeoff": ("Speed–accuracy trade",
                  ["tradeoff", "--size", "0.05", "--reflectors", "5", "--resolution", "320x180", "--frames", "3",
                   "--warmup", "1"]),
@@ -63,9 +65,9 @@ BENCHES = {
 }
 # benches that rerun another bench's code at other settings write into their own folder
 SUBDIR = {"tradeoff_cluster": "cluster", "table_hires": "hires", "table_regime": "regime", "raypeer": "raypeer",
-          "raypeer_closeup": "raypeer-closeup", "raypeer_hires": "raypeer-hires", "tradeoff_closeup": "tradeoff-closeup"}
+          "raypeer_closeup": "raypeer-closeup", "kernels_regime": "kernels-regime", "raypeer_hires": "raypeer-hires", "tradeoff_closeup": "tradeoff-closeup"}
 # what a smoke run keeps of a bench's arguments: the ones that choose what it measures (with values)
-SMOKE_KEEPS = {"--raytrace": 0, "--view": 1, "--rows": 1, "--cluster": 1}
+SMOKE_KEEPS = {"--raytrace": 0, "--view": 1, "--rows": 1, "--cluster": 1, "--cases": 1}
 SOAK = ["--frames", "1000", "--size", "160x120", "--cube-res", "64"]
 BACKEND = ["--scene", "default", "--size", "320x240", "--cube-res", "128", "--techniques", "mvr,epr",
            "--frames", "30", "--warmup", "3"]
