@@ -160,3 +160,32 @@ def test_stats_report_each_objects_levels_and_choices(device, default_scene):
             assert level == choice[i, k] and 0 <= level < len(entry["faces"])
         assert name not in entry["maps"]  # never its own map
     assert any(level > 0 for e in report.values() for level in e["maps"].values())
+
+
+def test_level_caches_follow_a_deformed_object(device, default_scene):
+    """What a renderer keeps of the levels from frame to frame (the padded error table, the lod
+    report, the groups' radii) follows a deformed object and its return to rest: every frame's
+    report, choice and image bits equal a fresh renderer's of the same frame, and a frame's report
+    is its own (changing it changes no other frame's)."""
+    def fresh():
+        return epr.Renderer(default_scene, technique="epr", cube_res=16, size=(64, 48), device=device, lod=True,
+                            lod_tolerance=1.0)
+    kept = fresh()
+    names = [o.name for o in default_scene.objects]
+    rest = kept.render(0).stats["lod"]
+    name = next(n for n, e in rest.items() if len(e["faces"]) > 1)  # an object with coarser levels
+    mesh = default_scene.objects[names.index(name)].mesh
+    frames = [{}, {name: 1.1 * mesh.vertices}, {name: 1.1 * mesh.vertices}, {}, {}]
+    got = []
+    for i, vertices in enumerate(frames):
+        cam, poses = default_scene.frame_input(i)
+        a = kept.render(camera=cam, poses=poses, vertices=vertices)
+        b = fresh().render(camera=cam, poses=poses, vertices=vertices)
+        assert a.stats["lod"] == b.stats["lod"], f"frame {i}"
+        np.testing.assert_array_equal(a.image.view(np.uint32), b.image.view(np.uint32))
+        got.append(a)
+    assert name not in got[1].stats["lod"] and name in got[3].stats["lod"]  # deformed: its full mesh only
+    before = got[4].stats["lod"][name]["maps"].copy()
+    got[3].stats["lod"][name]["maps"].clear()
+    got[3].stats["lod"][name]["faces"].append(-1)
+    assert got[4].stats["lod"][name]["maps"] == before and -1 not in got[4].stats["lod"][name]["faces"]

@@ -296,6 +296,8 @@ class SceneGeometry:
             r = float(np.sqrt((v ** 2).sum(axis=1).max()))
             self.lod.errors[i], self.lod.level_radius[i] = [0.0], [r]
             self.lod.local_radius[i] = r
+        if self._deformed or vertices:
+            self.lod.changed()  # what was made of the levels' errors and radii is stale
         self._deformed = set(vertices)
 
     def _upload_vertices(self, i, v, n) -> None:
@@ -316,12 +318,13 @@ class SceneGeometry:
                 spheres, _ = _item_spheres(self._local_pos_host, self.tris_host[8 * g0:min(8 * g1, self.n_triangles)])
                 cl.enqueue_copy(q, self._item_local, spheres, dst_offset=16 * g0)
 
-    def shade_levels(self, objects, levels) -> tuple[int, float]:
+    def shade_levels(self, objects, levels) -> tuple[int, list]:
         """Transform and shade, with this frame's matrices (after transform), the vertices of
-        level levels[g] of object objects[g] where that is a coarser level; (vertices, ms)."""
+        level levels[g] of object objects[g] where that is a coarser level; (vertices, the
+        events: not waited for)."""
         ranges = sorted(self.level_vertices[(int(o), int(v))] for o, v in zip(objects, levels) if v > 0)
         if not ranges:
-            return 0, 0.0
+            return 0, []
         key = tuple(ranges)
         if self._level_list is None or self._level_list[0] != key:
             ids = np.concatenate([np.arange(a, a + n, dtype=np.uint32) for a, n in ranges])
@@ -331,7 +334,7 @@ class SceneGeometry:
         p = self._shade.copy()
         p["n_vertices"] = n
         ev = self.device.launch(self._list_kernel, n, p=p, list=buf, **self._shade_args(), local_size=self.local_size)
-        return n, event_ms([ev])
+        return n, [ev]
 
     def read_positions(self) -> np.ndarray:
         """Every vertex's transformed position; a level's are from the last frame that sampled it."""

@@ -223,6 +223,12 @@ class LodTable:
     local_radius: np.ndarray  # (N,) bounding radius about the local origin, local units
     level_radius: list = None  # per object: each level's bounding radius about the local origin (full mesh first)
     frame_scales: tuple = None  # (models, their largest singular values) of the frame, from SceneGeometry.transform
+    generation: int = 0  # counts changes to errors / level_radius (a deformed object's levels): caches key on it
+
+    def changed(self) -> None:
+        """An object's errors or level radii were replaced (SceneGeometry.deform): drop what was made of them."""
+        self.generation += 1
+        self._padded = None
 
     def choose(self, models, layout, tolerance: float, per_map: bool = True) -> np.ndarray:
         """(objects, reflector slots): the level each object is sampled at for each slot's cube
@@ -245,13 +251,11 @@ class LodTable:
         texel = np.maximum(dist, 0.0) * (SMALLEST_TEXEL / np.maximum(layout.res, 1)[None, :].astype(np.float64))
         allowed = tolerance * texel
         # every object at once: its levels' errors padded (never within) to the most levels any has
-        n_levels = np.array([len(e) for e in self.errors], np.int64)
+        n_levels, padded = self._padded_errors()
         rows = np.nonzero((n_levels > 1) & reach.any(axis=1))[0]
         if len(rows) == 0:
             return choice
-        errs = np.full((len(rows), int(n_levels[rows].max())), np.nan)
-        for j, i in enumerate(rows):
-            errs[j, :n_levels[i]] = self.errors[i]
+        errs = padded[rows, :int(n_levels[rows].max())]
         ok = (errs[:, None, :] * scale[rows, None, None]) <= allowed[rows][:, :, None]  # (rows, slots, levels)
         # the coarsest within (level 0 always is); none within: the coarsest, as argmax of all-False gives
         last = ok.shape[2] - 1 - np.argmax(ok[:, :, ::-1], axis=2)
@@ -260,6 +264,17 @@ class LodTable:
             level[:] = np.where(reach[rows], level, np.iinfo(np.int64).max).min(axis=1)[:, None]
         choice[rows] = np.where(reach[rows], level, -1)
         return choice
+
+    def _padded_errors(self):
+        """(levels per object, every object's level errors padded with NaN to the most levels),
+        made once: the levels never change."""
+        if getattr(self, "_padded", None) is None:  # (changed() drops it)
+            n_levels = np.array([len(e) for e in self.errors], np.int64)
+            padded = np.full((len(self.errors), max(int(n_levels.max(initial=0)), 1)), np.nan)
+            for i, e in enumerate(self.errors):
+                padded[i, :len(e)] = e
+            self._padded = (n_levels, padded)
+        return self._padded
 
     def triangles(self, objects, levels) -> tuple[np.ndarray, np.ndarray]:
         """Device triangle indices of level levels[g] of object objects[g], group after group,

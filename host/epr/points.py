@@ -76,6 +76,8 @@ class PointTechnique(Technique):
         self._reads_buf, self._reads_words = None, 0  # group_reads' output, and the words it holds
         self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
+        self._report = None         # (its key, the last lod_report)
+        self._radii = None          # (groups' objects and levels, their levels' radii)
 
     def _triangle_list(self, layout):
         """This frame's triangles to sample, in sampling groups: each (object, level of detail)
@@ -103,6 +105,18 @@ class PointTechnique(Technique):
             self.reach = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * words)
             self.reach_words = words
         self._tri_key = key
+
+    def _lod_report(self, layout) -> dict:
+        """lod_report of this frame's choice, made anew only when the choice, the scales or the
+        layout's objects change (most frames keep them); each frame gets its own copy."""
+        g = self.geometry
+        key = (self.lod_choice.shape, self.lod_choice.tobytes(), g.scales.tobytes(), layout.objects.tobytes(),
+               g.lod.generation)
+        if self._report is None or self._report[0] != key:
+            names = [o.name for o in g.scene.objects]
+            self._report = (key, lod_report(g.lod, self.lod_choice, names, g.scales, layout))
+        return {name: {"faces": list(r["faces"]), "error": list(r["error"]), "maps": dict(r["maps"])}
+                for name, r in self._report[1].items()}
 
     def _kernel(self, stage: str, options):
         """The plan's entry point for `stage` in the plan's point program."""
@@ -142,9 +156,8 @@ class PointTechnique(Technique):
         self._triangle_list(layout)
         n_tri = self.n_sampled
         stats["triangles_sampled"] = n_tri
-        names = [o.name for o in g.scene.objects]
-        stats["lod"] = lod_report(g.lod, self.lod_choice, names, g.scales, layout)
-        stats["level_vertices"], stats["level_shade_ms"] = g.shade_levels(self.group_objects, self.group_levels)
+        stats["lod"] = self._lod_report(layout)
+        stats["level_vertices"], level_events = g.shade_levels(self.group_objects, self.group_levels)
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
@@ -157,7 +170,9 @@ class PointTechnique(Technique):
         if params["read_mask"] and len(self.group_objects):
             self._mark_group_reads(params, state, base)
         if self.plan.fused:
-            return self._render_fused(params, state, target, stats)
+            stats = self._render_fused(params, state, target, stats)
+            stats["level_shade_ms"] = event_ms(level_events)  # (done: the fused pass read its counters)
+            return stats
         ev = [cl.enqueue_fill_buffer(q, self.counters, np.uint32(0), 0, 8),
               cl.enqueue_fill_buffer(q, self.counts, np.uint32(0), 0, 4 * (n_tri + 1))]
         # EPR's count writes the texels of the pairs it keeps from the points: in the fallback it
@@ -214,6 +229,7 @@ class PointTechnique(Technique):
             params["first_triangle"], params["n_triangles"], params["first_point"] = 0, n_tri, 0
         written = np.empty(2, np.uint32)
         cl.enqueue_copy(q, written, self.counters)
+        stats["level_shade_ms"] = event_ms(level_events)  # (done: the queue is in order)
         stats.update(pointgen_ms=gen_ms, splat_ms=splat_ms + event_ms(cev), chunks=len(chunks),
                      # in the fallback every texel write happens in both passes: report one frame's
                      texels_written=int(written[0]) // len(target.passes) + int(counted[1]))
@@ -274,7 +290,10 @@ class PointTechnique(Technique):
         g = self.geometry
         objs, levels = self.group_objects, self.group_levels
         centers = g.models[objs, :3, 3] - np.asarray(state.origin, np.float64)
-        radii = np.array([g.lod.level_radius[o][v] for o, v in zip(objs, levels)]) * g.scales[objs]
+        key = (objs.tobytes(), levels.tobytes(), g.lod.generation)
+        if self._radii is None or self._radii[0] != key:
+            self._radii = (key, np.array([g.lod.level_radius[o][v] for o, v in zip(objs, levels)]))
+        radii = self._radii[1] * g.scales[objs]
         spheres = np.zeros((len(objs), 4), np.float32)
         spheres[:, :3] = centers
         spheres[:, 3] = radii * (1 + 1e-5) + 1e-5 * (np.linalg.norm(centers, axis=1) + radii)
