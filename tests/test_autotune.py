@@ -50,9 +50,9 @@ def stub_measure(monkeypatch, values=None):
     """autotune.measure replaced: counts its calls, returns `values` (else every knob's last candidate)."""
     calls = []
 
-    def measure(device, frame_ms=None):
+    def measure(device, frame_ms=None, technique=None):
         calls.append(device)
-        v = values or {n: autotune.candidates(n, device.caps)[-1] for n in autotune.MEASURED}
+        v = values or {n: autotune.candidates(n, device.caps)[-1] for n in autotune.measured_knobs(technique)}
         return autotune.Measurement(dict(v), {"measured_at": "now", "seconds": 0.0, "best_ms": {}})
     monkeypatch.setattr(autotune, "measure", measure)
     return calls
@@ -219,7 +219,7 @@ def test_simulators_are_not_measured(tuning_on, monkeypatch):
 
 
 def test_a_failed_measurement_is_a_notice_and_the_defaults(tuning_on, monkeypatch):
-    def broken(device, frame_ms=None):
+    def broken(device, frame_ms=None, technique=None):
         raise DeviceError("no luck")
     monkeypatch.setattr(autotune, "measure", broken)
     with pytest.warns(InputNotice, match="no luck"):
@@ -351,3 +351,51 @@ def test_the_walk_stops_at_a_size_the_device_cannot_run():
     m, seen = groups_timed(caps, frame_ms)
     assert m.values["work_group"] == 128 and seen == {32, 64, 128, 256}
     assert "256" not in m.record["best_ms"]["work_group"]
+
+
+# ---- a measurement for one technique ----
+
+def test_a_technique_is_measured_on_its_own_frames_for_the_knobs_it_reads():
+    """measure(technique=t) times only the knobs t's kernels read (MVR splats nothing), every frame
+    one of t's own: a first `epr render` (MVR) compiles no point program; with no technique, every
+    knob on the technique TIMED_ON names (what `epr devices --plan` and the Embree references ask)."""
+    caps = fake_caps("cpu", 256)
+    for technique in autotune.KNOBS_OF:
+        seen = []
+
+        def frame_ms(t, knobs):
+            seen.append(t)
+            return 10.0
+        m = autotune.measure(fake_device(caps), frame_ms=frame_ms, technique=technique)
+        assert set(m.values) == set(autotune.measured_knobs(technique)) == set(autotune.KNOBS_OF[technique])
+        assert set(seen) == {technique} and m.record["technique"] == technique
+    assert "splat_lanes" not in autotune.measured_knobs("mvr")
+    seen = []
+    autotune.measure(fake_device(caps), frame_ms=lambda t, knobs: seen.append(t) or 10.0)
+    assert set(seen) == {"mvr", "vir"}
+    with pytest.raises(ValueError):
+        autotune.measured_knobs("raytrace")
+
+
+def test_each_technique_has_its_own_cache_and_the_plan_asks_for_its_own(tuning_on, monkeypatch):
+    dev = fake_device(fake_caps("cpu", 256))
+    keys = {json.dumps(autotune.cache_key(dev.caps, t), sort_keys=True) for t in (None, *autotune.KNOBS_OF)}
+    assert len({autotune.cache_path(json.loads(k)) for k in keys}) == 4
+    asked = []
+
+    def measure(device, technique=None):
+        asked.append(technique)
+        return autotune.measured(device, None, technique)
+    stub_measure(monkeypatch, None)
+    mvr = KernelPlan.resolve(RenderConfig(technique="mvr"), dev, measure=measure)
+    assert asked == ["mvr"]
+    assert mvr.sources["raster_lanes"] == mvr.sources["work_group"] == "measured"
+    assert mvr.sources["splat_lanes"] == "device"  # MVR's measurement does not time it
+    assert KernelPlan.resolve(RenderConfig(technique="epr"), dev, measure=measure).sources["splat_lanes"] == "measured"
+    KernelPlan.resolve(RenderConfig(technique="raytrace"), dev, measure=measure)
+    assert asked == ["mvr", "epr", None]  # the Embree reference: the every-technique measurement
+    # a technique whose knobs the user all set asks nothing
+    KernelPlan.resolve(RenderConfig(technique="mvr", raster_lanes=8, work_group=64), dev, measure=measure)
+    assert asked == ["mvr", "epr", None]
+    assert {p.name for p in tuning_on.iterdir()} == {autotune.cache_path(autotune.cache_key(dev.caps, t)).name
+                                                     for t in ("mvr", "epr", None)}

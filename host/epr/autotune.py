@@ -52,9 +52,16 @@ MARGIN = 0.15
 # eye). Enough triangles to fill a CPU's cores as the real frames do: at 7,600 the lanes' choice flipped
 # (Intel's runtime measured raster_lanes=1 faster there, and it was 2.2x slower on Table 1's frame)
 SCENE = {"generator": {"reflectors": 2, "size": 0.04}, "camera": {"resolution": [64, 36]}}
-CUBE_RES = {"mvr": 32, "vir": 16}
-# what each knob is timed on: the technique whose kernels it changes most
+CUBE_RES = {"mvr": 32, "vir": 16, "epr": 16}
+# what each knob is timed on, in a measurement for every technique: the technique whose kernels it
+# changes most
 TIMED_ON = {"raster_lanes": "mvr", "splat_lanes": "vir", "work_group": ("mvr", "vir")}
+# a measurement for one technique (the one a renderer asks for): the knobs its kernels read, each
+# timed on that technique's own frames; a first `epr render` (MVR) then compiles none of the point
+# programs, nor the alternatives of a knob it never reads (bench/notes/s12_b.md: most of a cold
+# measurement is compiling)
+KNOBS_OF = {"mvr": ("raster_lanes", "work_group"), "vir": ("raster_lanes", "splat_lanes", "work_group"),
+            "epr": ("raster_lanes", "splat_lanes", "work_group")}
 
 
 @dataclass(frozen=True)
@@ -108,12 +115,27 @@ def method() -> str:
     """What a measurement is (scene, candidates, rounds, margin), in a few words: a cache file of
     another method is measured over."""
     return json.dumps({"scene": SCENE, "cube_res": CUBE_RES, "work_groups": WORK_GROUPS, "rounds": ROUNDS,
-                       "margin": MARGIN, "timed_on": TIMED_ON, "work_group_search": SEARCH}, sort_keys=True)
+                       "margin": MARGIN, "timed_on": TIMED_ON, "knobs_of": KNOBS_OF, "work_group_search": SEARCH},
+                      sort_keys=True)
 
 
-def cache_key(caps) -> dict:
-    return {"device": caps.name, "vendor": caps.vendor, "driver": caps.driver, "platform": caps.platform,
-            "kernels": kernel_source_hash(), "method": hashlib.sha256(method().encode()).hexdigest()[:16]}
+def cache_key(caps, technique: str | None = None) -> dict:
+    """What a cache file is of: the device, its driver, epr's kernels, the method, and the technique
+    a one-technique measurement was for (none: every technique's)."""
+    key = {"device": caps.name, "vendor": caps.vendor, "driver": caps.driver, "platform": caps.platform,
+           "kernels": kernel_source_hash(), "method": hashlib.sha256(method().encode()).hexdigest()[:16]}
+    if technique is not None:
+        key["technique"] = technique
+    return key
+
+
+def measured_knobs(technique: str | None) -> tuple:
+    """The knobs a measurement for `technique` (None: every technique) times, in MEASURED's order."""
+    if technique is None:
+        return MEASURED
+    if technique not in KNOBS_OF:
+        raise ValueError(f"no measured tuning for technique {technique!r} (known: {', '.join(KNOBS_OF)})")
+    return tuple(n for n in MEASURED if n in KNOBS_OF[technique])
 
 
 def cache_path(key: dict) -> Path:
@@ -138,10 +160,10 @@ def candidates(name: str, caps) -> tuple:
     return (default, *(v for v in pool if v != default))
 
 
-def _valid(values, caps) -> str | None:
-    """Why `values` (from a cache file) cannot be used on `caps`, or None."""
-    if not isinstance(values, dict) or set(values) != set(MEASURED):
-        return f"it holds {sorted(values) if isinstance(values, dict) else values!r}, not the knobs {list(MEASURED)}"
+def _valid(values, caps, knobs=MEASURED) -> str | None:
+    """Why `values` (from a cache file) cannot be used on `caps` for a measurement of `knobs`, or None."""
+    if not isinstance(values, dict) or set(values) != set(knobs):
+        return f"it holds {sorted(values) if isinstance(values, dict) else values!r}, not the knobs {list(knobs)}"
     for name, v in values.items():
         if v not in candidates(name, caps) or isinstance(v, bool):
             return f"{name}={v!r} is not a value this device can take ({', '.join(map(str, candidates(name, caps)))})"
@@ -173,7 +195,7 @@ def load(key: dict, caps) -> Measurement | None:
     if data.get("key") != key:
         _notice(path, "the tuning cache is of another device, driver or kernel source; ignored, measuring again")
         return None
-    why = _valid(data.get("values"), caps)
+    why = _valid(data.get("values"), caps, measured_knobs(key.get("technique")))
     if why:
         _notice(path, f"the tuning cache is stale: {why}; ignored, measuring again")
         return None
@@ -199,22 +221,23 @@ def save(key: dict, m: Measurement) -> None:
 _measured: dict = {}
 
 
-def measured(device, frame_ms=None) -> Measurement | None:
-    """The measured values of `device` (an epr Device), once per process per cache key; None where
-    measuring is off, for simulators, or where the measurement itself failed. `frame_ms` is what
-    `measure` times (`epr.renderer.TuningFrames`, given by the caller: this module renders nothing
-    itself, so the plan and the renderer can ask it without an import cycle)."""
+def measured(device, frame_ms=None, technique: str | None = None) -> Measurement | None:
+    """The measured values of `device` (an epr Device) for `technique` (the knobs it reads, timed on
+    its frames; None: every technique's), once per process per cache key; None where measuring is
+    off, for simulators, or where the measurement itself failed. `frame_ms` is what `measure` times
+    (`epr.renderer.TuningFrames`, given by the caller: this module renders nothing itself, so the
+    plan and the renderer can ask it without an import cycle)."""
     m = mode()
     if m == "off" or device.caps.simulator:
         return None
-    key = cache_key(device.caps)
+    key = cache_key(device.caps, technique)
     memo = json.dumps(key, sort_keys=True)
     if memo in _measured:
         return _measured[memo]
     found = load(key, device.caps) if m == "measure" else None
     if found is None:
         try:
-            found = measure(device, frame_ms)
+            found = measure(device, frame_ms, technique=technique)
         except EprError as e:  # a device that cannot render the scene gets its defaults, said once
             warnings.warn(InputNotice(ENV, f"measuring the tuning of {device.caps.name} failed ({e}); "
                                            "using its defaults"), stacklevel=2)
@@ -283,9 +306,10 @@ def _climb(frame, cands: tuple, default, times: dict, name: str = "work_group") 
     return first
 
 
-def measure(device, frame_ms=None) -> Measurement:
-    """Measure MEASURED on `device`, one knob after another (lanes first, then the work group
-    with the lanes chosen), every candidate's frames interleaved; the work group's sizes by a walk
+def measure(device, frame_ms=None, technique: str | None = None) -> Measurement:
+    """Measure MEASURED on `device` (with `technique`, only the knobs it reads, each timed on its
+    frames: measured_knobs), one knob after another (lanes first, then the work group with the
+    lanes chosen), every candidate's frames interleaved; the work group's sizes by a walk
     outwards from the default (`_climb`), the lanes' two values both. `frame_ms(technique, knobs)` is
     the device ms of one frame under `knobs` (all of MEASURED): `epr.renderer.TuningFrames(device)`
     renders the built-in scene (SCENE, CUBE_RES) on `device`. A candidate whose kernels fail on the device (a work group it cannot take)
@@ -295,13 +319,14 @@ def measure(device, frame_ms=None) -> Measurement:
     caps = device.caps
     if frame_ms is None:
         raise ValueError("a measurement needs frame_ms, the device ms of a frame (epr.renderer.TuningFrames)")
-    chosen = {n: KNOBS[n].default_on(caps) for n in MEASURED}
+    chosen = {n: KNOBS[n].default_on(caps) for n in MEASURED}  # a frame takes every knob: the rest at defaults
     found = {}
-    order = [n for n in ("raster_lanes", "splat_lanes") if n in MEASURED] + \
-            [n for n in MEASURED if n not in ("raster_lanes", "splat_lanes")]
+    knobs = measured_knobs(technique)
+    order = [n for n in ("raster_lanes", "splat_lanes") if n in knobs] + \
+            [n for n in knobs if n not in ("raster_lanes", "splat_lanes")]
     with progress.phase("measuring the tuning", total=len(order), unit="knob", kind="tuning") as ph:
         for name in order:
-            techs = TIMED_ON.get(name, ("mvr",))
+            techs = TIMED_ON.get(name, ("mvr",)) if technique is None else technique
             techs = (techs,) if isinstance(techs, str) else techs
             default = KNOBS[name].default_on(caps)
 
@@ -321,5 +346,5 @@ def measure(device, frame_ms=None) -> Measurement:
     log.info("measured tuning on %s in %.1f s: %s", caps.name, seconds, chosen)
     record = {"measured_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
               "seconds": round(seconds, 2), "rounds": ROUNDS, "best_ms": found,
-              "scene": SCENE, "cube_res": CUBE_RES}
-    return Measurement(chosen, record)
+              "scene": SCENE, "cube_res": CUBE_RES, "technique": technique}
+    return Measurement({n: chosen[n] for n in knobs}, record)

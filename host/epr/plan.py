@@ -11,7 +11,7 @@ lacks) and of the choices between kernels (EPR's path, the fused kernel, the fal
 
 from __future__ import annotations
 
-from .tuning import DIRECT_ALL, KNOBS, MEASURED, PER_DEVICE, atomics64
+from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
 
 # kernel families a plan builds; every family gets every knob's macro (the kernels keep no defaults
 # of their own for them). The point family is a program file per (technique, splat path):
@@ -70,12 +70,17 @@ class KernelPlan:
 
     @classmethod
     def resolve(cls, config, device, measure=None) -> "KernelPlan":
-        """The plan of `config` (a validated RenderConfig) on `device` (an epr Device); `measure(device)`
-        gives the device's measured tuning (an epr.autotune.Measurement or None; the Renderer passes
-        epr.renderer.measured_tuning), asked only for knobs the user leaves (its own renderers set them all)."""
+        """The plan of `config` (a validated RenderConfig) on `device` (an epr Device); `measure(device,
+        technique=...)` gives the device's measured tuning for the config's technique (an
+        epr.autotune.Measurement or None; the Renderer passes epr.renderer.measured_tuning), asked only
+        for knobs the user leaves (its own renderers set them all)."""
+        from .autotune import KNOBS_OF, measured_knobs
         values, sources = {}, {}
-        left = [n for n in MEASURED if n not in config.tuning]
-        measurement = measure(device) if left and measure is not None else None
+        # the technique's own measurement (the knobs its kernels read); the Embree references, which
+        # plan no cube maps, the every-technique one
+        technique = config.technique if config.technique in KNOBS_OF else None
+        left = [n for n in measured_knobs(technique) if n not in config.tuning]
+        measurement = measure(device, technique=technique) if left and measure is not None else None
         for name, knob in KNOBS.items():
             if name in config.tuning:
                 values[name], sources[name] = config.tuning[name], "user"

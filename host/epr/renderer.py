@@ -298,9 +298,10 @@ def _check_layouts_once(dev, plan):
         _checked.add(key)
 
 
-def measured_tuning(device):
-    """The device's measured tuning (`epr.autotune.measured`), timed on renderers of the built-in scene."""
-    return autotune.measured(device, TuningFrames(device))
+def measured_tuning(device, technique=None):
+    """The device's measured tuning for `technique` (`epr.autotune.measured`; None: every
+    technique's), timed on renderers of the built-in scene."""
+    return autotune.measured(device, TuningFrames(device), technique)
 
 
 class TuningFrames:

@@ -244,9 +244,11 @@ def markdown() -> str:
              "`RenderConfig().with_(early_z=False)`) or its `epr render` option (listed by `epr render --help-all`). "
              "`epr devices --plan` prints what every technique resolves to on every device, and each frame's "
              "`stats[\"plan\"]` says what ran and where each value came from.", "",
-             "The per-device knobs that change only speed are *measured*: at a device's first use a short timing of "
-             "the real kernels on a small built-in scene chooses among their values, cached per device, "
-             "driver and kernel source in `$XDG_CACHE_HOME/epr/tuning/` (`EPR_TUNING=remeasure` measures again, "
+             "The per-device knobs that change only speed are *measured*: at a technique's first use on a device a "
+             "short timing of that technique's real kernels on a small built-in scene chooses among the values of "
+             "the knobs it reads (MVR: the work group and the raster lanes; VIR and EPR: the splat lanes too), "
+             "cached per device, driver, kernel source and technique in `$XDG_CACHE_HOME/epr/tuning/` "
+             "(`EPR_TUNING=remeasure` measures again, "
              "`EPR_TUNING=off` keeps the device defaults below; `epr.autotune`). A knob you set is never measured.", "",
              "*Same bits*: yes means only speed changes (the image and cube-map bits are the same either way; "
              "`bench/golden.py` and the tests check it).", "",
