@@ -411,13 +411,17 @@ def write_report(out, path):
     print(f"wrote {path}", file=sys.stderr)
 
 
-def main():
-    p = argparse.ArgumentParser()
+def parser():
+    p = argparse.ArgumentParser(prog="python bench/run_all.py", description=__doc__.split("\n")[0])
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--only", default=None,
                    help=f"comma-separated: {', '.join([*BENCHES, 'soak', 'cluster_fps', 'backend', 'corpus', 'accuracy'])}")
     p.add_argument("--report-only", action="store_true", help="rewrite RESULTS.md from bench/out without running")
-    a = p.parse_args()
+    return p
+
+
+def main():
+    a = parser().parse_args()
     out = os.path.join(HERE, "out-smoke" if a.smoke else "out")
     os.makedirs(out, exist_ok=True)
     names = a.only.split(",") if a.only else [*BENCHES, "soak", "cluster_fps", "backend", "corpus", "accuracy"]

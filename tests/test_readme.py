@@ -185,11 +185,13 @@ def test_setup_is_what_ci_runs():
 
 
 def _cli_options() -> set[str]:
-    """Every option string of `epr` and its commands (tuning ones included), and the suite's own
-    pytest options (tests/conftest.py)."""
+    """Every option string of `epr` and its commands (tuning ones included), of `epr bench`'s
+    benches and `bench/run_all.py`, and the suite's own pytest options (tests/conftest.py)."""
     import argparse
+    import importlib.util
 
     from epr import cli
+    from epr_bench import cli as bench_cli
 
     def walk(parser, out):
         for action in parser._actions:
@@ -200,7 +202,14 @@ def _cli_options() -> set[str]:
         return out
 
     conftest = (REPO / "tests" / "conftest.py").read_text()
-    return walk(cli.build_parser(show_all=True), set()) | set(re.findall(r"addoption\(\s*\"(--[\w-]+)\"", conftest))
+    known = walk(cli.build_parser(show_all=True), set())
+    for run in bench_cli.BENCHES.values():  # each bench module's own parser()
+        walk(sys.modules[run.__module__].parser(), known)
+    spec = importlib.util.spec_from_file_location("run_all", REPO / "bench" / "run_all.py")
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    walk(run_all.parser(), known)
+    return known | set(re.findall(r"addoption\(\s*\"(--[\w-]+)\"", conftest))
 
 
 def test_every_option_named_exists():
