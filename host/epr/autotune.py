@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import DeviceError, EprError, InputError, InputNotice
-from .tuning import KNOBS, MEASURED
+from .tuning import KNOBS, KNOBS_OF, MEASURED, measured_knobs
 
 log = logging.getLogger(__name__)
 
@@ -56,12 +56,7 @@ CUBE_RES = {"mvr": 32, "vir": 16, "epr": 16}
 # what each knob is timed on, in a measurement for every technique: the technique whose kernels it
 # changes most
 TIMED_ON = {"raster_lanes": "mvr", "splat_lanes": "vir", "work_group": ("mvr", "vir")}
-# a measurement for one technique (the one a renderer asks for): the knobs its kernels read, each
-# timed on that technique's own frames; a first `epr render` (MVR) then compiles none of the point
-# programs, nor the alternatives of a knob it never reads (bench/notes/s12_b.md: most of a cold
-# measurement is compiling)
-KNOBS_OF = {"mvr": ("raster_lanes", "work_group"), "vir": ("raster_lanes", "splat_lanes", "work_group"),
-            "epr": ("raster_lanes", "splat_lanes", "work_group")}
+# a measurement for one technique: the knobs it reads (tuning.KNOBS_OF), timed on its own frames
 
 
 @dataclass(frozen=True)
@@ -128,14 +123,6 @@ def cache_key(caps, technique: str | None = None) -> dict:
         key["technique"] = technique
     return key
 
-
-def measured_knobs(technique: str | None) -> tuple:
-    """The knobs a measurement for `technique` (None: every technique) times, in MEASURED's order."""
-    if technique is None:
-        return MEASURED
-    if technique not in KNOBS_OF:
-        raise ValueError(f"no measured tuning for technique {technique!r} (known: {', '.join(KNOBS_OF)})")
-    return tuple(n for n in MEASURED if n in KNOBS_OF[technique])
 
 
 def cache_path(key: dict) -> Path:

@@ -11,7 +11,7 @@ lacks) and of the choices between kernels (EPR's path, the fused kernel, the fal
 
 from __future__ import annotations
 
-from .tuning import DIRECT_ALL, KNOBS, PER_DEVICE, atomics64
+from .tuning import DIRECT_ALL, KNOBS, KNOBS_OF, PER_DEVICE, atomics64, measured_knobs
 
 # kernel families a plan builds; every family gets every knob's macro (the kernels keep no defaults
 # of their own for them). The point family is a program file per (technique, splat path):
@@ -74,7 +74,6 @@ class KernelPlan:
         technique=...)` gives the device's measured tuning for the config's technique (an
         epr.autotune.Measurement or None; the Renderer passes epr.renderer.measured_tuning), asked only
         for knobs the user leaves (its own renderers set them all)."""
-        from .autotune import KNOBS_OF, measured_knobs
         values, sources = {}, {}
         # the technique's own measurement (the knobs its kernels read); the Embree references, which
         # plan no cube maps, the every-technique one

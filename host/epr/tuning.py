@@ -222,6 +222,21 @@ def measured(knob: Knob) -> bool:
 
 # the knobs a measurement may choose (epr.autotune): per device, and only ever speed
 MEASURED = tuple(n for n, k in KNOBS.items() if measured(k))
+# a measurement for one technique (the one a renderer asks for): the knobs its kernels read, each
+# timed on that technique's own frames; a first `epr render` (MVR) then compiles none of the point
+# programs, nor the alternatives of a knob it never reads (bench/notes/s12_b.md: most of a cold
+# measurement is compiling)
+KNOBS_OF = {"mvr": ("raster_lanes", "work_group"), "vir": ("raster_lanes", "splat_lanes", "work_group"),
+            "epr": ("raster_lanes", "splat_lanes", "work_group")}
+
+
+def measured_knobs(technique: str | None) -> tuple:
+    """The knobs a measurement for `technique` (None: every technique) times, in MEASURED's order."""
+    if technique is None:
+        return MEASURED
+    if technique not in KNOBS_OF:
+        raise ValueError(f"no measured tuning for technique {technique!r} (known: {', '.join(KNOBS_OF)})")
+    return tuple(n for n in MEASURED if n in KNOBS_OF[technique])
 
 
 def default_text(knob: Knob) -> str:
