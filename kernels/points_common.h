@@ -16,8 +16,15 @@
  * pair_across_faces). Inlined (EPR_INLINE forces it) they bloat the loop over a triangle's maps that
  * every pair runs, though about 5% of the pairs take them at the close-up view: out of line,
  * count_points took 0.88-0.92x as long with PoCL and 0.91-0.97x with Intel's runtime (bench/notes/s12_a.md).
- * The same arithmetic, so the same bits. */
+ * The same arithmetic, so the same bits with PoCL; on Intel's runtime (EPR_VEC_LEN_HINT) out of line
+ * the fused kernel's texels differed from the three-kernel path's (tests/test_determinism.py,
+ * test_points.py, test_readmask.py there; the fused kernel is the one its compiler vectorizes
+ * across work items, a likely cause, not shown), inlined they agree: there they stay inline. */
+#if EPR_VEC_LEN_HINT
+#define EPR_OUTLINE EPR_INLINE
+#else
 #define EPR_OUTLINE __attribute__((noinline))
+#endif
 
 /* Whether a group's mask holds reflector slot k. */
 EPR_INLINE int serves(global const uint *mask, uint k)
