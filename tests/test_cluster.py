@@ -27,9 +27,9 @@ def read_exr(path):
     return buf.get_pixels(oiio.FLOAT)
 
 
-def make_job(tmp_path, name, technique="epr"):
+def make_job(tmp_path, name, technique="epr", cube_res=32):
     scene = epr.load_scene("default")
-    config = RenderConfig(technique=technique, cube_res=32).validated()
+    config = RenderConfig(technique=technique, cube_res=cube_res).validated()
     return FrameJob(scene=str(scene.source), config=config, size=SIZE, device=None,
                     out_pattern=str(tmp_path / name / "f_%04d.exr"))
 
@@ -90,7 +90,9 @@ def test_resume_renders_only_missing_frames(client, reference, tmp_path):
 def test_worker_killed_mid_run_loses_no_frame(client, tmp_path):
     """Runs last in this module: it kills one of the shared cluster's workers (the nanny
     restarts it)."""
-    job = make_job(tmp_path, "killed", technique="vir")  # heavier frames: the kill lands mid-run
+    # heavier frames (VIR's points at 256^2): the kill lands mid-run even where frames are fast
+    # (Intel's runtime on an idle machine finished all twelve of 32^2 before it)
+    job = make_job(tmp_path, "killed", technique="vir", cube_res=256)
     pids = client.run(os.getpid)
     result, error = {}, []
 
@@ -114,7 +116,7 @@ def test_worker_killed_mid_run_loses_no_frame(client, tmp_path):
     assert not error, error
     stats = result["stats"]
     assert [s["frame"] for s in stats] == list(range(FRAMES))
-    vir_ref = make_job(tmp_path, "vir_ref", technique="vir")
+    vir_ref = make_job(tmp_path, "vir_ref", technique="vir", cube_res=256)
     r = epr.Renderer(epr.load_scene(vir_ref.scene), size=vir_ref.size, config=vir_ref.config)
     for f in range(FRAMES):
         render_frame(r, vir_ref, f)
