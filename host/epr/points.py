@@ -76,7 +76,6 @@ class PointTechnique(Technique):
         self._reads_buf, self._reads_words = None, 0  # group_reads' output, and the words it holds
         self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
-        self._report = None         # (its key, the last lod_report)
         self._radii = None          # (groups' objects and levels, their levels' radii)
 
     def _triangle_list(self, layout):
@@ -105,18 +104,6 @@ class PointTechnique(Technique):
             self.reach = cl.Buffer(self.device.ctx, MF.READ_WRITE, 4 * words)
             self.reach_words = words
         self._tri_key = key
-
-    def _lod_report(self, layout) -> dict:
-        """lod_report of this frame's choice, made anew only when the choice, the scales or the
-        layout's objects change (most frames keep them); each frame gets its own copy."""
-        g = self.geometry
-        key = (self.lod_choice.shape, self.lod_choice.tobytes(), g.scales.tobytes(), layout.objects.tobytes(),
-               g.lod.generation)
-        if self._report is None or self._report[0] != key:
-            names = [o.name for o in g.scene.objects]
-            self._report = (key, lod_report(g.lod, self.lod_choice, names, g.scales, layout))
-        return {name: {"faces": list(r["faces"]), "error": list(r["error"]), "maps": dict(r["maps"])}
-                for name, r in self._report[1].items()}
 
     def _kernel(self, stage: str, options):
         """The plan's entry point for `stage` in the plan's point program."""
@@ -156,7 +143,7 @@ class PointTechnique(Technique):
         self._triangle_list(layout)
         n_tri = self.n_sampled
         stats["triangles_sampled"] = n_tri
-        stats["lod"] = self._lod_report(layout)
+        stats["lod"] = lod_report(g.lod, self.lod_choice, [o.name for o in g.scene.objects], g.scales, layout)
         stats["level_vertices"], level_events = g.shade_levels(self.group_objects, self.group_levels)
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
