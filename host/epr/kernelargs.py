@@ -11,6 +11,7 @@ not a wrong picture or a crash in the driver.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -113,15 +114,24 @@ def check_arg(kernel_name: str, param: KernelArg, value) -> None:
         if dtype.itemsize != mirror.itemsize:
             raise ValueError(f"{where}: {dtype.itemsize} bytes, the struct is {mirror.itemsize}")
         return
-    m = re.fullmatch(r"(unsigned )?([a-z]+?)(\d*)", type_name)
-    base = m and ("u" if m.group(1) else "") + m.group(2)
-    if base not in _SCALAR_BYTES:
+    base, want = _scalar(type_name)
+    if base is None:
         raise ValueError(f"{where}: a by-value type with no numpy mirror (register the struct in epr.structs)")
-    lanes = int(m.group(3) or 1)
-    want = _SCALAR_BYTES[base] * (4 if lanes == 3 else lanes)
     if not isinstance(value, (np.generic, np.ndarray)):
         raise ValueError(f"{where}: wants a numpy value ({want} bytes of kind {_SCALAR_KIND[base]!r}), "
                          f"got {type(value).__name__}")
     if value.nbytes != want or value.dtype.kind != _SCALAR_KIND[base]:
         raise ValueError(f"{where}: wants {want} bytes of kind {_SCALAR_KIND[base]!r}, got {value.dtype} "
                          f"({value.nbytes} bytes)")
+
+
+@functools.lru_cache(maxsize=None)
+def _scalar(type_name: str):
+    """(numpy base of an OpenCL scalar or vector type name, its bytes; float3 takes 16), or
+    (None, 0) for a type with no mirror. Parsed once per name: launches check every argument."""
+    m = re.fullmatch(r"(unsigned )?([a-z]+?)(\d*)", type_name)
+    base = m and ("u" if m.group(1) else "") + m.group(2)
+    if base not in _SCALAR_BYTES:
+        return None, 0
+    lanes = int(m.group(3) or 1)
+    return base, _SCALAR_BYTES[base] * (4 if lanes == 3 else lanes)

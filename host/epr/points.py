@@ -143,8 +143,12 @@ class PointTechnique(Technique):
         self._triangle_list(layout)
         n_tri = self.n_sampled
         stats["triangles_sampled"] = n_tri
-        stats["lod"] = lod_report(g.lod, self.lod_choice, [o.name for o in g.scene.objects], g.scales, layout)
         stats["level_vertices"], level_events = g.shade_levels(self.group_objects, self.group_levels)
+        q.flush()  # the levels shade while the host makes the groups' spheres
+        choice, scales = self.lod_choice, g.scales
+        # the report needs nothing from the device: made while the device counts (HostWork)
+        state.host_work.add(lambda: stats.__setitem__(
+            "lod", lod_report(g.lod, choice, [o.name for o in g.scene.objects], scales, layout)))
         params = structs.make(POINTS_PARAMS, eye=state.eye_rel, eye_angle=state.eye_pixel_angle,
                               density_scale=self.config.density_scale, n_triangles=n_tri,
                               n_reflectors=len(layout.objects), max_points=MAX_POINTS_PER_TRIANGLE,
@@ -174,6 +178,8 @@ class PointTechnique(Technique):
         before = cl.enqueue_marker(q)
         self.scan(offsets, queue=q)
         after = cl.enqueue_marker(q)
+        q.flush()
+        state.host_work.run()
         total = np.empty(1, np.uint32)
         cl.enqueue_copy(q, total, self.counts, src_offset=4 * n_tri)
         counted = np.empty(2, np.uint32)
@@ -214,8 +220,9 @@ class PointTechnique(Technique):
                                                  read_sat=self._read_sat, local_size=ls)])
             stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(capped, state, target, p)
             params["first_triangle"], params["n_triangles"], params["first_point"] = 0, n_tri, 0
-        written = np.empty(2, np.uint32)
-        cl.enqueue_copy(q, written, self.counters)
+        written = np.zeros(2, np.uint32)
+        if chunks:  # no splat, no write to count (the counters were just cleared): no wait here
+            cl.enqueue_copy(q, written, self.counters)
         stats["level_shade_ms"] = event_ms(level_events)  # (done: the queue is in order)
         stats.update(pointgen_ms=gen_ms, splat_ms=splat_ms + event_ms(cev), chunks=len(chunks),
                      # in the fallback every texel write happens in both passes: report one frame's
@@ -260,6 +267,8 @@ class PointTechnique(Technique):
                 ev.append(dev.launch(k, self.n_sampled, reach=self.reach, counters=self.counters,
                                      capped_list=self.capped_list, **self._sampling_args(params, target),
                                      local_size=self.plan.work_group))
+            q.flush()
+            state.host_work.run()
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
             stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(

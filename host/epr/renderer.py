@@ -22,6 +22,7 @@ from .inputs import animation_input, eye_angles
 from .inputs import resolve as resolve_input
 from .plan import KernelPlan
 from .readmask import ReadMask
+from .scene import Scene
 from .techniques import TECHNIQUES, CubeLayout, FrameState
 from .texels import TexelTarget
 
@@ -38,10 +39,6 @@ class Frame:
     stats: dict = field(default_factory=dict)
     eye_words: np.ndarray | None = None  # (H, W) uint64 depth (along the view axis) | triangle id of the eye pass
     device_cubemaps: object = None    # DeviceCubemaps: the atlas on the device (no copy) and each map's slot
-
-
-def _next_pow2(x: float) -> int:
-    return 1 << max(0, int(np.ceil(np.log2(max(x, 1.0)))))
 
 
 class Renderer:
@@ -124,19 +121,20 @@ class Renderer:
         # inward normals of the four side planes of the view frustum (through the eye)
         planes = [np.cross(up, forward + right * tan_x), np.cross(forward - right * tan_x, up),
                   np.cross(forward + up * tan_y, right), np.cross(right, forward - up * tan_y)]
-        planes = [p / np.linalg.norm(p) for p in planes]
+        planes = np.array([forward] + [p / np.linalg.norm(p) for p in planes])
         out = np.zeros(k, np.int64)
-        for i in range(k):
-            c, r = centers_rel[i], radii[i]
-            d = np.linalg.norm(c)
-            if d <= r:  # the eye is inside the bounding sphere: the reflector fills the view
-                out[i] = cfg.max_cube_res
-                continue
-            if np.dot(c, forward) < -r or any(np.dot(c, p) < -r for p in planes):
-                continue  # outside the view: no cube map this frame
-            # a face spans about 0.8 of the reflector's on-screen radius at its center
-            r_px = focal_px * r / np.sqrt(d * d - r * r)
-            out[i] = min(max(_next_pow2(r_px), cfg.min_cube_res), cfg.max_cube_res)
+        if k == 0:
+            return out
+        c, r = np.asarray(centers_rel, np.float64).reshape(k, 3), np.asarray(radii, np.float64)
+        d = np.sqrt(np.einsum("ij,ij->i", c, c))
+        inside = d <= r  # the eye is inside the bounding sphere: the reflector fills the view
+        # outside the view (behind the eye or beyond a side plane): no cube map this frame
+        seen = ~inside & ~(np.einsum("ij,pj->ip", c, planes) < -r[:, None]).any(axis=1)
+        # a face spans about 0.8 of the reflector's on-screen radius at its center
+        r_px = focal_px * r[seen] / np.sqrt(d[seen] ** 2 - r[seen] ** 2)
+        pow2 = np.left_shift(1, np.ceil(np.log2(np.maximum(r_px, 1.0))).astype(np.int64))
+        out[seen] = np.clip(pow2, cfg.min_cube_res, cfg.max_cube_res)
+        out[inside] = cfg.max_cube_res
         return out
 
     def render(self, frame: int | None = None, *, camera=None, poses=None, vertices=None,
@@ -171,10 +169,24 @@ class Renderer:
         t0 = time.perf_counter()
         # the animation gives what the call does not (nothing to make when it gives a whole frame)
         need_base = camera is None or poses is None or isinstance(poses, dict)
-        base = (self.scene.frame_input(frame) if hasattr(self.scene, "frame_input")
-                else animation_input(self.scene, frame)) if need_base else None
+        base = self._animation_input(frame) if need_base else None
         inp = resolve_input(self.scene, base, camera, poses, vertices, self.scene.camera.fov, (self.width, self.height))
-        return self._render(int(frame), inp, bool(read_cubemaps), bool(whole_cubemaps), t0)
+        return self._render(int(frame), inp, bool(read_cubemaps), bool(whole_cubemaps), t0, not caller)
+
+    def _animation_input(self, frame):
+        """The scene's animation at `frame`: made ahead during the previous frame when that one
+        was frame - 1 and nothing the animation reads has changed since (see _make_next_input)."""
+        ahead = self.__dict__.pop("_next_input", None)
+        if ahead is not None and ahead[0] == frame and ahead[1] is not None \
+                and ahead[1] == self.scene.animation_key():
+            return ahead[2]
+        return self.scene.frame_input(frame) if hasattr(self.scene, "frame_input") else animation_input(self.scene, frame)
+
+    def _make_next_input(self, frame):
+        """A sequence asks for frame + 1 next: make its animation input while the device runs this
+        frame (HostWork), kept with the key of what it was made from."""
+        if type(self.scene) is Scene and frame + 1 < np.iinfo(np.int32).max:  # (a subclass may animate otherwise)
+            self._next_input = (frame + 1, self.scene.animation_key(), self.scene.frame_input(frame + 1))
 
     def _eye_stage(self, size) -> EyeStage:
         """The eye stage of a frame size: the renderer's own, or one made for a camera's size and
@@ -190,7 +202,8 @@ class Renderer:
             stages[size] = EyeStage(self.device, self.plan, self.geometry, size[0], size[1])
         return stages[size]
 
-    def _render(self, frame: int, inp, read_cubemaps: bool, whole_cubemaps: bool, t0: float) -> Frame:
+    def _render(self, frame: int, inp, read_cubemaps: bool, whole_cubemaps: bool, t0: float,
+                animated: bool = False) -> Frame:
         if getattr(self.technique, "makes_image", False):  # raytrace (raytrace.py): the image itself, no cube maps
             return self.technique.frame(self, frame, inp, t0)
         scene = self.scene
@@ -235,9 +248,13 @@ class Renderer:
         self.device.queue.flush()  # the lookups run while the technique prepares its work
         state = FrameState(geometry=g, layout=layout, origin=eye_pos, eye_rel=np.zeros(3),
                            eye_pixel_angle=eye_pixel_angle, near=self.near, read_sat=read)
+        if animated:  # the scene's own animation drives this frame: the next one is likely frame + 1
+            state.host_work.add(lambda: self._make_next_input(frame))
         tstats = self.technique.render(state, self.atlas)
         timed["clear_ms"] += self.atlas.finish()
         timed["composite_ms"] = eye.composite(self.atlas, scene.background)
+        self.device.queue.flush()
+        state.host_work.run()  # what no technique's wait ran yet
         image = eye.read_image()
         estats = eye.composite_counts()
         ms = {k: event_ms(v) for k, v in timed.items()}

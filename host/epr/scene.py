@@ -246,6 +246,20 @@ class Scene:
         from epr.inputs import animation_input
         return animation_input(self, frame)
 
+    def animation_key(self):
+        """Every value `frame_input` reads (poses, camera orbit and fov, the animation), as one
+        value: equal keys give equal frame inputs. None when some pose is not plain float64 (then
+        nothing may be kept)."""
+        poses = _poses_key(self.objects)
+        if poses is None:
+            return None
+        o, a = self.camera.orbit, self.animation
+        try:
+            where = np.asarray(o.center, np.float64).tobytes() + np.asarray(o.target, np.float64).tobytes()
+        except (TypeError, ValueError):
+            return None
+        return poses, where, repr((self.camera.fov, o.radius, o.height, o.start, a.frames, a.spin, a.orbit))
+
     def model_matrices(self, frame) -> np.ndarray:
         """(N,4,4) float64 model matrices at `frame` (only reflectors spin)."""
         spin = self.spin_deg(frame)
@@ -256,13 +270,17 @@ class Scene:
         if key is None or kept is None or kept[0] != key:
             out = np.stack([o.model_matrix(spin, spin_rot) if o.reflective else o.model_matrix(0.0) for o in objs])
             if key is not None:
-                self.__dict__["_unspun"] = (key, out.copy())
+                refl = np.array([i for i, o in enumerate(objs) if o.reflective], np.int64)
+                # the reflectors' R_xyz and scales, stacked: each frame spins them all at once
+                rot = np.array([rotation_xyz(objs[i].rotate) for i in refl]).reshape(-1, 3, 3)
+                scale = np.array([objs[i].scale for i in refl]).reshape(-1, 3)
+                self.__dict__["_unspun"] = (key, out.copy(), refl, rot, scale[:, None, :])
             return out
-        # no pose changed since: the unspun objects' matrices as they were, only the reflectors anew
+        # no pose changed since: the unspun objects' matrices as they were, only the reflectors'
+        # rotation anew (model_matrix's `spin @ R_xyz * scale`, stacked: the same bits)
         out = kept[1].copy()
-        for i, o in enumerate(objs):
-            if o.reflective:
-                out[i] = o.model_matrix(spin, spin_rot)
+        refl, rot, scale = kept[2:]
+        out[refl, :3, :3] = np.matmul(spin_rot, rot) * scale
         return out
 
     def posed(self, frame) -> list:

@@ -8,7 +8,7 @@ VIR and EPR register from `points.py`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +45,23 @@ class CubeLayout:
         return np.nonzero(self.res > 0)[0]
 
 
+class HostWork:
+    """A frame's host work that needs no device result (stats, the next frame's input): done at
+    the frame's first wait for the device, so it runs while the device does rather than while the
+    device sits idle. Each job runs once; `run` is called again at every later wait (a no-op then)."""
+
+    def __init__(self):
+        self._jobs = []
+
+    def add(self, job) -> None:
+        self._jobs.append(job)
+
+    def run(self) -> None:
+        jobs, self._jobs = self._jobs, []
+        for job in jobs:
+            job()
+
+
 @dataclass
 class FrameState:
     geometry: object          # SceneGeometry, transformed for this frame
@@ -54,6 +71,7 @@ class FrameState:
     eye_pixel_angle: float    # smallest angle one eye pixel subtends (radians)
     near: float               # near plane distance of every view (scene units)
     read_sat: object = None   # EPR: the read mask's per-face summed-area tables (readmask.py), or None: draw all
+    host_work: HostWork = field(default_factory=HostWork)  # run (flushed first) before a technique blocks on the device
 
 
 class Technique:
