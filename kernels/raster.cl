@@ -6,7 +6,16 @@
  * by two triangles is drawn by exactly one. Attributes are interpolated perspective-correctly;
  * the stored distance is the Euclidean distance from the view center. */
 #include "epr.h"
-#include "knobs.h"
+
+#ifndef EPR_VIEW_CULL
+#error "EPR_VIEW_CULL is not defined: the host passes each tuning macro its program reads (-DEPR_VIEW_CULL=0 or 1)"
+#endif
+#ifndef EPR_CULL_BACKFACES
+#error "EPR_CULL_BACKFACES is not defined: the host passes each tuning macro its program reads (-DEPR_CULL_BACKFACES=0 or 1)"
+#endif
+#ifndef EPR_RASTER_LANES
+#error "EPR_RASTER_LANES is not defined: the host passes each tuning macro its program reads (-DEPR_RASTER_LANES=1 or 8)"
+#endif
 
 #define MAX_CLIP 9
 /* Sub-pixel bits of the fixed-point vertex snapping. */

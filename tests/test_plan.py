@@ -17,7 +17,7 @@ from epr import cli
 from epr.config import RenderConfig
 from epr.device import Capabilities, Features, kernel_dir
 from epr.errors import InputError
-from epr.plan import CAPABILITY_MACROS, FAMILIES, PASS_MACRO, KernelPlan, capability_options
+from epr.plan import CAPABILITY_MACROS, FAMILIES, FAMILY_FILES, MACRO_FAMILIES, PASS_MACRO, KernelPlan, capability_options
 from epr.tuning import DIRECT_ALL, DIRECT_SMALL, KNOBS, PER_DEVICE, Tuning, markdown, option
 
 from knobs import points_path
@@ -188,17 +188,39 @@ def test_every_macro_a_kernel_reads_is_planned_or_defined():
     assert not unread, f"registered knobs whose macro no kernel reads: {unread}"
 
 
+def _with_includes(names, sources) -> str:
+    text, seen, todo = [], set(), list(names)
+    while todo:
+        n = todo.pop()
+        if n not in seen:
+            seen.add(n)
+            text.append(sources[n])
+            todo += re.findall(r'#\s*include\s+"([^"]+)"', sources[n])
+    return "\n".join(text)
+
+
 @pytest.mark.parametrize("int64_atomics", [True, False])
-def test_every_build_gets_every_knob_macro(int64_atomics):
-    """The kernels keep no defaults of the knobs: every family, in every pass, gets each knob's macro."""
+def test_every_build_gets_the_knob_macros_its_sources_read(int64_atomics):
+    """The kernels keep no defaults of the knobs: every family, in every pass, gets each knob macro its
+    sources (with their includes) read, and no other (a candidate value of one knob then rebuilds
+    only the programs that read it: MACRO_FAMILIES)."""
     plan = KernelPlan.resolve(RenderConfig(technique="epr"), fake_device(int64_atomics=int64_atomics))
-    want = {k.macro for k in KNOBS.values() if k.macro}
+    sources = _kernel_sources()
+    knob_macros = {k.macro for k in KNOBS.values() if k.macro} | {"EPR_CULL_BACKFACES"}
+    assert set(MACRO_FAMILIES) == knob_macros
+    assert set(FAMILY_FILES) == set(FAMILIES)
     for family in FAMILIES:
+        text = _with_includes(FAMILY_FILES[family], sources)
+        want = {m for m in knob_macros if re.search(rf"\b{m}\b", text)}
         for p in plan.passes:
             got = plan.macros(family, p)
-            assert want <= set(got), (family, p, want - set(got))
+            assert set(got) - {PASS_MACRO} == want, (family, p, want ^ (set(got) - {PASS_MACRO}))
             assert plan.options(family, p) == tuple(f"-D{m}={v}" for m, v in got.items())
-    assert len({tuple(plan.macros(f)) for f in FAMILIES}) == 1  # the technique is an entry point, not a macro
+    # the files a plan builds are its families' (lod.cl takes no knob: it is built without options)
+    built = {f for files in FAMILY_FILES.values() for f in files}
+    assert built | {"lod.cl", "bench.cl"} >= {n for n in sources if n.endswith(".cl")}
+    d = plan.describe()
+    assert set(d["macros"]) >= knob_macros and d["family_macros"]["raster"] == sorted(plan.macros("raster"))
 
 
 def test_capability_options():
@@ -221,7 +243,7 @@ def test_frame_stats_carry_the_plan(device, room_scene):
     assert plan["knobs"]["direct_centers"]["value"] <= DIRECT_SMALL
     assert plan["epr_path"] in ("points", "direct texels and points")
     assert plan["macros"]["EPR_EARLY_Z"] == 0
-    assert plan["family_macros"] == {}
+    assert "EPR_EARLY_Z" in plan["family_macros"]["points"] and "EPR_EARLY_Z" not in plan["family_macros"]["raster"]
     assert plan["point_program"] in ("points_epr.cl", "points_epr_lanes8.cl")
     assert all(k.startswith("epr_") or k == "scan" for k in plan["cube_map_kernels"])
     st["plan"]["knobs"].clear()  # a copy: the next frame's is whole

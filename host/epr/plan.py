@@ -13,10 +13,22 @@ from __future__ import annotations
 
 from .tuning import DIRECT_ALL, KNOBS, KNOBS_OF, PER_DEVICE, atomics64, measured_knobs
 
-# kernel families a plan builds; every family gets every knob's macro (the kernels keep no defaults
-# of their own for them). The point family is a program file per (technique, splat path):
+# kernel families a plan builds. The point family is a program file per (technique, splat path):
 # points_<technique>[_lanes8].cl, whose entry points the plan names (point_kernel)
 FAMILIES = ("shade", "raster", "points", "composite", "cubemap")
+# the kernel files of each family (tests/test_plan.py reads them with their includes)
+FAMILY_FILES = {"shade": ("shade.cl",), "raster": ("raster.cl",), "composite": ("composite.cl",),
+                "cubemap": ("cubemap.cl",),
+                "points": ("points_epr.cl", "points_epr_lanes8.cl", "points_vir.cl", "points_vir_lanes8.cl")}
+# the families whose sources read each macro of the plan: a build gets only the macros its program
+# reads (the kernels keep no defaults for the knobs' macros: raster.cl and knobs.h #error on a
+# missing one), so a measurement's candidate for one knob rebuilds only the programs that read it
+# (raster_lanes: raster.cl alone, not every program; bench/notes/s13_b.md). tests/test_plan.py
+# checks the table against the sources.
+MACRO_FAMILIES = {"EPR_ATOMICS64": FAMILIES, "EPR_INLINE_MATH": FAMILIES,  # epr.h
+                  "EPR_RASTER_LANES": ("raster",), "EPR_VIEW_CULL": ("raster",), "EPR_CULL_BACKFACES": ("raster",),
+                  "EPR_EARLY_Z": ("points",), "EPR_DIRECT_CENTERS": ("points",), "EPR_REACH_CULL": ("points",),
+                  "EPR_TEXEL_CLAMP": ("points",), "EPR_VIR_EDGE_TEST": ("points",)}
 # Features fields that become capability macros (epr.h takes the portable path for a 0)
 CAPABILITY_MACROS = {"clang_math": "EPR_CLANG_MATH", "clang_vectors": "EPR_CLANG_VECTORS",
                      "clang_cas": "EPR_CLANG_CAS", "ctz": "EPR_HAVE_CTZ", "always_inline": "EPR_ALWAYS_INLINE",
@@ -164,11 +176,12 @@ class KernelPlan:
             raise ValueError(f"texel pass {pass_} is not one of this plan's {self.passes}")
         out = {}
         for name, knob in KNOBS.items():
-            if knob.macro is None:
+            if knob.macro is None or family not in MACRO_FAMILIES[knob.macro]:
                 continue
             v = self.values[name]
             out[knob.macro] = knob.macro_value(v, self.caps) if knob.macro_value else int(v)
-        out["EPR_CULL_BACKFACES"] = int(self.config.cull_backfaces)
+        if family in MACRO_FAMILIES["EPR_CULL_BACKFACES"]:
+            out["EPR_CULL_BACKFACES"] = int(self.config.cull_backfaces)
         if not self.use64:
             out[PASS_MACRO] = pass_
         return out
@@ -182,7 +195,7 @@ class KernelPlan:
         """The plan as JSON: each knob's value and source, EPR's path, the cube-map kernels, the
         texel passes and the macros of the builds."""
         if self._describe is None:
-            common = self.macros("shade")
+            every = {m: v for f in FAMILIES for m, v in self.macros(f).items()}
             self._describe = {
                 "technique": self.technique, "device": self.caps.name,
                 "knobs": {n: {"value": self.values[n], "source": self.sources[n]} for n in KNOBS},
@@ -190,10 +203,10 @@ class KernelPlan:
                 "epr_path": self.epr_path, "cube_map_kernels": self.cube_map_kernels(),
                 "point_program": self.point_program() if self.technique in ("vir", "epr") else None,
                 "texel_passes": "one 64-bit atom_min pass" if self.use64 else "two 32-bit passes (fallback)",
-                # every build's macros (pass 1), and what a family adds to them
-                "macros": common,
-                "family_macros": {f: {m: v for m, v in self.macros(f).items() if m not in common}
-                                  for f in FAMILIES if self.macros(f) != common},
+                # the macros of the builds (pass 1; a macro has one value in every build that gets
+                # it), and which a family's builds get (those its sources read: MACRO_FAMILIES)
+                "macros": every,
+                "family_macros": {f: sorted(self.macros(f)) for f in FAMILIES},
                 "capabilities": " ".join(capability_options(self.features)),
                 "measured": self.measurement.describe() if self.measurement is not None else None,
             }
