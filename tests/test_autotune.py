@@ -254,6 +254,7 @@ def test_a_real_measurement_chooses_valid_values_that_render_the_same_bits(devic
     if device.caps.simulator:
         pytest.skip("simulators are not measured")
     monkeypatch.setattr(autotune, "ROUNDS", 1)  # the mechanism, not a good choice: keep it short
+    monkeypatch.setenv("EPR_TUNING_BUDGET", "unlimited")  # every knob timed, however slow the compiles
     monkeypatch.setattr(autotune, "WORK_GROUPS", (0, 32))
     m = measured_tuning(device)
     assert m is not None and m.record["seconds"] > 0

@@ -26,6 +26,7 @@ import datetime
 import hashlib
 import json
 import logging
+import math
 import os
 import time
 import warnings
@@ -44,6 +45,23 @@ FORMAT = 1  # the cache file's layout; a file of another format is measured over
 WORK_GROUPS = (0, 32, 64, 128, 256)
 SEARCH = "outwards from the default"  # how the work-group sizes are walked (_climb): part of the method
 ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the kernels)
+# The measurement's time budget, seconds, beyond the defaults' first frames (the programs a render at
+# the defaults builds anyway): the candidates are timed in order of expected gain (ORDER; the work
+# group's sizes by the walk), a candidate is not started when what it is expected to cost (its
+# knob's last candidate's first frame, else any's) would overrun the budget, and nothing after it
+# is timed. What was not timed keeps the device default and is listed (`not_timed`) in the cache,
+# the frame stats and `epr devices --plan`; a budget overrun by a candidate that cost more than
+# expected is recorded too (`over_budget_s`). On PoCL cold, a candidate's first frame is its
+# compile (0.5-6 s, bench/notes/s13_b.md): the budget bounds what a first render pays for tuning.
+BUDGET_ENV = "EPR_TUNING_BUDGET"
+BUDGET_S = 4.0
+# The order of expected gain per technique: first the knob whose kernels take the most of its frame
+# (the built-in scene on PoCL, bench/notes/s13_b.md): MVR's cube maps are the rasterizer's (93% of
+# the frame); VIR's splats a third of it (the eye's rasterizer 7%); EPR's CPU path writes its texels
+# in count_points (80%, the work group's), its splats barely run. Every technique's measurement
+# (None): the lanes, then the work group.
+ORDER = {"mvr": ("raster_lanes", "work_group"), "vir": ("splat_lanes", "work_group", "raster_lanes"),
+         "epr": ("work_group", "raster_lanes", "splat_lanes"), None: ("raster_lanes", "splat_lanes", "work_group")}
 # another value wins only if its best frame is this much faster than the default's: on Intel's CPU
 # runtime the work group of 0 was 13% faster here and 1.27x slower on VIR's Table 1 frame
 # (bench/RESULTS.md, Portability); a small scene's timings decide only what they show clearly
@@ -56,6 +74,13 @@ CUBE_RES = {"mvr": 32, "vir": 16, "epr": 16}
 # what each knob is timed on, in a measurement for every technique: the technique whose kernels it
 # changes most
 TIMED_ON = {"raster_lanes": "mvr", "splat_lanes": "vir", "work_group": ("mvr", "vir")}
+# The work group's candidate sizes are launched only by the kernels that dominate a technique's frame
+# (its cube-map kernels and the eye's rasterizer: 80-95% of the built-in scene's device time on
+# PoCL); every other kernel keeps the default size in the candidate's frames, so a size compiles two
+# to four kernels, not every kernel of the technique. The size chosen is then every kernel's (the
+# knob is one value): the others, a small part of the frame, take it untimed (the record says so:
+# `work_group_timed_on`).
+WG_ALSO = ("raster_id",)
 # a measurement for one technique: the knobs it reads (tuning.KNOBS_OF), timed on its own frames
 
 
@@ -70,7 +95,9 @@ class Measurement:
         """What `frame.stats["plan"]["measured"]` says: when, how long, each candidate's best ms."""
         r = self.record
         return {"cache": r.get("cache"), "measured_at": r.get("measured_at"), "seconds": r.get("seconds"),
-                "best_ms": r.get("best_ms"), "from_cache": r.get("from_cache", False)}
+                "best_ms": r.get("best_ms"), "from_cache": r.get("from_cache", False),
+                "budget_s": r.get("budget_s"), "spent_s": r.get("spent_s"), "over_budget_s": r.get("over_budget_s"),
+                "not_timed": r.get("not_timed", {}), "work_group_timed_on": r.get("work_group_timed_on")}
 
 
 def mode() -> str:
@@ -79,6 +106,22 @@ def mode() -> str:
     if m not in MODES:
         raise InputError(ENV, f"unknown value {m!r}; choose one of {', '.join(MODES)}")
     return m
+
+
+def budget() -> float:
+    """EPR_TUNING_BUDGET: the measurement's budget in seconds (default BUDGET_S; "unlimited": none)."""
+    text = os.environ.get(BUDGET_ENV, "").strip().lower()
+    if not text:
+        return BUDGET_S
+    if text in ("unlimited", "inf", "none"):
+        return math.inf
+    try:
+        b = float(text)
+    except ValueError:
+        b = -1.0
+    if not 0 <= b < math.inf:
+        raise InputError(BUDGET_ENV, f"must be a number of seconds >= 0 or 'unlimited', got {text!r}")
+    return b
 
 
 def cache_dir() -> Path:
@@ -110,7 +153,8 @@ def method() -> str:
     """What a measurement is (scene, candidates, rounds, margin), in a few words: a cache file of
     another method is measured over."""
     return json.dumps({"scene": SCENE, "cube_res": CUBE_RES, "work_groups": WORK_GROUPS, "rounds": ROUNDS,
-                       "margin": MARGIN, "timed_on": TIMED_ON, "knobs_of": KNOBS_OF, "work_group_search": SEARCH},
+                       "margin": MARGIN, "timed_on": TIMED_ON, "knobs_of": KNOBS_OF, "work_group_search": SEARCH,
+                       "order": {str(t): o for t, o in ORDER.items()}, "work_group_kernels": ["cube map kernels", *WG_ALSO], "budgeted": True},
                       sort_keys=True)
 
 
@@ -147,10 +191,15 @@ def candidates(name: str, caps) -> tuple:
     return (default, *(v for v in pool if v != default))
 
 
-def _valid(values, caps, knobs=MEASURED) -> str | None:
-    """Why `values` (from a cache file) cannot be used on `caps` for a measurement of `knobs`, or None."""
-    if not isinstance(values, dict) or set(values) != set(knobs):
+def _valid(values, caps, knobs=MEASURED, not_timed=None) -> str | None:
+    """Why `values` (from a cache file) cannot be used on `caps` for a measurement of `knobs`, or None:
+    a knob missing from them must be one the budget left untimed (`not_timed`)."""
+    if not isinstance(values, dict) or not set(values) <= set(knobs):
         return f"it holds {sorted(values) if isinstance(values, dict) else values!r}, not the knobs {list(knobs)}"
+    untimed = not_timed if isinstance(not_timed, dict) else {}
+    missing = [n for n in knobs if n not in values and n not in untimed]
+    if missing:
+        return f"it holds no value of {missing} and does not say they were not timed"
     for name, v in values.items():
         if v not in candidates(name, caps) or isinstance(v, bool):
             return f"{name}={v!r} is not a value this device can take ({', '.join(map(str, candidates(name, caps)))})"
@@ -182,7 +231,7 @@ def load(key: dict, caps) -> Measurement | None:
     if data.get("key") != key:
         _notice(path, "the tuning cache is of another device, driver or kernel source; ignored, measuring again")
         return None
-    why = _valid(data.get("values"), caps, measured_knobs(key.get("technique")))
+    why = _valid(data.get("values"), caps, measured_knobs(key.get("technique")), data.get("not_timed"))
     if why:
         _notice(path, f"the tuning cache is stale: {why}; ignored, measuring again")
         return None
@@ -241,10 +290,46 @@ def choose(best_ms: dict, default):
     return best if best_ms[best] < best_ms[default] * (1.0 - MARGIN) else default
 
 
-def _rounds(frame, values, times: dict, default, name: str = "") -> None:
+_clock = time.perf_counter  # the measurement's clock (the tests' fake one replaces it)
+
+
+class _Budget:
+    """The measurement's time: the seconds spent beyond the defaults' first frames, and whether a
+    candidate may still start (once one may not, none after it does)."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+        self.t0 = _clock()
+        self.defaults_s = 0.0  # the defaults' first frames: what a render at the defaults builds anyway
+        self.first = {}        # knob -> the walls of its candidates' first (building) frames
+        self.stopped = False
+
+    def spent(self) -> float:
+        return _clock() - self.t0 - self.defaults_s
+
+    def expect(self, name: str) -> float:
+        """What a candidate of knob `name` is expected to cost: its knob's last candidate's first
+        frame, else the dearest first frame so far (0 before any)."""
+        own = self.first.get(name)
+        if own:
+            return own[-1]
+        every = [w for ws in self.first.values() for w in ws]
+        return max(every, default=0.0)
+
+    def may_start(self, name: str) -> bool:
+        if not self.stopped and self.spent() + self.expect(name) >= self.seconds:
+            self.stopped = True
+        return not self.stopped
+
+
+def _rounds(frame, values, times: dict, default, name: str = "", budget: _Budget | None = None,
+            refused: list | None = None, at_defaults: bool = False) -> None:
     """Time `values` interleaved, frame by frame: one untimed frame of each value not yet run (it
     builds the kernels), then ROUNDS timed ones of every value, appended to `times[value]`. A value
-    whose frame fails is dropped (its entry removed); the default failing is raised."""
+    whose frame fails is dropped (its entry removed); the default failing is raised. With a `budget`
+    a value other than the default is not started once the budget would be overrun (appended to
+    `refused`); the default's first frame counts as the defaults' where `at_defaults` (every other
+    knob at its default too)."""
     fresh = [v for v in values if v not in times]
     for v in fresh:
         times[v] = []
@@ -252,6 +337,12 @@ def _rounds(frame, values, times: dict, default, name: str = "") -> None:
         for v in values:
             if v not in times or (round_ == 0 and v not in fresh):
                 continue
+            if round_ == 0 and budget is not None and v != default and not budget.may_start(name):
+                del times[v]
+                if refused is not None:
+                    refused.append(v)
+                continue
+            t = _clock()
             try:
                 ms = frame(v)
             except DeviceError as e:
@@ -260,24 +351,32 @@ def _rounds(frame, values, times: dict, default, name: str = "") -> None:
                 log.info("measured tuning: %s=%s dropped: %s", name, v, e)
                 del times[v]
                 continue
+            finally:
+                if round_ == 0 and budget is not None:
+                    if v == default and at_defaults:
+                        budget.defaults_s += _clock() - t
+                    elif v != default:
+                        budget.first.setdefault(name, []).append(_clock() - t)
             if round_:
                 times[v].append(ms)
 
 
-def _climb(frame, cands: tuple, default, times: dict, name: str = "work_group") -> list:
+def _climb(frame, cands: tuple, default, times: dict, name: str = "work_group", budget: _Budget | None = None,
+           refused: list | None = None, at_defaults: bool = False) -> list:
     """Time the work-group sizes `cands` (the default first; 0, the driver's choice, is off the
     ladder and timed as it is) by a walk on the ladder of sizes: the default (or the ladder's middle)
     and its neighbours first, then outwards one size at a time only while the fastest size so far
     is at the edge of what was timed. A size beyond a slower neighbour is not timed: on PoCL each
-    size compiles every kernel again (4-6 s cold for MVR's, bench/notes/s12_b.md), which is what a
-    first measurement spends its time on. The sizes timed, in order."""
+    size compiles the kernels again (bench/notes/s12_b.md, s13_b.md), which is what a first
+    measurement spends its time on. The walk ends where the `budget` refuses a size (`refused`).
+    The sizes timed or refused, in order."""
     ladder = sorted(v for v in cands if v > 0)
     start = default if default in ladder else ladder[(len(ladder) - 1) // 2]
     i = ladder.index(start)
     first = list(dict.fromkeys(v for v in (default, 0, start, *ladder[max(i - 1, 0):i + 2]) if v in cands))
-    _rounds(frame, first, times, default, name)
+    _rounds(frame, first, times, default, name, budget, refused, at_defaults)
     tried = set(first)
-    while True:
+    while budget is None or not budget.stopped:
         live = [v for v in ladder if v in times]
         if not live:
             break
@@ -287,51 +386,77 @@ def _climb(frame, cands: tuple, default, times: dict, name: str = "work_group") 
         if not further:
             break
         # the best so far again beside the new sizes: interleaved, as the first ones were
-        _rounds(frame, [best, *further], times, default, name)
+        _rounds(frame, [best, *further], times, default, name, budget, refused)
         tried.update(further)
         first += further
     return first
 
 
-def measure(device, frame_ms=None, technique: str | None = None) -> Measurement:
+def measure(device, frame_ms=None, technique: str | None = None, budget_s: float | None = None) -> Measurement:
     """Measure MEASURED on `device` (with `technique`, only the knobs it reads, each timed on its
-    frames: measured_knobs), one knob after another (lanes first, then the work group with the
-    lanes chosen), every candidate's frames interleaved; the work group's sizes by a walk
-    outwards from the default (`_climb`), the lanes' two values both. `frame_ms(technique, knobs)` is
-    the device ms of one frame under `knobs` (all of MEASURED): `epr.renderer.TuningFrames(device)`
-    renders the built-in scene (SCENE, CUBE_RES) on `device`. A candidate whose kernels fail on the device (a work group it cannot take)
-    is dropped; the default failing fails the measurement."""
+    frames: measured_knobs), one knob after another in ORDER (of expected gain, per technique; each
+    with those before it chosen), every candidate's frames interleaved; the work group's sizes by a walk
+    outwards from the default (`_climb`), the lanes' two values both; within `budget_s` seconds
+    beyond the defaults' first frames (None: EPR_TUNING_BUDGET, `budget()`): a candidate the budget
+    does not reach is not timed, its knob keeps the device default where none of its candidates was
+    timed (then it is not among the values: the plan says "device", not "measured"), and the record
+    lists it (`not_timed`). `frame_ms(technique, knobs)` is the device ms of one frame under `knobs`
+    (all of MEASURED): `epr.renderer.TuningFrames(device)` renders the built-in scene (SCENE,
+    CUBE_RES) on `device`. A candidate whose kernels fail on the device (a work group it cannot
+    take) is dropped; the default failing fails the measurement."""
     from . import progress
     t0 = time.perf_counter()
     caps = device.caps
     if frame_ms is None:
         raise ValueError("a measurement needs frame_ms, the device ms of a frame (epr.renderer.TuningFrames)")
-    chosen = {n: KNOBS[n].default_on(caps) for n in MEASURED}  # a frame takes every knob: the rest at defaults
-    found = {}
+    defaults = {n: KNOBS[n].default_on(caps) for n in MEASURED}
+    chosen = dict(defaults)  # a frame takes every knob: the rest at defaults
+    found, values, not_timed = {}, {}, {}
     knobs = measured_knobs(technique)
-    order = [n for n in ("raster_lanes", "splat_lanes") if n in knobs] + \
-            [n for n in knobs if n not in ("raster_lanes", "splat_lanes")]
+    order = [n for n in ORDER.get(technique, ORDER[None]) if n in knobs]
+    order += [n for n in knobs if n not in order]
+    spend = _Budget(budget() if budget_s is None else budget_s)
     with progress.phase("measuring the tuning", total=len(order), unit="knob", kind="tuning") as ph:
         for name in order:
             techs = TIMED_ON.get(name, ("mvr",)) if technique is None else technique
             techs = (techs,) if isinstance(techs, str) else techs
             default = KNOBS[name].default_on(caps)
+            cands = candidates(name, caps)
+            refused = []
+            if spend.stopped:
+                not_timed[name] = [v for v in cands if v != default]
+                ph.advance(detail=f"{name} not timed (budget spent)")
+                continue
 
             def frame(v, name=name, techs=techs):
                 return sum(frame_ms(t, {**chosen, name: v}) for t in techs)
-            cands = candidates(name, caps)
+            at_defaults = chosen == defaults
             times = {}
             if name == "work_group" and any(v > 0 for v in cands):
-                _climb(frame, cands, default, times)
+                _climb(frame, cands, default, times, name, spend, refused, at_defaults)
             else:
-                _rounds(frame, list(cands), times, default, name)
-            best = {v: min(t) for v, t in times.items()}
-            chosen[name] = choose(best, default)
+                _rounds(frame, list(cands), times, default, name, spend, refused, at_defaults)
+            best = {v: min(t) for v, t in times.items() if t}
+            if refused:
+                not_timed[name] = refused
+            if len(best) > 1:  # the default and at least one other value timed: measured
+                chosen[name] = values[name] = choose(best, default)
             found[name] = {str(v): round(ms, 3) for v, ms in best.items()}
-            ph.advance(detail=f"{name}={chosen[name]}")
+            ph.advance(detail=f"{name}={chosen[name]}" + (" (partly timed)" if refused else ""))
     seconds = time.perf_counter() - t0
-    log.info("measured tuning on %s in %.1f s: %s", caps.name, seconds, chosen)
+    spent = spend.spent()
+    over = spent - spend.seconds
+    log.info("measured tuning on %s in %.1f s (%.1f s beyond the defaults' builds, budget %s s): %s; not timed: %s",
+             caps.name, seconds, spent, spend.seconds, values, not_timed or "none")
+    if over > 0:
+        log.warning("measured tuning on %s overran its budget of %s s by %.1f s (a candidate cost more than "
+                    "expected)", caps.name, spend.seconds, over)
     record = {"measured_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
               "seconds": round(seconds, 2), "rounds": ROUNDS, "best_ms": found,
+              "budget_s": None if math.isinf(spend.seconds) else spend.seconds,
+              "spent_s": round(spent, 2), "defaults_s": round(spend.defaults_s, 2),
+              "over_budget_s": round(over, 2) if over > 0 else None,
+              "not_timed": {n: list(v) for n, v in not_timed.items()},
+              "work_group_timed_on": getattr(frame_ms, "work_group_timed_on", None),
               "scene": SCENE, "cube_res": CUBE_RES, "technique": technique}
-    return Measurement({n: chosen[n] for n in knobs}, record)
+    return Measurement(values, record)

@@ -796,7 +796,20 @@ def _plan_text(spec: str) -> str:
                  f"{m['cache'] if m['from_cache'] else str(m['seconds']) + ' s, cached in ' + str(m['cache'])} "
                  f"(measured {m['measured_at']}; EPR_TUNING=remeasure measures again)" if m else
                  "           tuning not measured (EPR_TUNING=off, or a simulator): the device's defaults")
+    if m:
+        lines.append(_budget_text(m))
     return "\n".join(lines)
+
+
+def _budget_text(m: dict) -> str:
+    """What a measurement's time budget left untimed (epr.autotune), in a line."""
+    budget = "no budget" if m.get("budget_s") is None else f"budget {m['budget_s']} s"
+    spent = f"{m['spent_s']} s beyond the defaults' builds" if m.get("spent_s") is not None else "time not recorded"
+    over = f", over by {m['over_budget_s']} s" if m.get("over_budget_s") else ""
+    untimed = "; ".join(f"{n} {', '.join(map(str, v))}" for n, v in (m.get("not_timed") or {}).items())
+    return (f"           measured in {spent} ({budget}{over}); "
+            + (f"not timed, the budget spent (a knob none of whose values was timed keeps the device's default): {untimed}; "
+               f"EPR_TUNING=remeasure EPR_TUNING_BUDGET=unlimited times them" if untimed else "every candidate timed"))
 
 
 def cmd_bench(argv: list[str]) -> int:

@@ -373,6 +373,9 @@ class Device:
     build_logs: dict = field(default_factory=dict)  # (file, options) -> a successful build's non-empty log
     _placeholder: object = None
     _signatures: dict = field(default_factory=dict)  # a kernel's int_ptr -> (kernel, its parameters)
+    # (kernel name, asked local size) -> the size launched; None: as asked. Only the measured
+    # tuning's frames set it (renderer.TuningFrames: a candidate work group for the dominant kernels)
+    local_size_of: object = None
 
     def __post_init__(self):
         if self.features is None:
@@ -458,6 +461,8 @@ class Device:
         if known is None or known[0] is not kernel:  # (the kernel is held, so its handle is not reused)
             known = self._signatures[kernel.int_ptr] = (kernel, kernelargs.signature(kernel))
         args = kernelargs.bind(kernel.function_name, known[1], args, named)
+        if self.local_size_of is not None:
+            local_size = self.local_size_of(kernel.function_name, local_size)
         if isinstance(n_items, tuple):
             ls = (local_size, 1) if local_size else None
             gs = tuple(_round_up(int(x), (local_size or 1) if i == 0 else 1) for i, x in enumerate(n_items))

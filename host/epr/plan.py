@@ -101,7 +101,10 @@ class KernelPlan:
                 values[name], sources[name] = knob.per_device(device.caps), "device"
             else:
                 values[name], sources[name] = knob.default, "default"
-        used = measurement if "measured" in sources.values() else None
+        # the measurement is said where it chose a knob, or where its budget left one untimed (the
+        # stats then say so: never a silent default)
+        used = measurement if measurement is not None and (
+            "measured" in sources.values() or set(measurement.record.get("not_timed") or ()) & set(left)) else None
         return cls(config, device.caps, device.features, values, sources, used)
 
     def __getattr__(self, name):

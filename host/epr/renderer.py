@@ -306,21 +306,41 @@ def measured_tuning(device, technique=None):
 
 class TuningFrames:
     """Device ms of a frame of the measurement's built-in scene (autotune.SCENE) on one device, a
-    Renderer per (technique, knobs)."""
+    Renderer per (technique, knobs). A work group other than the default is launched only by the
+    kernels that dominate the frame (the plan's cube-map kernels and autotune.WG_ALSO); the others
+    keep the default's size, so a candidate size compiles those few kernels alone (on PoCL a kernel
+    is compiled again for each local size). `work_group_timed_on`: technique -> those kernels."""
 
     def __init__(self, device):
         self.device = device
         self.renderers = {}
         self.scene = None
+        self.work_group_timed_on = {}
 
     def __call__(self, technique: str, knobs: dict) -> float:
+        from .plan import device_problems
         from .scene import load_scene
+        from .tuning import KNOBS
         if self.scene is None:
             self.scene = load_scene("breakfast", **autotune.SCENE)
+        caps = self.device.caps
+
+        def launched(wg):  # the size a plan launches for work_group=wg (a device problem replaces some)
+            return device_problems({"work_group": wg}, caps).get("work_group", (wg,))[0]
+        base, size = launched(KNOBS["work_group"].default_on(caps)), launched(knobs["work_group"])
         key = (technique, tuple(sorted(knobs.items())))
         r = self.renderers.get(key)
-        if r is None:
-            # every measured knob set: this Renderer's plan does not ask for a measurement itself
-            r = self.renderers[key] = Renderer(self.scene, technique, cube_res=autotune.CUBE_RES[technique],
-                                               device=self.device, lod=False, **knobs)
-        return r.render(0, read_cubemaps=False, whole_cubemaps=True).stats["total_ms"]
+        try:
+            if r is None:
+                # (any launch while the Renderer is made keeps the default size: it is not timed)
+                self.device.local_size_of = (lambda name, ls: base if ls == size else ls) if size != base else None
+                # every measured knob set: this Renderer's plan does not ask for a measurement itself
+                r = self.renderers[key] = Renderer(self.scene, technique, cube_res=autotune.CUBE_RES[technique],
+                                                   device=self.device, lod=False, **knobs)
+            if size != base:
+                dominant = {*r.plan.cube_map_kernels(), *autotune.WG_ALSO} - {"scan"}
+                self.work_group_timed_on[technique] = sorted(dominant)
+                self.device.local_size_of = lambda name, ls: ls if name in dominant or ls != size else base
+            return r.render(0, read_cubemaps=False, whole_cubemaps=True).stats["total_ms"]
+        finally:
+            self.device.local_size_of = None
