@@ -6,9 +6,15 @@ lane paths). Those come from a cache file, else from a short measurement: the re
 small built-in scene (the breakfast room at a small size), each candidate value rendered in
 turn, frame by frame interleaved, the fastest of a few frames' device time deciding (another
 process's load only ever adds time). The work group's sizes are walked outwards from the
-default, a size beyond a slower neighbour not timed: a size's first frame compiles the kernels
-for it (on PoCL every kernel, every size), which is most of a first measurement. Only same-bits
-values are ever candidates, so a measured plan renders the same bits as the registry's default.
+default, a size beyond a slower neighbour not timed: a candidate's first frame compiles its
+kernels (on PoCL a kernel again for each local size), which is most of a first measurement, so a
+candidate rebuilds only what it changes (a lanes macro reaches only the program that reads it,
+plan.MACRO_FAMILIES; a work-group size is launched by the frame's dominant kernels only,
+renderer.TuningFrames), and the whole walk runs within a time budget (EPR_TUNING_BUDGET, BUDGET_S
+beyond the defaults' builds): candidates in order of expected gain (ORDER), what the budget does
+not reach not timed, said in the record (`not_timed`) and never reported as measured. Only
+same-bits values are ever candidates, so a measured plan renders the same bits as the registry's
+default.
 
 The cache: one JSON file per (device name, vendor, driver version, platform, hash of epr's kernel
 sources, hash of the measurement's own settings) under `$XDG_CACHE_HOME/epr/tuning/` (`~/.cache/epr/tuning/` without it). A file that
