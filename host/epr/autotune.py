@@ -60,7 +60,7 @@ ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the
 # expected is recorded too (`over_budget_s`). On PoCL cold, a candidate's first frame is its
 # compile (0.5-6 s, bench/notes/s13_b.md): the budget bounds what a first render pays for tuning.
 BUDGET_ENV = "EPR_TUNING_BUDGET"
-BUDGET_S = 4.0
+BUDGET_S = 3.5
 # The order of expected gain per technique: first the knob whose kernels take the most of its frame
 # (the built-in scene on PoCL, bench/notes/s13_b.md): MVR's cube maps are the rasterizer's (93% of
 # the frame); VIR's splats a third of it (the eye's rasterizer 7%); EPR's CPU path writes its texels
@@ -315,12 +315,15 @@ class _Budget:
 
     def expect(self, name: str) -> float:
         """What a candidate of knob `name` is expected to cost: its knob's last candidate's first
-        frame, else the dearest first frame so far (0 before any)."""
+        frame, else the cheapest first frame so far (0 before any). Another knob's candidates
+        rebuild other kernels (on PoCL, cold: raster.cl's two 1.0 s, a point program 1.6-3.5 s, a
+        work-group size of two to five kernels 1.1-1.9 s); the cheapest lets each knob's first
+        candidate start where it can fit, and an overrun is recorded, not hidden."""
         own = self.first.get(name)
         if own:
             return own[-1]
         every = [w for ws in self.first.values() for w in ws]
-        return max(every, default=0.0)
+        return min(every, default=0.0)
 
     def may_start(self, name: str) -> bool:
         if not self.stopped and self.spent() + self.expect(name) >= self.seconds:

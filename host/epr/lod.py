@@ -180,9 +180,13 @@ class SurfaceSamples:
                 _buffer(ctx, _uint4(other.f)), _buffer(ctx, _float4(other.normals)), _buffer(ctx, _float4(other.v))]
         dist = cl.Buffer(ctx, cl.mem_flags.WRITE_ONLY, max(4 * len(out), 4))
         points, normals, candidates, faces, face_normals, verts = bufs
+        # a fixed work group: left to the driver, PoCL picked a divisor of each launch's size and
+        # compiled the kernel again for each (ten compiles in a cold first render of the default
+        # scene, bench/notes/s13_b.md); each item is independent, so the size changes no distance
         device.launch(device.kernel("lod.cl", "surface_distance"), len(out), n_points=np.uint32(len(out)),
                       n_candidates=np.uint32(k), points=points, normals=normals, candidates=candidates, faces=faces,
-                      face_normals=face_normals, verts=verts, distances=dist)
+                      face_normals=face_normals, verts=verts, distances=dist,
+                      local_size=min(64, device.caps.max_work_group_size))
         cl.enqueue_copy(device.queue, out, dist)
         return out.astype(np.float64)
 

@@ -262,7 +262,7 @@ def markdown() -> str:
              "The per-device knobs that change only speed are *measured*: at a technique's first use on a device a "
              "short timing of that technique's real kernels on a small built-in scene chooses among the values of "
              "the knobs it reads (MVR: the work group and the raster lanes; VIR and EPR: the splat lanes too), "
-             "within a time budget (`EPR_TUNING_BUDGET`, 4 s beyond building the default kernels; `unlimited`: "
+             "within a time budget (`EPR_TUNING_BUDGET`, 3.5 s beyond building the default kernels; `unlimited`: "
              "none) spent on the candidates most likely to pay first; a knob none of whose values the budget "
              "reached keeps its device default and the stats list it as not timed; "
              "cached per device, driver, kernel source and technique in `$XDG_CACHE_HOME/epr/tuning/` "
