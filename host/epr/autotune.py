@@ -50,7 +50,8 @@ FORMAT = 1  # the cache file's layout; a file of another format is measured over
 # work-group sizes tried besides the registry's per-device default (0: the driver's choice)
 WORK_GROUPS = (0, 32, 64, 128, 256)
 SEARCH = "outwards from the default"  # how the work-group sizes are walked (_climb): part of the method
-ROUNDS = 3        # timed frames per candidate, after one untimed (it builds the kernels)
+ROUNDS = 5        # timed frames per candidate, after one untimed (it builds the kernels); 3 let load noise
+                  # pick wg 128 for EPR (25% slower on the default scene, bench/notes/s13_b.md)
 # The measurement's time budget, seconds, beyond the defaults' first frames (the programs a render at
 # the defaults builds anyway): the candidates are timed in order of expected gain (ORDER; the work
 # group's sizes by the walk), a candidate is not started when what it is expected to cost (its
