@@ -101,9 +101,13 @@ def _entry_points():
 def test_every_kernel_reports_its_parameters_as_written(device):
     """Arg info on this device (-cl-kernel-arg-info) gives each kernel's parameters under the names
     its source gives them, so every launch can bind by name."""
-    opts = KernelPlan.resolve(RenderConfig(direct_centers=64), device).options("points")
+    from epr.plan import FAMILY_FILES
+    plan = KernelPlan.resolve(RenderConfig(direct_centers=64), device)
     entries = _entry_points()
     assert len(entries) > 20
     for filename, name, names in entries:
-        got = [a.name for a in signature(device.kernel(filename, name, opts))]
+        # each file with its family's macros (a build gets only those its sources read); lod.cl and
+        # bench.cl read none
+        family = next((f for f, files in FAMILY_FILES.items() if filename in files), "points")
+        got = [a.name for a in signature(device.kernel(filename, name, plan.options(family)))]
         assert got == names, f"{filename}:{name}"
