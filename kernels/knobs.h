@@ -24,6 +24,9 @@
 #ifndef EPR_VIEW_CULL
 #error "EPR_VIEW_CULL is not defined: the host passes every tuning macro (-DEPR_VIEW_CULL=0 or 1)"
 #endif
+#ifndef EPR_GROUP_BACKFACE
+#error "EPR_GROUP_BACKFACE is not defined: the host passes every tuning macro (-DEPR_GROUP_BACKFACE=0 or 1)"
+#endif
 #ifndef EPR_CULL_BACKFACES
 #error "EPR_CULL_BACKFACES is not defined: the host passes every tuning macro (-DEPR_CULL_BACKFACES=0 or 1)"
 #endif

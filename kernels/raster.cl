@@ -27,7 +27,10 @@
  * sphere lies wholly outside one plane by a margin far above float32 rounding: then every vertex
  * lies outside it, so the per-triangle test would drop every one of them.
  * EPR_CULL_BACKFACES 1: triangles facing away from the view center are not drawn (scenes are
- * consistently wound). */
+ * consistently wound).
+ * EPR_GROUP_BACKFACE 1 (with EPR_CULL_BACKFACES): each work item also tests its group's normal cone
+ * (item_cones, shade.cl) and skips all eight triangles, before gathering a vertex, when the cone
+ * proves the per-triangle back-face test would drop every one of them (group_back_facing). */
 
 EPR_INLINE long floor_div(long a, long b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
@@ -51,6 +54,43 @@ EPR_INLINE int sphere_outside(const view_params *v, float4 sphere)
            || y - fh * w - (ly + fh * lw) * r > 1e-5f * (ly + fh * lw) * reach
            || w + lw * r < v->near - 1e-5f * lw * reach;
 }
+
+#if EPR_GROUP_BACKFACE && EPR_CULL_BACKFACES
+/* Whether every triangle of a group is certainly back-facing from the view center o: the float32
+ * test f = dot3(cross3(q1 - q0, q2 - q0), q0) >= 0 (q = vertex - o) would drop each one.
+ * sphere (c, r): item_spheres' bound of the group (r infinite: never); cone[0] = (a, sin(A/2)),
+ * cone[1] = (k1, k2, sE, T) from item_cones: the exact face normal n_i of each triangle (the float32
+ * matrix applied to its float32 local vertices) lies within angle A of the unit axis a,
+ * L_i / |n_i| <= k1 and L_i^2 / |n_i| <= k2 (L_i its longest edge; k1 0: never), sE bounds the
+ * object's scale times its vertices' distance from its origin, and T their distance from the plane
+ * through c normal to a.
+ * Exact values: with D = |c - o| and beta the angle between a and c - o, and every vertex within r'
+ * of c, unit n_i . (v0 - o) = n_i . (c - o) + a . (v0 - c) + (n_i - a) . (v0 - c)
+ * >= D cos(beta + A) - T - 2 sin(A/2) r' = h (1e-4 r' more for the axis' turn under a matrix only
+ * near a similarity). The float32 vertices differ from the exact ones by delta: transform_shade's
+ * 4-term dot products err by <= 4 ulps of |row| |l| + |t| <= |c| + 2 sE per coordinate
+ * (sqrt(3) 4 2^-24 < 5e-7), subtracting o by one ulp of the reach R (1.2e-7). That moves f by at
+ * most 4 delta L_i R + delta L_i^2 (|q| <= R = D + r'), and its float32 evaluation (no contraction)
+ * errs by ~12 ulps of |e1| |e2| |q0| <= L_i^2 R (4e-6 used). So
+ * h > 2 (4 delta R k1 + delta k2 + 4e-6 R k2) makes every computed f positive; h itself is
+ * evaluated to a few ulps of R (1e-5 R subtracted). */
+EPR_INLINE int group_back_facing(const view_params *v, float4 sphere, global const float4 *cone)
+{
+    float r = sphere.w;
+    if (!(r < INFINITY))
+        return 0;
+    float4 c0 = cone[0], c1 = cone[1];
+    if (!(c1.x > 0.0f))
+        return 0;
+    float3 q = sphere.xyz - v->origin.xyz, a = c0.xyz;
+    float sh = c0.w, cos_a = 1.0f - 2.0f * sh * sh, sin_a = 2.0f * sh * epr_sqrt(1.0f - sh * sh);
+    float D = len3(q);
+    float delta = 5e-7f * (len3(sphere.xyz) + 2.0f * c1.z) + 1.2e-7f * (D + r);
+    float rr = r + 2.0f * delta, R = D + rr;
+    float h = dot3(a, q) * cos_a - len3(cross3(a, q)) * sin_a - c1.w - (2.0f * sh + 1e-4f) * rr - delta - 1e-5f * R;
+    return h > 2.0f * (4.0f * delta * R * c1.x + delta * c1.y + 4e-6f * R * c1.y);
+}
+#endif
 
 /* Signed distance of q to clip plane k (>= 0 is inside). Linear in q, so clipping q linearly
  * clips the homogeneous coordinates consistently. */
@@ -306,7 +346,8 @@ EPR_INLINE int8 raster_live8(const view_params *v, uint t0, global const float4 
 /* One work item's triangles: EPR_RASTER_LANES of them (8: those raster_live8 keeps, the unclipped
  * ones straight from its snapped vertices, the clipped ones through raster_triangle). */
 EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos, global const float4 *color,
-                                 global const uint4 *tris, TEXEL_BUF out, int use_id, global const float4 *items)
+                                 global const uint4 *tris, TEXEL_BUF out, int use_id, global const float4 *items,
+                                 global const float4 *cones)
 {
 #if EPR_RASTER_LANES == 8
     uint t0 = 8u * get_global_id(0);
@@ -314,6 +355,10 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
         return;
 #if EPR_VIEW_CULL
     if (sphere_outside(v, items[t0 >> 3]))
+        return;
+#endif
+#if EPR_GROUP_BACKFACE && EPR_CULL_BACKFACES
+    if (group_back_facing(v, items[t0 >> 3], cones + 2u * (t0 >> 3)))
         return;
 #endif
 #if EPR_VECTOR_EXACT
@@ -348,6 +393,10 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
     if (t < v->n_triangles && sphere_outside(v, items[t >> 3]))
         return;
 #endif
+#if EPR_GROUP_BACKFACE && EPR_CULL_BACKFACES
+    if (t < v->n_triangles && group_back_facing(v, items[t >> 3], cones + 2u * (t >> 3)))
+        return;
+#endif
     if (t < v->n_triangles)
         raster_triangle(v, t, pos, color, tris, out, use_id);
 #endif
@@ -357,15 +406,17 @@ EPR_INLINE void raster_work_item(const view_params *v, global const float4 *pos,
  * leave at the cull; the others loop over boxes of any size): EPR_SCALAR_ITEMS (epr.h). */
 kernel EPR_SCALAR_ITEMS void raster_color(view_params v, global const float4 *pos, global const float4 *color,
                          global const uint4 *tris, TEXEL_BUF out,
-                         global const float4 *items) /* per eight triangles: item_spheres' bound */
+                         global const float4 *items, /* per eight triangles: item_spheres' bound */
+                         global const float4 *cones) /* ... and item_cones' normal cone (two each) */
 {
-    raster_work_item(&v, pos, color, tris, out, 0, items);
+    raster_work_item(&v, pos, color, tris, out, 0, items, cones);
 }
 
 /* The eye's view: the payload is the triangle id (shading is deferred to the composite), the
  * distance the depth along the view axis (raster_subtriangle). */
 kernel void raster_id(view_params v, global const float4 *pos, global const uint4 *tris, TEXEL_BUF out,
-                      global const float4 *items) /* per eight triangles: item_spheres' bound */
+                      global const float4 *items, /* per eight triangles: item_spheres' bound */
+                      global const float4 *cones) /* ... and item_cones' normal cone (two each) */
 {
-    raster_work_item(&v, pos, pos, tris, out, 1, items);
+    raster_work_item(&v, pos, pos, tris, out, 1, items, cones);
 }

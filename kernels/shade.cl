@@ -149,6 +149,41 @@ kernel void item_spheres(uint n_items, global const float4 *in_object, global co
     out[i] = (float4)(w, r * (1.0f + 1e-5f) + 1e-5f * (len3(w) + r));
 }
 
+/* Per group of eight full-mesh triangles: its normal cone this frame, for the rasterizer's group
+ * back-face cull (raster.cl's group_back_facing). in_cone, two a group (geometry.py's _item_cones):
+ * (a, sin(A/2)), (k1, k2, E, T) in its object's frame: a unit axis within A of every face normal
+ * n = cross(l1 - l0, l2 - l0) (A already widened for what follows), k1 and k2 the largest L / |n|
+ * and L^2 / |n| of its triangles (L: the longest edge; all zero: never culled), E its vertices'
+ * largest distance from the object's origin, T from the plane through its sphere's center normal
+ * to a. inv_sigma2: per object 1 / its float32 matrix's smallest singular value squared where that
+ * matrix is a similarity to 1e-5 (then the normals turn with the axis to within the widening),
+ * else 0; scale: its largest singular value s. World edges grow by at most s and normals' lengths
+ * shrink by at most sigma^2 (|cof(M) n| >= sigma^2 |n|), so out: (M a normalized, sin(A/2)),
+ * (k1 s / sigma^2, k2 s^2 / sigma^2, s E, s T), rounded up. Rotations only, so one set serves
+ * every view center. */
+kernel void item_cones(uint n_items, global const float4 *in_cone, global const uint *item_object,
+                       global const float4 *xform, global const float *scale, global const float *inv_sigma2,
+                       global float4 *out)
+{
+    uint i = get_global_id(0);
+    if (i >= n_items)
+        return;
+    float4 l0 = in_cone[2 * i], l1 = in_cone[2 * i + 1];
+    uint o = item_object[i];
+    float k = o == 0xFFFFFFFFu ? 0.0f : inv_sigma2[o];
+    if (!(k > 0.0f && l1.x > 0.0f)) {
+        out[2 * i] = (float4)(0.0f);
+        out[2 * i + 1] = (float4)(0.0f);
+        return;
+    }
+    float s = scale[o] * (1.0f + 1e-5f);
+    float3 a = (float3)(dot3(xform[3 * o].xyz, l0.xyz), dot3(xform[3 * o + 1].xyz, l0.xyz),
+                        dot3(xform[3 * o + 2].xyz, l0.xyz));
+    a = a / len3(a);
+    out[2 * i] = (float4)(a, l0.w);
+    out[2 * i + 1] = (float4)(l1.x * s * k * (1.0f + 1e-5f), l1.y * s * s * k * (1.0f + 1e-5f), s * l1.z, s * l1.w);
+}
+
 /* Positions only, about another point than the frame's origin (xform composed for it in float64
  * on the host): a cube map's center, so its views place the geometry near it at float32 precision
  * about it, not about the eye. The same expressions as shade_vertex's positions. */

@@ -81,7 +81,8 @@ class EyeStage:
         if g.n_triangles:
             for kern in self._raster:
                 ev.append(self.device.launch(kern, self.plan.raster_items(g.n_triangles), v=v, pos=g.pos, tris=g.tris,
-                                             out=t.draw_buffer, items=g.items, local_size=ls))
+                                             out=t.draw_buffer, items=g.items, cones=g.cones,
+                                             local_size=ls))
         ev += t.finish()
         return ev
 

@@ -51,14 +51,68 @@ def _item_spheres(local_pos, tris):
     return spheres, objects
 
 
+# widening of every group's cone angle (radians): what item_cones and group_backface's float32 work
+# can turn a normal by (a matrix a similarity to CONE_SIMILAR: <= 3 of it; the float32 axis and
+# cos/sin: a few 1e-7), with room to spare
+CONE_SLACK = 1e-4
+CONE_SIMILAR = 1e-5
+
+
+def _item_cones(local_pos, tris, flip, centers):
+    """Per group of eight consecutive triangles, like _item_spheres (whose float32 centers are
+    `centers`): its normal cone in its object's frame, two float4s (item_cones, shade.cl, reads
+    them): (axis, sin(A/2)), (k1, k2, E, T). The exact normals n = cross(l1 - l0, l2 - l0) of the
+    float32 local vertices, in float64 (exact to ~1e-16), negated for the objects `flip` names
+    (uploaded wound for a mirroring matrix, so that the matrix turns the axis with the fronts); the
+    axis is their unit vectors' normalized sum (rounded to float32), A the largest angle from it
+    plus CONE_SLACK; k1 and k2 the largest L / |n| and L^2 / |n| of its triangles (L: a triangle's
+    longest edge), E the vertices' largest distance from the object's origin, T their largest
+    distance from the plane through the center normal to the axis (a flat group: ~0); all rounded
+    up. All zero (never culled): a group spanning objects, with a degenerate triangle, or A >= 80
+    degrees (not worth the test)."""
+    n = len(tris)
+    n_items = (n + 7) // 8
+    pad = np.concatenate([tris, np.repeat(tris[-1:], n_items * 8 - n, axis=0)]).reshape(n_items, 8, 4)
+    v = local_pos[pad[:, :, :3].astype(np.int64)][..., :3].astype(np.float64)  # (items, 8, 3 vertices, 3)
+    nrm = np.cross(v[:, :, 1] - v[:, :, 0], v[:, :, 2] - v[:, :, 0])
+    owner = pad[:, :, 3]
+    nrm *= np.where(flip[owner[:, :1].astype(np.int64)], -1.0, 1.0)[:, :, None]
+    length = np.sqrt((nrm ** 2).sum(axis=2))
+    edge = np.stack([np.sqrt(((v[:, :, (k + 1) % 3] - v[:, :, k]) ** 2).sum(axis=2)) for k in range(3)]).max(axis=0)
+    safe = np.where(length > 0, length, 1.0)
+    k1, k2 = (edge / safe).max(axis=1), (edge ** 2 / safe).max(axis=1)
+    unit = nrm / safe[:, :, None]
+    axis = unit.sum(axis=1)
+    alen = np.sqrt((axis ** 2).sum(axis=1))
+    axis = (axis / np.where(alen > 0, alen, 1.0)[:, None]).astype(np.float32).astype(np.float64)
+    alen2 = np.sqrt((axis ** 2).sum(axis=1))
+    cos_a = np.clip(np.einsum("gij,gj->gi", unit, axis).min(axis=1) / np.where(alen2 > 0, alen2, 1.0), -1.0, 1.0)
+    angle = np.arccos(cos_a) + CONE_SLACK
+    ok = ((length > 0).all(axis=1) & (alen > 0) & (angle < np.radians(80.0))
+          & ~(owner != owner[:, :1]).any(axis=1) & (k2 < 1e30))
+    extent = np.sqrt((v ** 2).sum(axis=3)).reshape(n_items, 24).max(axis=1)
+    rel = v.reshape(n_items, 24, 3) - centers[:, None, :3].astype(np.float64)
+    thick = np.abs(np.einsum("gvj,gj->gv", rel, axis)).max(axis=1) / np.where(alen2 > 0, alen2, 1.0)
+    cones = np.zeros((n_items, 2, 4), np.float32)
+    cones[:, 0, :3] = axis  # the kernel normalizes what the matrix makes of it
+    sh = np.sin(angle / 2.0)
+    s32 = sh.astype(np.float32)
+    cones[:, 0, 3] = np.where(s32.astype(np.float64) < sh, np.nextafter(s32, np.float32(2)), s32)
+    for k, x in enumerate((k1, k2, extent, thick)):
+        cones[:, 1, k] = (x * (1.0 + 1e-6)).astype(np.float32)
+    cones[~ok] = 0.0
+    return cones.reshape(n_items * 2, 4)
+
+
 class SceneGeometry:
     """Device copies of a scene's meshes and the per-frame transformed vertices."""
 
-    def __init__(self, device, scene, options, local_size=None, lod=False, view_cull=True):
+    def __init__(self, device, scene, options, local_size=None, lod=False, view_cull=True, group_backface=False):
         """lod: also upload every mesh's coarser levels (see lod.py), after all the full meshes,
         for the point techniques to sample; `n_triangles` counts the full meshes only. view_cull:
         keep each frame's bounding spheres of the rasterizer's groups of eight triangles
-        (`item_spheres`) for its views' frustum cull."""
+        (`item_spheres`) for its views' frustum cull. group_backface: also each group's normal
+        cone (`item_cones`) for the rasterizer's group back-face cull (with the spheres)."""
         self.device = device
         self.local_size = local_size
         self.scene = scene
@@ -130,7 +184,9 @@ class SceneGeometry:
         self._list_kernel = device.kernel("shade.cl", "transform_shade_list", options)
         self.n_items = 0
         self.items = device.placeholder()  # per eight full-mesh triangles: this frame's bounding sphere
-        if view_cull and self.n_triangles:
+        self.cones = device.placeholder()  # per eight full-mesh triangles: this frame's normal cone (two float4s)
+        self._cone_kernel = None
+        if (view_cull or group_backface) and self.n_triangles:
             spheres, owners = _item_spheres(local_pos, self.tris_host[:self.n_triangles])
             self.n_items = len(spheres)
             self._item_local = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=spheres)
@@ -138,6 +194,12 @@ class SceneGeometry:
             self.items = cl.Buffer(ctx, MF.READ_WRITE, 16 * self.n_items)
             self._scale = cl.Buffer(ctx, MF.READ_ONLY, 4 * max(n_obj, 1))
             self._item_kernel = device.kernel("shade.cl", "item_spheres", options)
+            if group_backface:
+                cones = _item_cones(local_pos, self.tris_host[:self.n_triangles], self._mirrored, spheres)
+                self._cone_local = cl.Buffer(ctx, MF.READ_ONLY | MF.COPY_HOST_PTR, hostbuf=cones)
+                self.cones = cl.Buffer(ctx, MF.READ_WRITE, cones.nbytes)
+                self._cone_scale = cl.Buffer(ctx, MF.READ_ONLY, 4 * max(n_obj, 1))
+                self._cone_kernel = device.kernel("shade.cl", "item_cones", options)
         # scene extent, for near planes and bounds that must scale with the scene: the radius of
         # a sphere about the center of the objects' bounding spheres' box, so it does not grow
         # with the scene's distance from the world origin (a translated scene renders the same)
@@ -196,6 +258,17 @@ class SceneGeometry:
             ev.append(self.device.launch(self._item_kernel, self.n_items, n_items=np.uint32(self.n_items),
                                          in_object=self._item_local, item_object=self._item_object, xform=self.xform,
                                          scale=self._scale, out=self.items, local_size=self.local_size))
+        if self._cone_kernel is not None:
+            # the cones turn with the float32 matrices the kernels use: per object 1 / its smallest
+            # singular value squared where that matrix is a similarity (else 0: its groups are not culled)
+            sv = np.linalg.svd(x[:, :, :3].astype(np.float64), compute_uv=False)
+            similar = (sv[:, 0] <= sv[:, -1] * (1.0 + CONE_SIMILAR)) & (sv[:, -1] > 1e-15)
+            cs = np.where(similar, (1.0 + 1e-6) / np.where(similar, sv[:, -1], 1.0) ** 2, 0.0).astype(np.float32)
+            self._copies.append(write(q, self._cone_scale, cs))
+            ev.append(self.device.launch(self._cone_kernel, self.n_items, n_items=np.uint32(self.n_items),
+                                         in_cone=self._cone_local, item_object=self._item_object, xform=self.xform,
+                                         scale=self._scale, inv_sigma2=self._cone_scale, out=self.cones,
+                                         local_size=self.local_size))
         return ev
 
     def _linear_parts(self, lin):
@@ -315,8 +388,12 @@ class SceneGeometry:
             t0, t1 = int(self.triangle_base[i]), int(self.triangle_base[i + 1])
             g0, g1 = t0 // 8, min((t1 + 7) // 8, self.n_items)
             if g1 > g0:
-                spheres, _ = _item_spheres(self._local_pos_host, self.tris_host[8 * g0:min(8 * g1, self.n_triangles)])
+                rows = self.tris_host[8 * g0:min(8 * g1, self.n_triangles)]
+                spheres, _ = _item_spheres(self._local_pos_host, rows)
                 cl.enqueue_copy(q, self._item_local, spheres, dst_offset=16 * g0)
+                if self._cone_kernel is not None:
+                    cones = _item_cones(self._local_pos_host, rows, self._mirrored, spheres)
+                    cl.enqueue_copy(q, self._cone_local, cones, dst_offset=32 * g0)
 
     def shade_levels(self, objects, levels) -> tuple[int, list]:
         """Transform and shade, with this frame's matrices (after transform), the vertices of

@@ -93,7 +93,8 @@ class Renderer:
         with progress.phase("building kernels", unit="program", kind="kernels"):
             _check_layouts_once(dev, plan)
             self.geometry = SceneGeometry(dev, scene, plan.options("shade"), local_size=plan.work_group, lod=use_lod,
-                                          view_cull=plan.view_cull)
+                                          view_cull=plan.view_cull,
+                                          group_backface=plan.group_backface and self.config.cull_backfaces)
             self.technique = TECHNIQUES[self.config.technique](dev, plan, self.geometry)
             self.atlas = TexelTarget(dev, plan, "the cube maps",
                                      "--max-cube-res" if self.config.adaptive else "--cube-res")

@@ -88,7 +88,9 @@ def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items=N
     vertices relative to its own center (SceneGeometry.positions_about), so geometry near a cube
     map is placed to float32 precision about it. MVR draws the whole scene this way; the point
     techniques draw the triangles too large for points (points.py) this way. `items`: per eight
-    triangles, the view cull's bounding sphere (None: the geometry's, about each center)."""
+    triangles, the view cull's bounding sphere (None: the geometry's, about each center); the
+    group back-face cull reads the geometry's cones only where a sphere is finite, so `items` of
+    another triangle list must have infinite radii."""
     g, dev, plan = technique.geometry, technique.device, technique.plan
     layout = state.layout
     kernels = [dev.kernel("raster.cl", "raster_color", plan.options("raster", p))
@@ -109,7 +111,7 @@ def raster_cube_maps(technique, state, target, slots, tris, n_triangles, items=N
             for kern in kernels:
                 events.append(dev.launch(kern, plan.raster_items(n_triangles), v=v, pos=pos, color=g.color, tris=tris,
                                          out=target.draw_buffer, items=spheres if items is None else items,
-                                         local_size=plan.work_group))
+                                         cones=g.cones, local_size=plan.work_group))
     return ms + event_ms(events)
 
 

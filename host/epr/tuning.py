@@ -112,6 +112,9 @@ _KNOBS = (
          device_doc="8 on CPU devices, 1 elsewhere", ablation=(1,)),
     Knob("view_cull", bool, "rasterizer: skip groups of eight triangles whose bounding sphere is outside a view",
          True, macro="EPR_VIEW_CULL", ablation=(False,)),
+    Knob("group_backface", bool, "rasterizer: skip groups of eight triangles whose normal cone proves them all "
+                                 "back-facing from a view",
+         True, macro="EPR_GROUP_BACKFACE", ablation=(False,)),
     Knob("splat_lanes", int, "point splats: runs of eight points a work item in float8 lanes (8), or one point "
                              "and a scalar loop over its cube maps (1)",
          PER_DEVICE, per_device=lambda caps: 8 if _cpu(caps) else 1, choices=(1, 8),
