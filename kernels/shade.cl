@@ -160,12 +160,12 @@ kernel void item_spheres(uint n_items, global const float4 *in_object, global co
  * else 0; scale: its largest singular value s. World edges grow by at most s and normals' lengths
  * shrink by at most sigma^2 (|cof(M) n| >= sigma^2 |n|), so out: (M a normalized, sin(A/2)),
  * (k1 s / sigma^2, k2 s^2 / sigma^2, s E, s T), rounded up. Rotations only, so one set serves
- * every view center. */
-kernel void item_cones(uint n_items, global const float4 *in_cone, global const uint *item_object,
+ * every view center, and only the groups from `first` of objects whose matrix turned are redone. */
+kernel void item_cones(uint first, uint n_items, global const float4 *in_cone, global const uint *item_object,
                        global const float4 *xform, global const float *scale, global const float *inv_sigma2,
                        global float4 *out)
 {
-    uint i = get_global_id(0);
+    uint i = first + (uint)get_global_id(0);
     if (i >= n_items)
         return;
     float4 l0 = in_cone[2 * i], l1 = in_cone[2 * i + 1];

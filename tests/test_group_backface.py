@@ -188,3 +188,17 @@ def test_poisoned_cones_change_the_image(device, load_test_scene):
     cl.enqueue_copy(device.queue, g._cone_local, local.reshape(-1, 4))
     b = r.render(1)
     assert not np.array_equal(a.eye_words, b.eye_words)
+
+
+@pytest.mark.parametrize("name", ["room", "grazing"])
+def test_cones_turned_only_where_matrices_changed(device, load_test_scene, grazing_scene, name):
+    """item_cones redoes only the objects whose 3x3 part changed: after a sequence of frames (the
+    reflectors spin, the eye orbits) the cones are the bits a fresh renderer makes for the last
+    frame, and every frame's eye buffer and cube maps are those without the cull."""
+    scene = _scene(name, load_test_scene, grazing_scene)
+    on = epr.Renderer(scene, "mvr", 32, device=device, size=(96, 64), group_backface=True)
+    off = epr.Renderer(scene, "mvr", 32, device=device, size=(96, 64), group_backface=False)
+    for frame in range(4):
+        _assert_same(off.render(frame), on.render(frame))
+    fresh, _ = _frames(device, scene, dict(group_backface=True), 3)
+    np.testing.assert_array_equal(_buffers(device, on)[1], _buffers(device, fresh)[1])

@@ -200,6 +200,9 @@ class SceneGeometry:
                 self.cones = cl.Buffer(ctx, MF.READ_WRITE, cones.nbytes)
                 self._cone_scale = cl.Buffer(ctx, MF.READ_ONLY, 4 * max(n_obj, 1))
                 self._cone_kernel = device.kernel("shade.cl", "item_cones", options)
+                # per object the 3x3 part (float64 bits) its world cones were last turned by (NaN:
+                # not yet, or its local cones changed): only the objects whose part changed are redone
+                self._cone_linear = np.full((n_obj, 3, 3), np.nan)
         # scene extent, for near planes and bounds that must scale with the scene: the radius of
         # a sphere about the center of the objects' bounding spheres' box, so it does not grow
         # with the scene's distance from the world origin (a translated scene renders the same)
@@ -259,16 +262,7 @@ class SceneGeometry:
                                          in_object=self._item_local, item_object=self._item_object, xform=self.xform,
                                          scale=self._scale, out=self.items, local_size=self.local_size))
         if self._cone_kernel is not None:
-            # the cones turn with the float32 matrices the kernels use: per object 1 / its smallest
-            # singular value squared where that matrix is a similarity (else 0: its groups are not culled)
-            sv = np.linalg.svd(x[:, :, :3].astype(np.float64), compute_uv=False)
-            similar = (sv[:, 0] <= sv[:, -1] * (1.0 + CONE_SIMILAR)) & (sv[:, -1] > 1e-15)
-            cs = np.where(similar, (1.0 + 1e-6) / np.where(similar, sv[:, -1], 1.0) ** 2, 0.0).astype(np.float32)
-            self._copies.append(write(q, self._cone_scale, cs))
-            ev.append(self.device.launch(self._cone_kernel, self.n_items, n_items=np.uint32(self.n_items),
-                                         in_cone=self._cone_local, item_object=self._item_object, xform=self.xform,
-                                         scale=self._scale, inv_sigma2=self._cone_scale, out=self.cones,
-                                         local_size=self.local_size))
+            ev += self._turn_cones(models[:, :3, :3], x)
         return ev
 
     def _linear_parts(self, lin):
@@ -324,6 +318,35 @@ class SceneGeometry:
                                          xform=self._about_xform, scale=self._scale, out=self._about_items,
                                          local_size=self.local_size))
         return self._about_pos, self._about_items, event_ms(ev)
+
+    def _turn_cones(self, lin, x) -> list:
+        """item_cones over the groups of the objects whose 3x3 part `lin` changed since their cones
+        were last turned (a world cone depends on nothing else: most objects keep theirs from frame
+        to frame); one launch per run of consecutive such objects. x: the float32 matrices the
+        kernels use. Returns the events."""
+        changed = ~(np.ascontiguousarray(lin).view(np.uint64) == np.ascontiguousarray(self._cone_linear).view(np.uint64)).all(axis=(1, 2))
+        if not changed.any():
+            return []
+        # per object 1 / its float32 matrix's smallest singular value squared where that matrix is a
+        # similarity (else 0: its groups are not culled)
+        sv = np.linalg.svd(x[:, :, :3].astype(np.float64), compute_uv=False)
+        similar = (sv[:, 0] <= sv[:, -1] * (1.0 + CONE_SIMILAR)) & (sv[:, -1] > 1e-15)
+        cs = np.where(similar, (1.0 + 1e-6) / np.where(similar, sv[:, -1], 1.0) ** 2, 0.0).astype(np.float32)
+        q = self.device.queue
+        self._copies.append(write(q, self._cone_scale, cs))
+        ev = []
+        idx = np.nonzero(changed)[0]
+        runs = np.split(idx, np.nonzero(np.diff(idx) > 1)[0] + 1)
+        for run in runs:
+            g0 = int(self.triangle_base[run[0]]) // 8
+            g1 = min((int(self.triangle_base[run[-1] + 1]) + 7) // 8, self.n_items)
+            if g1 > g0:
+                ev.append(self.device.launch(self._cone_kernel, g1 - g0, first=np.uint32(g0), n_items=np.uint32(g1),
+                                             in_cone=self._cone_local, item_object=self._item_object, xform=self.xform,
+                                             scale=self._scale, inv_sigma2=self._cone_scale, out=self.cones,
+                                             local_size=self.local_size))
+        self._cone_linear[changed] = lin[changed]
+        return ev
 
     def _wind(self, mirrored) -> None:
         """Rewind the triangles (every level) of each object whose transform changed between
@@ -394,6 +417,7 @@ class SceneGeometry:
                 if self._cone_kernel is not None:
                     cones = _item_cones(self._local_pos_host, rows, self._mirrored, spheres)
                     cl.enqueue_copy(q, self._cone_local, cones, dst_offset=32 * g0)
+                    self._cone_linear[i] = np.nan  # its world cones are turned again this frame
 
     def shade_levels(self, objects, levels) -> tuple[int, list]:
         """Transform and shade, with this frame's matrices (after transform), the vertices of
