@@ -27,6 +27,7 @@ FAMILY_FILES = {"shade": ("shade.cl",), "raster": ("raster.cl",), "composite": (
 # checks the table against the sources.
 MACRO_FAMILIES = {"EPR_ATOMICS64": FAMILIES, "EPR_INLINE_MATH": FAMILIES,  # epr.h
                   "EPR_RASTER_LANES": ("raster",), "EPR_VIEW_CULL": ("raster",), "EPR_CULL_BACKFACES": ("raster",),
+                  "EPR_GROUP_BACKFACE": ("raster",),
                   "EPR_EARLY_Z": ("points",), "EPR_DIRECT_CENTERS": ("points",), "EPR_REACH_CULL": ("points",),
                   "EPR_TEXEL_CLAMP": ("points",), "EPR_VIR_EDGE_TEST": ("points",)}
 # Features fields that become capability macros (epr.h takes the portable path for a 0)
