@@ -77,6 +77,18 @@ class PointTechnique(Technique):
         self.group_objects = self.group_levels = None  # each group's object and level
         self._tri_key = None        # the choice the uploaded list holds
         self._radii = None          # (groups' objects and levels, their levels' radii)
+        self._build_kernels()
+
+    def _build_kernels(self):
+        """Build every kernel the frames launch now, with the renderer's other programs: a build
+        error surfaces at construction, and the first frame's time is a frame's."""
+        plan = self.plan
+        stages = [("generate_splat", p) for p in plan.passes] if plan.fused else \
+            [(st, p) for p in plan.passes for st in ("count_points", "splat_points")] + [("emit_points", None)]
+        if self.is_epr and plan.read_mask:
+            stages.append(("group_reads", None))
+        for stage, p in stages:
+            self._kernel(stage, plan.options("points", p) if p is not None else plan.options("points"))
 
     def _triangle_list(self, layout):
         """This frame's triangles to sample, in sampling groups: each (object, level of detail)

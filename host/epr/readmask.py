@@ -28,6 +28,9 @@ class ReadMask:
         self.plan = plan
         self.capacity = 0
         self.buffer = None
+        if plan.read_mask and plan.technique == "epr":  # built with the renderer's other programs
+            for name in ("read_sat_rows", "read_sat_cols"):
+                device.kernel("cubemap.cl", name, plan.options("cubemap"))
 
     def begin(self, n_texels: int) -> tuple[cl.Buffer, list]:
         """A zeroed mask of n_texels (uint32 each) for cube_lookups to mark; the fill's events
