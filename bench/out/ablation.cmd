@@ -1,1 +1,1 @@
-{"command": "epr bench ablation --size 0.1 --resolution 512x288 --frames 8 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 161.33444952964783, "date": "2026-12-18T17:10:57+00:00"}
+{"command": "epr bench ablation --size 0.1 --resolution 512x288 --frames 8 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 150.37120008468628, "date": "2026-12-22T14:18:52+00:00"}

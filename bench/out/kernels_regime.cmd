@@ -1,1 +1,1 @@
-{"command": "epr bench kernels --cases closeup,full --iters 3 --warmup 1 --out-dir bench/out/kernels-regime", "rc": 0, "seconds": 117.52198076248169, "date": "2026-12-22T10:49:32+00:00"}
+{"command": "epr bench kernels --cases closeup,full --iters 3 --warmup 1 --out-dir bench/out/kernels-regime", "rc": 0, "seconds": 90.17995023727417, "date": "2026-12-22T14:16:22+00:00"}

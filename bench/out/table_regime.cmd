@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --reflectors 20 --rows closeup,full --frames 5 --warmup 1 --out-dir bench/out/regime", "rc": 0, "seconds": 91.6459608078003, "date": "2026-12-22T10:41:37+00:00"}
+{"command": "epr bench table --size 0.1 --reflectors 20 --rows closeup,full --frames 5 --warmup 1 --out-dir bench/out/regime", "rc": 0, "seconds": 111.45671439170837, "date": "2026-12-22T14:14:23+00:00"}
