@@ -1,1 +1,1 @@
-{"command": "epr bench table --size 0.1 --resolution 512x288 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 28.811121940612793, "date": "2026-12-22T14:14:51+00:00"}
+{"command": "epr bench table --size 0.1 --resolution 512x288 --frames 6 --warmup 1 --out-dir bench/out", "rc": 0, "seconds": 26.5545597076416, "date": "2026-12-22T15:01:56+00:00"}
