@@ -27,11 +27,17 @@ def _same(a, b):
 
 def test_host_work_runs_each_job_once_in_order():
     work, ran = HostWork(), []
+
+    class Queue:  # records the flush, which must come before the jobs
+        def flush(self):
+            ran.append("flush")
+
     work.add(lambda: ran.append(1))
     work.add(lambda: ran.append(2))
-    work.run()
-    work.run()  # a later wait: nothing left
-    assert ran == [1, 2]
+    work.run(Queue())
+    work.run(Queue())  # a later wait: nothing left
+    assert [x for x in ran if x != "flush"] == [1, 2]
+    assert ran[0] == "flush"
 
 
 @pytest.mark.parametrize("technique", ["mvr", "epr"])

@@ -190,8 +190,7 @@ class PointTechnique(Technique):
         before = cl.enqueue_marker(q)
         self.scan(offsets, queue=q)
         after = cl.enqueue_marker(q)
-        q.flush()
-        state.host_work.run()
+        state.host_work.run(q)
         total = np.empty(1, np.uint32)
         cl.enqueue_copy(q, total, self.counts, src_offset=4 * n_tri)
         counted = np.empty(2, np.uint32)
@@ -279,8 +278,7 @@ class PointTechnique(Technique):
                 ev.append(dev.launch(k, self.n_sampled, reach=self.reach, counters=self.counters,
                                      capped_list=self.capped_list, **self._sampling_args(params, target),
                                      local_size=self.plan.work_group))
-            q.flush()
-            state.host_work.run()
+            state.host_work.run(q)
             cl.enqueue_copy(q, written, self.counters)
             splat_ms += event_ms(ev)
             stats["raster_ms"] = stats.get("raster_ms", 0.0) + self._raster_capped(

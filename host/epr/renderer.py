@@ -254,8 +254,7 @@ class Renderer:
         tstats = self.technique.render(state, self.atlas)
         timed["clear_ms"] += self.atlas.finish()
         timed["composite_ms"] = eye.composite(self.atlas, scene.background)
-        self.device.queue.flush()
-        state.host_work.run()  # what no technique's wait ran yet
+        state.host_work.run(self.device.queue)  # what no technique's wait ran yet
         image = eye.read_image()
         estats = eye.composite_counts()
         ms = {k: event_ms(v) for k, v in timed.items()}

@@ -56,7 +56,10 @@ class HostWork:
     def add(self, job) -> None:
         self._jobs.append(job)
 
-    def run(self) -> None:
+    def run(self, queue) -> None:
+        """Flush `queue` (an implementation may hold what was enqueued until then, PoCL does), then
+        do the jobs while the device works through it."""
+        queue.flush()
         jobs, self._jobs = self._jobs, []
         for job in jobs:
             job()
@@ -71,7 +74,7 @@ class FrameState:
     eye_pixel_angle: float    # smallest angle one eye pixel subtends (radians)
     near: float               # near plane distance of every view (scene units)
     read_sat: object = None   # EPR: the read mask's per-face summed-area tables (readmask.py), or None: draw all
-    host_work: HostWork = field(default_factory=HostWork)  # run (flushed first) before a technique blocks on the device
+    host_work: HostWork = field(default_factory=HostWork)  # run before a technique blocks on the device
 
 
 class Technique:
